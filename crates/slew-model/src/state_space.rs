@@ -1,0 +1,141 @@
+//! State-space systems and their exact zero-order-hold discretisation.
+
+use nalgebra::{DMatrix, DVector, RowDVector};
+use num_complex::Complex64;
+
+/// ẋ = A x + B u, y = C x + D u (single input, single output).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    pub a: DMatrix<f64>,
+    pub b: DVector<f64>,
+    pub c: RowDVector<f64>,
+    pub d: f64,
+}
+
+/// x[k+1] = Φ x[k] + Γ u[k] for an input held constant over one period.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Zoh {
+    /// Φ = e^{A h}.
+    pub phi: DMatrix<f64>,
+    /// Γ = ∫₀ʰ e^{A s} ds B.
+    pub gamma: DVector<f64>,
+}
+
+impl Zoh {
+    /// Advances the state by one period with the input held at `u`.
+    pub fn step(&self, x: &mut DVector<f64>, u: f64) {
+        let next = &self.phi * &*x + &self.gamma * u;
+        *x = next;
+    }
+}
+
+impl StateSpace {
+    /// Number of states.
+    pub fn order(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Exact discretisation for a held input: the top blocks of
+    /// `exp([[A, B], [0, 0]] h) = [[Φ, Γ], [0, 1]]` (Van Loan).
+    pub fn zoh(&self, h: f64) -> Zoh {
+        let n = self.order();
+        let mut m = DMatrix::<f64>::zeros(n + 1, n + 1);
+        m.view_mut((0, 0), (n, n)).copy_from(&self.a);
+        m.view_mut((0, n), (n, 1)).copy_from(&self.b);
+        let e = (m * h).exp();
+        Zoh {
+            phi: e.view((0, 0), (n, n)).into_owned(),
+            gamma: e.view((0, n), (n, 1)).column(0).into_owned(),
+        }
+    }
+
+    /// y = C x + D u.
+    pub fn output(&self, x: &DVector<f64>, u: f64) -> f64 {
+        (&self.c * x)[0] + self.d * u
+    }
+
+    /// d/dt (C x) = C (A x + B u): the output rate without the feedthrough term.
+    pub fn output_rate(&self, x: &DVector<f64>, u: f64) -> f64 {
+        let xdot = &self.a * x + &self.b * u;
+        (&self.c * xdot)[0]
+    }
+
+    /// C (sI − A)⁻¹ B + D at a complex frequency.
+    pub fn eval(&self, s: Complex64) -> Complex64 {
+        let n = self.order();
+        if n == 0 {
+            return Complex64::new(self.d, 0.0);
+        }
+        let m = DMatrix::<Complex64>::from_fn(n, n, |i, j| {
+            let diag = if i == j { s } else { Complex64::new(0.0, 0.0) };
+            diag - Complex64::new(self.a[(i, j)], 0.0)
+        });
+        let b = DVector::<Complex64>::from_fn(n, |i, _| Complex64::new(self.b[i], 0.0));
+        match m.lu().solve(&b) {
+            Some(x) => {
+                let mut y = Complex64::new(self.d, 0.0);
+                for i in 0..n {
+                    y += self.c[i] * x[i];
+                }
+                y
+            }
+            None => Complex64::new(f64::INFINITY, 0.0),
+        }
+    }
+
+    /// The series connection `u → self → next → y`.
+    pub fn series(&self, next: &StateSpace) -> StateSpace {
+        let (n1, n2) = (self.order(), next.order());
+        let mut a = DMatrix::zeros(n1 + n2, n1 + n2);
+        a.view_mut((0, 0), (n1, n1)).copy_from(&self.a);
+        a.view_mut((n1, n1), (n2, n2)).copy_from(&next.a);
+        a.view_mut((n1, 0), (n2, n1))
+            .copy_from(&(&next.b * &self.c));
+        let mut b = DVector::zeros(n1 + n2);
+        b.rows_mut(0, n1).copy_from(&self.b);
+        b.rows_mut(n1, n2).copy_from(&(&next.b * self.d));
+        let mut c = RowDVector::zeros(n1 + n2);
+        c.columns_mut(0, n1).copy_from(&(&self.c * next.d));
+        c.columns_mut(n1, n2).copy_from(&next.c);
+        StateSpace {
+            a,
+            b,
+            c,
+            d: self.d * next.d,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zoh_of_an_integrator_is_exact() {
+        let ss = StateSpace {
+            a: DMatrix::zeros(1, 1),
+            b: DVector::from_element(1, 1.0),
+            c: RowDVector::from_element(1, 1.0),
+            d: 0.0,
+        };
+        let z = ss.zoh(0.25);
+        let mut x = DVector::zeros(1);
+        for _ in 0..4 {
+            z.step(&mut x, 2.0);
+        }
+        assert!((x[0] - 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn zoh_of_a_first_order_lag_matches_closed_form() {
+        let ss = StateSpace {
+            a: DMatrix::from_element(1, 1, -3.0),
+            b: DVector::from_element(1, 3.0),
+            c: RowDVector::from_element(1, 1.0),
+            d: 0.0,
+        };
+        let z = ss.zoh(0.1);
+        assert!((z.phi[(0, 0)] - (-0.3f64).exp()).abs() < 1e-15);
+        assert!((z.gamma[0] - (1.0 - (-0.3f64).exp())).abs() < 1e-15);
+    }
+}
