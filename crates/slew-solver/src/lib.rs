@@ -1,1 +1,157 @@
+//! Time-optimal rest-to-rest commands for SISO linear systems, after T. Tuttle,
+//! *Creating Time-Optimal Commands for Linear Systems* (MIT, 1997).
+//!
+//! Given G(s), actuator limits `u_min < 0 < u_max` and a move `dy`, [`solve`]
+//! returns the command of eq. 3.1 — a pulse train at the limits followed, for
+//! systems with zeros, by a tail of exponentials at the zeros — that moves the
+//! output from rest to rest in the least time, with its proof:
+//!
+//! 1. **Design model** ([`design`]): poles to cancel (with multiplicity, robust
+//!    extras of 5.1.1), minimum-phase zeros for the tail (3.5), DC gain.
+//! 2. **Constraints** ([`constraints`]): dynamics cancellation (3.16/3.17) and the
+//!    boundary condition (3.36), referenced at t_n for conditioning.
+//! 3. **Start** ([`initial`]): the discretised problem as an LP (Clarabel) finds
+//!    the switch count and approximate times: no user guess.
+//! 4. **Solve** ([`newton`]): Newton on the optimality conditions, tail limits
+//!    (3.38) and tail length (5.7) as active constraints, merged switches.
+//! 5. **Verify**: PMP (6.2.2, [`pmp`]) and exact simulation ([`check`]).
+//!
+//! ```
+//! let p = slew_solver::Problem::from_toml_str(r#"
+//! [system]
+//! num = [1.0]
+//! den = [1.0, 0.0]
+//! [limits]
+//! u_min = -1.0
+//! u_max = 1.0
+//! [move]
+//! dy = 0.5
+//! "#).unwrap();
+//! let s = slew_solver::solve(&p).unwrap();
+//! assert!((s.arrival_time - 0.5).abs() < 1e-12); // thesis 4.1
+//! ```
 
+pub mod check;
+pub mod constraints;
+mod design;
+mod error;
+mod initial;
+mod newton;
+pub mod pmp;
+mod problem;
+mod solution;
+mod tail;
+
+use std::time::Instant;
+
+use num_complex::Complex64;
+
+pub use error::SolveError;
+pub use pmp::{PmpReport, PmpStatus};
+pub use problem::{Design, Limits, Move, Problem, Robust, TailSettle, Zeros};
+pub use solution::{Solution, TailTerm, Verification};
+
+use constraints::{amplitudes, Equations, Part};
+use design::DesignModel;
+
+/// LP grid sizes tried in turn; a finer grid resolves switches a coarse one merged.
+const CELL_LADDER: [usize; 4] = [60, 120, 240, 480];
+
+/// Solves a problem: the time-optimal (or, with `tail_settle`, the tail-limited
+/// time-efficient) command with its PMP and simulation checks.
+pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
+    let start = Instant::now();
+    problem.validate()?;
+    let dm = DesignModel::new(problem)?;
+    let limits = problem.limits;
+    let dy = problem.motion.dy;
+    let u_final = dm.final_level(dy);
+    if !(u_final > limits.u_min && u_final < limits.u_max) {
+        return Err(SolveError::Move(format!(
+            "dy = {dy} needs a steady command dy/G(0) = {u_final:.6}, outside the open range ({}, {}); accepted moves have |dy/G(0)| inside the limits",
+            limits.u_min, limits.u_max
+        )));
+    }
+    let eq = Equations::new(&dm, dy);
+    let settle = problem.design.tail_settle;
+    let mut best: Option<(Solution, PmpReport)> = None;
+    let mut failures = Vec::new();
+    for &cells in &CELL_LADDER {
+        let guess = initial::guess(&eq, &dm, limits, dy, cells, settle)?;
+        let Some(cand) = newton::refine(&eq, limits, settle, &guess) else {
+            tracing::debug!(cells, "Newton did not converge from the LP start");
+            failures.push(format!("Newton did not converge from the {cells}-cell start"));
+            continue;
+        };
+        let sol = assemble(&dm, &eq, &cand, problem, start);
+        let t = sol.switch_times.clone();
+        let report = pmp::verify(&dm.poles_only, &cand.levels, &t, limits);
+        tracing::debug!(cells, switches = t.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
+        let ok = report.status == PmpStatus::Optimal && sol.verification.max_residual <= 1e-6 * dy.abs();
+        let better = best.as_ref().is_none_or(|(b, _)| sol.arrival_time < b.arrival_time);
+        if ok {
+            best = Some((sol, report));
+            break;
+        }
+        failures.push(format!("{cells}-cell start: t_n = {:.6}: {}", sol.arrival_time, report.reason));
+        if better {
+            best = Some((sol, report));
+        }
+    }
+    let Some((mut sol, report)) = best else {
+        return Err(SolveError::NoSolution(failures.join("; ")));
+    };
+    sol.verification.pmp = report.status;
+    if sol.verification.max_residual > 1e-6 * dy.abs() {
+        return Err(SolveError::NoSolution(format!(
+            "best command leaves a residual of {:.3e} (> 1e-6 of |dy|) in simulation",
+            sol.verification.max_residual
+        )));
+    }
+    if report.status != PmpStatus::Optimal {
+        if !problem.design.accept_not_optimal {
+            return Err(SolveError::NotOptimal(failures.join("; ")));
+        }
+        sol.notes.push(format!("PMP: {}", report.reason));
+    }
+    sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    Ok(sol)
+}
+
+/// Builds the [`Solution`] of a candidate and runs the simulation check.
+fn assemble(dm: &DesignModel, eq: &Equations, cand: &newton::Candidate, problem: &Problem, start: Instant) -> Solution {
+    let tn = cand.tau[0];
+    let mut switch_times: Vec<f64> = cand.tau.iter().map(|tau| tn - tau).collect();
+    switch_times[0] = 0.0;
+    let amps = amplitudes(&cand.levels, eq.u_final);
+    let mut tail = Vec::new();
+    let mut i = 0;
+    while i < eq.tail.len() {
+        let p = eq.tail[i];
+        if p.zero.im > 0.0 {
+            debug_assert_eq!(eq.tail[i + 1].part, Part::Im);
+            let c = Complex64::new(cand.c[i], cand.c[i + 1]);
+            tail.push(TailTerm { zero: [p.zero.re, p.zero.im], coefficient: [c.re, c.im], power: p.power as u32 });
+            tail.push(TailTerm { zero: [p.zero.re, -p.zero.im], coefficient: [c.re, -c.im], power: p.power as u32 });
+            i += 2;
+        } else {
+            tail.push(TailTerm { zero: [p.zero.re, 0.0], coefficient: [cand.c[i], 0.0], power: p.power as u32 });
+            i += 1;
+        }
+    }
+    let sim = check::simulate(&dm.plant, &switch_times, &amps, &tail, eq.u_final, problem.motion.dy);
+    let mut notes = dm.notes.clone();
+    if cand.residual > 1e-9 {
+        notes.push(format!("constraint residual {:.1e}", cand.residual));
+    }
+    Solution {
+        arrival_time: tn,
+        switch_times,
+        amplitudes: amps,
+        tail,
+        final_value: eq.u_final,
+        verification: Verification { pmp: PmpStatus::NotApplicable, max_residual: sim.max_residual, peak_command: sim.peak_command },
+        notes,
+        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
+    }
+}

@@ -1,0 +1,309 @@
+//! A guess-free starting point: the time-optimal problem discretised on N cells
+//! is a linear program, solved with Clarabel.
+//!
+//! For a fixed horizon T, the largest move k*(T) that a piecewise-constant command
+//! on N cells can make rest to rest (the rows of [`Equations`] are linear in the
+//! cell levels, the tail coefficients and the move) is an LP; k*(T) grows
+//! monotonically with T because the reachable set grows, so the shortest T with
+//! k*(T) = |dy| is found by regula falsi. The LP optimum is bang-bang except in
+//! the cells that hold a switch, which gives the number of switches, their
+//! approximate times and the tail: no initial guess from the user, and no
+//! assumption on the switch count.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+use crate::constraints::{tail_basis, Equations};
+use crate::design::DesignModel;
+use crate::{Limits, SolveError, TailSettle};
+
+/// A starting point for the exact solve.
+#[derive(Debug, Clone)]
+pub(crate) struct Guess {
+    /// Levels L_0..L_{n−1} of the pulse train.
+    pub levels: Vec<f64>,
+    /// τ_j = T − t_j for j = 0..n (τ_n = 0).
+    pub tau: Vec<f64>,
+    /// Tail coefficients.
+    pub c: Vec<f64>,
+}
+
+struct LpResult {
+    k: f64,
+    u: Vec<f64>,
+    c: Vec<f64>,
+}
+
+/// The LP of one horizon.
+struct Lp<'a> {
+    eq: &'a Equations,
+    dm: &'a DesignModel,
+    limits: Limits,
+    sign: f64,
+    dy: f64,
+    cells: usize,
+    tail_samples: Vec<f64>,
+    settle: Option<TailSettle>,
+}
+
+impl Lp<'_> {
+    fn solve(&self, horizon: f64) -> Option<LpResult> {
+        let n = self.cells;
+        let r = self.eq.tail.len();
+        let nv = n + r + 1;
+        let kcol = n + r;
+        let h = horizon / n as f64;
+        let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
+        let final_per_k = if self.dm.rigid == 0 { self.sign / self.dm.dc_gain } else { 0.0 };
+        let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::new();
+        let mut push = |row: usize, col: usize, v: f64, ri: &mut Vec<usize>, ci: &mut Vec<usize>, vv: &mut Vec<f64>| {
+            if v != 0.0 {
+                ri.push(row);
+                ci.push(col);
+                vv.push(v);
+            }
+        };
+        let m = self.eq.len();
+        for i in 0..m {
+            let (coeff, f_end) = self.eq.cell_row(i, &edges);
+            for (j, v) in coeff.into_iter().enumerate() {
+                push(i, j, v, &mut ri, &mut ci, &mut vv);
+            }
+            for k in 0..r {
+                push(i, n + k, self.eq.d[(i, k)], &mut ri, &mut ci, &mut vv);
+            }
+            let rhs_per_k = self.sign * self.eq.rows[i].rhs / self.dy;
+            push(i, kcol, f_end * final_per_k - rhs_per_k, &mut ri, &mut ci, &mut vv);
+            b.push(0.0);
+        }
+        let mut row = m;
+        for j in 0..n {
+            push(row, j, 1.0, &mut ri, &mut ci, &mut vv);
+            b.push(self.limits.u_max);
+            push(row + 1, j, -1.0, &mut ri, &mut ci, &mut vv);
+            b.push(-self.limits.u_min);
+            row += 2;
+        }
+        for &tau in &self.tail_samples {
+            let phis: Vec<f64> = self.eq.tail.iter().map(|p| tail_basis(p, tau).0).collect();
+            for (sgn, bound) in [(1.0, self.limits.u_max), (-1.0, -self.limits.u_min)] {
+                for (k, &f) in phis.iter().enumerate() {
+                    push(row, n + k, sgn * f, &mut ri, &mut ci, &mut vv);
+                }
+                push(row, kcol, sgn * final_per_k, &mut ri, &mut ci, &mut vv);
+                b.push(bound);
+                row += 1;
+            }
+            if let Some(s) = self.settle.filter(|s| tau >= s.time) {
+                let bound = s.fraction * self.limits.u_max.min(-self.limits.u_min);
+                for sgn in [1.0, -1.0] {
+                    for (k, &f) in phis.iter().enumerate() {
+                        push(row, n + k, sgn * f, &mut ri, &mut ci, &mut vv);
+                    }
+                    b.push(bound);
+                    row += 1;
+                }
+            }
+        }
+        push(row, kcol, -1.0, &mut ri, &mut ci, &mut vv);
+        b.push(0.0);
+        row += 1;
+        let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
+        let p = CscMatrix::zeros((nv, nv));
+        let mut q = vec![0.0; nv];
+        q[kcol] = -1.0;
+        let cones = [SupportedConeT::ZeroConeT(m), SupportedConeT::NonnegativeConeT(row - m)];
+        let settings = DefaultSettings { verbose: false, max_iter: 200, ..Default::default() };
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            _ => return None,
+        }
+        let x = &solver.solution.x;
+        Some(LpResult { k: x[kcol], u: x[..n].to_vec(), c: x[n..n + r].to_vec() })
+    }
+}
+
+/// Finds the discretised time-optimal command and turns it into a guess.
+pub(crate) fn guess(
+    eq: &Equations,
+    dm: &DesignModel,
+    limits: Limits,
+    dy: f64,
+    cells: usize,
+    settle: Option<TailSettle>,
+) -> Result<Guess, SolveError> {
+    let (slow, fast) = dm.time_scales();
+    let tail_samples = tail_samples(dm, settle);
+    let lp = Lp { eq, dm, limits, sign: dy.signum(), dy, cells, tail_samples, settle };
+    let target = dy.abs();
+    let k_of = |t: f64| lp.solve(t).map(|r| r.k);
+    // Bracket T*: k*(lo) < |dy| <= k*(hi).
+    let mut hi = (slow * 0.5).max(fast);
+    let mut k_hi = k_of(hi).unwrap_or(0.0);
+    let mut lo = 0.0;
+    let mut k_lo = 0.0;
+    let mut tries = 0;
+    while k_hi < target {
+        lo = hi;
+        k_lo = k_hi;
+        hi *= 2.0;
+        k_hi = k_of(hi).unwrap_or(0.0);
+        tries += 1;
+        if tries > 40 {
+            return Err(SolveError::NoSolution(format!("no horizon up to {hi:.3e} s moves the output by {dy} within the limits")));
+        }
+    }
+    if lo == 0.0 {
+        // Shrink to find a lower bracket.
+        let mut t = hi;
+        loop {
+            let t2 = t * 0.5;
+            let k2 = k_of(t2).unwrap_or(0.0);
+            if k2 < target {
+                lo = t2;
+                k_lo = k2;
+                break;
+            }
+            t = t2;
+            hi = t2;
+            k_hi = k2;
+            if t < 1e-12 {
+                return Err(SolveError::NoSolution("the move needs no time at all; check dy and the gain".into()));
+            }
+        }
+    }
+    // Illinois regula falsi on k*(T) − |dy|.
+    let tol = hi / (4.0 * cells as f64);
+    let mut side = 0;
+    for _ in 0..60 {
+        if hi - lo <= tol {
+            break;
+        }
+        let (glo, ghi) = (k_lo - target, k_hi - target);
+        let mut t = hi - ghi * (hi - lo) / (ghi - glo);
+        if !(t > lo && t < hi) {
+            t = 0.5 * (lo + hi);
+        }
+        let kt = k_of(t).unwrap_or(0.0);
+        if kt >= target {
+            hi = t;
+            k_hi = kt;
+            if side == 1 {
+                k_lo = target + (k_lo - target) * 0.5;
+            }
+            side = 1;
+        } else {
+            lo = t;
+            k_lo = kt;
+            if side == -1 {
+                k_hi = target + (k_hi - target) * 0.5;
+            }
+            side = -1;
+        }
+    }
+    let sol = lp.solve(hi).ok_or_else(|| SolveError::NoSolution("the discretised problem became infeasible at the bracket".into()))?;
+    Ok(extract(&sol, hi, limits, cells))
+}
+
+/// τ samples for the tail constraint of the LP (the exact solve checks the true extremum).
+fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
+    if dm.zeros.is_empty() {
+        return Vec::new();
+    }
+    let mut slowest: f64 = 0.0;
+    let mut step = f64::INFINITY;
+    for z in &dm.zeros {
+        slowest = slowest.max(z.mult as f64 / -z.value.re);
+        if z.value.im > 0.0 {
+            step = step.min(2.0 * std::f64::consts::PI / z.value.im / 16.0);
+        }
+        step = step.min(0.25 / -z.value.re);
+    }
+    let mut horizon = 6.0 * slowest;
+    if let Some(s) = settle {
+        horizon = horizon.max(s.time + 4.0 * slowest);
+    }
+    let n = ((horizon / step).ceil() as usize).clamp(8, 600);
+    (0..=n).map(|i| horizon * i as f64 / n as f64).collect()
+}
+
+/// Bang-bang projection of the LP's cell levels: runs at a limit are pulses;
+/// a run of fractional cells becomes the switch (or short pulse) that keeps its area.
+fn extract(sol: &LpResult, horizon: f64, limits: Limits, cells: usize) -> Guess {
+    let h = horizon / cells as f64;
+    let span = limits.u_max - limits.u_min;
+    let tol = 1e-4 * span;
+    let at = |v: f64| {
+        if (v - limits.u_max).abs() <= tol {
+            Some(limits.u_max)
+        } else if (v - limits.u_min).abs() <= tol {
+            Some(limits.u_min)
+        } else {
+            None
+        }
+    };
+    let other = |l: f64| if l == limits.u_max { limits.u_min } else { limits.u_max };
+    // Segments of (level, duration) of a bang-bang command with equal area.
+    let mut segs: Vec<(f64, f64)> = Vec::new();
+    let mut i = 0;
+    while i < cells {
+        if let Some(l) = at(sol.u[i]) {
+            segs.push((l, h));
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < cells && at(sol.u[i]).is_none() {
+            i += 1;
+        }
+        let width = (i - start) as f64 * h;
+        let area: f64 = sol.u[start..i].iter().sum::<f64>() * h;
+        let prev = segs.last().map(|s| s.0);
+        let next = if i < cells { at(sol.u[i]) } else { None };
+        // Split [start, i) into a part at `first` and a part at `second`.
+        let (first, second) = match (prev, next) {
+            (Some(p), Some(n)) if p != n => (p, n),
+            (Some(p), _) => (p, other(p)),
+            (None, Some(n)) => (other(n), n),
+            (None, None) => {
+                let l = if area >= 0.0 { limits.u_max } else { limits.u_min };
+                (l, other(l))
+            }
+        };
+        // first·w1 + second·(width − w1) = area
+        let w1 = ((area - second * width) / (first - second)).clamp(0.0, width);
+        if prev.is_some() && next.is_some() && prev == next {
+            // A short pulse of the other level inside a run: centre it.
+            let w_other = width - w1;
+            segs.push((first, w1 * 0.5));
+            segs.push((second, w_other));
+            segs.push((first, w1 * 0.5));
+        } else {
+            segs.push((first, w1));
+            segs.push((second, width - w1));
+        }
+    }
+    // Merge equal neighbours and drop empty segments.
+    let mut merged: Vec<(f64, f64)> = Vec::new();
+    for (l, d) in segs {
+        if d <= 1e-9 * h {
+            continue;
+        }
+        match merged.last_mut() {
+            Some(last) if last.0 == l => last.1 += d,
+            _ => merged.push((l, d)),
+        }
+    }
+    let levels: Vec<f64> = merged.iter().map(|s| s.0).collect();
+    let mut tau = Vec::with_capacity(levels.len() + 1);
+    let mut t = 0.0;
+    for s in &merged {
+        tau.push(horizon - t);
+        t += s.1;
+    }
+    tau.push(0.0);
+    Guess { levels, tau, c: sol.c.clone() }
+}

@@ -1,0 +1,204 @@
+//! Optimality test by Pontryagin's Minimum Principle (thesis 6.2.2), on a
+//! state-space realization, independent of the constraint equations.
+//!
+//! 1. (A, B) is the all-pole realization of the design poles: a SISO pair with
+//!    those poles is controllable, hence normal; poles are stable or on the
+//!    imaginary axis (unstable ones are rejected before).
+//! 2. The state transfer is checked by simulation ([`crate::check`]).
+//! 3. The costate runs backwards from t_n so that its exponentials decay:
+//!    p(t) = e^{Aᵀ(t_n − t)} p_n, q(t) = Bᵀ p(t) = p_nᵀ e^{A(t_n − t)} B. Every p_n
+//!    with q(t_j) = 0 at the interior switches (eq. 6.18) is in the null space of
+//!    the matrix of rows (e^{A(t_n − t_j)} B)ᵀ.
+//! 4. The Hamiltonian pᵀ(Ax + Bu) must be the same negative constant at t = 0,
+//!    at every switch and at t_n (eqs. 6.15, 6.19), with x from exact propagation.
+//! 5. q must be negative where u = u_max, positive where u = u_min, and change
+//!    sign exactly at the switch times and nowhere else (checked on a grid finer
+//!    than 1/50 of the fastest period; with a null space of dimension > 1 the
+//!    costate is chosen by a small LP that maximises the sign margin).
+//!
+//! For commands with a tail the test applies to the pulse train and the final
+//! state the tail needs (end of 6.2.2).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use slew_model::Model;
+
+use crate::Limits;
+
+/// Outcome of the PMP test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PmpStatus {
+    /// All five steps of 6.2.2 hold: the unique time-optimal command.
+    Optimal,
+    /// A step failed; the command is not time-optimal.
+    NotOptimal,
+    /// The test does not apply to this command.
+    NotApplicable,
+}
+
+/// What the test found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PmpReport {
+    pub status: PmpStatus,
+    /// Why it failed (empty when optimal).
+    pub reason: String,
+}
+
+impl PmpReport {
+    fn fail(reason: impl Into<String>) -> Self {
+        PmpReport { status: PmpStatus::NotOptimal, reason: reason.into() }
+    }
+}
+
+/// Runs the test on levels L_0..L_{n−1} switching at `t` (t_0 = 0 .. t_n).
+pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> PmpReport {
+    let ss = poles_only.realize();
+    let (a, b) = (&ss.a, &ss.b);
+    let nx = ss.order();
+    let tn = *t.last().unwrap_or(&0.0);
+    let n = levels.len();
+    if n == 0 || tn <= 0.0 {
+        return PmpReport::fail("empty command");
+    }
+    for &l in levels {
+        if l != limits.u_max && l != limits.u_min {
+            return PmpReport { status: PmpStatus::NotApplicable, reason: "pulse train is not bang-bang".into() };
+        }
+    }
+    // Step 3: null space of the switching conditions.
+    let interior = &t[1..n];
+    let rows: Vec<DVector<f64>> = interior.iter().map(|&tj| (a * (tn - tj)).exp() * b).collect();
+    let basis = match null_space(&rows, nx) {
+        Ok(b) => b,
+        Err(e) => return PmpReport::fail(e),
+    };
+    // Switching-function samples for each basis vector.
+    let fastest = poles_only.poles.iter().map(|p| p.value.norm()).fold(0.0, f64::max).max(1e-12);
+    let k = ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(4000, 200_000);
+    let dt = tn / k as f64;
+    let step = (a * dt).exp();
+    let mut v = b.clone();
+    let mut samples = Vec::with_capacity(k + 1); // (t, expected sign, q per basis)
+    let level_at = |time: f64| {
+        let j = t[1..n].iter().filter(|&&tj| tj <= time).count();
+        levels[j.min(n - 1)]
+    };
+    for i in 0..=k {
+        let tau = i as f64 * dt;
+        let time = tn - tau;
+        let near = t.iter().any(|&tj| (tj - time).abs() < 2.5 * dt) && time > 0.0 && time < tn;
+        if !near {
+            let want = if level_at(time) == limits.u_max { -1.0 } else { 1.0 };
+            let q: Vec<f64> = basis.iter().map(|bv| bv.dot(&v)).collect();
+            samples.push((time, want, q));
+        }
+        v = &step * v;
+    }
+    let weights = match choose_costate(&samples, basis.len()) {
+        Some(w) => w,
+        None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
+    };
+    let p_n: DVector<f64> = basis.iter().zip(&weights).fold(DVector::zeros(nx), |acc, (bv, &w)| acc + bv * w);
+    let qs: Vec<(f64, f64, f64)> = samples.iter().map(|(time, want, q)| (*time, *want, q.iter().zip(&weights).map(|(a, b)| a * b).sum())).collect();
+    let qmax = qs.iter().fold(0.0f64, |m, s| m.max(s.2.abs())).max(1e-300);
+    if let Some(bad) = qs.iter().find(|s| s.1 * s.2 < -1e-7 * qmax) {
+        return PmpReport::fail(format!("switching function has the wrong sign at t = {:.6} s (an extra switch is needed there)", bad.0));
+    }
+    // Step 4: Hamiltonian constant and negative along the command.
+    let mut x = DVector::zeros(nx);
+    let mut hs = Vec::with_capacity(n + 1);
+    for j in 0..n {
+        let d = t[j + 1] - t[j];
+        let pj = (a.transpose() * (tn - t[j])).exp() * &p_n;
+        hs.push(pj.dot(&(a * &x + b * levels[j])));
+        let z = ss.zoh(d);
+        z.step(&mut x, levels[j]);
+    }
+    hs.push(p_n.dot(&(a * &x + b * levels[n - 1])));
+    let h0 = hs[0];
+    let hscale = hs.iter().fold(0.0f64, |m, h| m.max(h.abs())).max(1e-300);
+    if h0 >= 0.0 || hs.iter().any(|h| (h - h0).abs() > 1e-6 * hscale) {
+        return PmpReport::fail(format!("Hamiltonian is not a negative constant along the command (values from {:.3e} to {:.3e})", hs.iter().cloned().fold(f64::INFINITY, f64::min), hs.iter().cloned().fold(f64::NEG_INFINITY, f64::max)));
+    }
+    PmpReport { status: PmpStatus::Optimal, reason: String::new() }
+}
+
+/// Orthonormal basis of {p : rᵢᵀ p = 0 ∀i}; error if only p = 0.
+fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, String> {
+    if rows.is_empty() {
+        return Ok((0..nx).map(|i| DVector::from_fn(nx, |k, _| if k == i { 1.0 } else { 0.0 })).collect());
+    }
+    let m = rows.len().max(nx);
+    let mut q = DMatrix::zeros(m, nx);
+    for (i, r) in rows.iter().enumerate() {
+        let norm = r.norm().max(1e-300);
+        q.row_mut(i).copy_from(&(r / norm).transpose());
+    }
+    let svd = q.svd(false, true);
+    let vt = svd.v_t.ok_or("SVD failed")?;
+    let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
+    let mut basis = Vec::new();
+    for (i, &s) in svd.singular_values.iter().enumerate() {
+        if s <= 1e-7 * smax {
+            basis.push(vt.row(i).transpose());
+        }
+    }
+    if basis.is_empty() {
+        let smin = svd.singular_values.iter().cloned().fold(f64::INFINITY, f64::min);
+        return Err(format!("no costate makes the switching function vanish at every switch (smallest singular value {:.1e} of {:.1e})", smin, smax));
+    }
+    Ok(basis)
+}
+
+/// Picks weights of the null-space basis so that want·q > 0 on every sample.
+fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>> {
+    if d == 1 {
+        let score: f64 = samples.iter().map(|(_, w, q)| w * q[0]).sum();
+        return Some(vec![if score >= 0.0 { 1.0 } else { -1.0 }]);
+    }
+    // maximise ε s.t. want_k q_k·w >= ε, −1 <= w <= 1 (variables w, ε).
+    let nv = d + 1;
+    let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let scale = samples.iter().flat_map(|s| s.2.iter()).fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    for (row, (_, want, q)) in samples.iter().enumerate() {
+        for (k, &qk) in q.iter().enumerate() {
+            ri.push(row);
+            ci.push(k);
+            vv.push(-want * qk / scale);
+        }
+        ri.push(row);
+        ci.push(d);
+        vv.push(1.0);
+        b.push(0.0);
+    }
+    let mut row = samples.len();
+    for k in 0..d {
+        for s in [1.0, -1.0] {
+            ri.push(row);
+            ci.push(k);
+            vv.push(s);
+            b.push(1.0);
+            row += 1;
+        }
+    }
+    let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
+    let p = CscMatrix::zeros((nv, nv));
+    let mut q = vec![0.0; nv];
+    q[d] = -1.0;
+    let cones = [SupportedConeT::NonnegativeConeT(row)];
+    let settings = DefaultSettings { verbose: false, ..Default::default() };
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    if !matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return None;
+    }
+    let x = &solver.solution.x;
+    if x[d] > 1e-9 {
+        Some(x[..d].to_vec())
+    } else {
+        None
+    }
+}
