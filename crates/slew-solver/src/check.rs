@@ -34,12 +34,28 @@ fn exosystem(tail: &[TailTerm], u_final: f64) -> Exo {
         match blocks.iter_mut().find(|b| b.0 == re && b.1 == im) {
             Some(b) => {
                 b.2 = b.2.max(term.power as usize);
-                b.3.push((term.power as usize, term.coefficient[0], term.coefficient[1]));
+                b.3.push((
+                    term.power as usize,
+                    term.coefficient[0],
+                    term.coefficient[1],
+                ));
             }
-            None => blocks.push((re, im, term.power as usize, vec![(term.power as usize, term.coefficient[0], term.coefficient[1])])),
+            None => blocks.push((
+                re,
+                im,
+                term.power as usize,
+                vec![(
+                    term.power as usize,
+                    term.coefficient[0],
+                    term.coefficient[1],
+                )],
+            )),
         }
     }
-    let dim = 1 + blocks.iter().map(|b| (b.2 + 1) * if b.1 > 0.0 { 2 } else { 1 }).sum::<usize>();
+    let dim = 1 + blocks
+        .iter()
+        .map(|b| (b.2 + 1) * if b.1 > 0.0 { 2 } else { 1 })
+        .sum::<usize>();
     let mut z = DMatrix::zeros(dim, dim);
     let mut h = DVector::zeros(dim);
     let mut w0 = DVector::zeros(dim);
@@ -86,7 +102,14 @@ fn exosystem(tail: &[TailTerm], u_final: f64) -> Exo {
 }
 
 /// Simulates the command on `plant` and measures the residual after t_n.
-pub fn simulate(plant: &Model, switch_times: &[f64], amplitudes: &[f64], tail: &[TailTerm], u_final: f64, dy: f64) -> SimReport {
+pub fn simulate(
+    plant: &Model,
+    switch_times: &[f64],
+    amplitudes: &[f64],
+    tail: &[TailTerm],
+    u_final: f64,
+    dy: f64,
+) -> SimReport {
     let ss = plant.realize();
     let nx = ss.order();
     let n = switch_times.len() - 1;
@@ -104,7 +127,10 @@ pub fn simulate(plant: &Model, switch_times: &[f64], amplitudes: &[f64], tail: &
     // Window: several of the slowest time constants of plant poles and tail zeros.
     let mut slow: f64 = 0.0;
     let mut fast: f64 = 0.0;
-    for r in plant.poles.iter().map(|r| r.value).chain(tail.iter().map(|t| num_complex::Complex64::new(t.zero[0], t.zero[1]))) {
+    for r in plant.poles.iter().map(|r| r.value).chain(
+        tail.iter()
+            .map(|t| num_complex::Complex64::new(t.zero[0], t.zero[1])),
+    ) {
         if r.re < 0.0 {
             slow = slow.max(1.0 / -r.re);
         }
@@ -115,7 +141,11 @@ pub fn simulate(plant: &Model, switch_times: &[f64], amplitudes: &[f64], tail: &
     }
     let t_n = switch_times[n];
     let horizon = (6.0 * slow).max(2.0 * t_n).max(1.0).min(1e4);
-    let period = if fast > 0.0 { 2.0 * std::f64::consts::PI / fast } else { horizon };
+    let period = if fast > 0.0 {
+        2.0 * std::f64::consts::PI / fast
+    } else {
+        horizon
+    };
     let steps = ((horizon / (period / 25.0)).ceil() as usize).clamp(2000, 100_000);
     let dt = horizon / steps as f64;
     let exo = exosystem(tail, u_final);
@@ -123,7 +153,8 @@ pub fn simulate(plant: &Model, switch_times: &[f64], amplitudes: &[f64], tail: &
     // Augmented X = [x; w]: x' = A x + B hᵀ w, w' = Z w.
     let mut m = DMatrix::zeros(nx + nw, nx + nw);
     m.view_mut((0, 0), (nx, nx)).copy_from(&ss.a);
-    m.view_mut((0, nx), (nx, nw)).copy_from(&(&ss.b * exo.h.transpose()));
+    m.view_mut((0, nx), (nx, nw))
+        .copy_from(&(&ss.b * exo.h.transpose()));
     m.view_mut((nx, nx), (nw, nw)).copy_from(&exo.z);
     let e = (m * dt).exp();
     let mut xa = DVector::zeros(nx + nw);
@@ -138,5 +169,9 @@ pub fn simulate(plant: &Model, switch_times: &[f64], amplitudes: &[f64], tail: &
         worst = worst.max((y - dy).abs());
         xa = &e * xa;
     }
-    SimReport { max_residual: worst, peak_command: peak, horizon }
+    SimReport {
+        max_residual: worst,
+        peak_command: peak,
+        horizon,
+    }
 }

@@ -92,7 +92,11 @@ fn factorial(n: usize) -> f64 {
 /// d^m/ds^m (s − z)^{−k} at s = p.
 fn dpow(p: Complex64, z: Complex64, k: usize, m: usize) -> Complex64 {
     if k == 0 {
-        return if m == 0 { Complex64::new(1.0, 0.0) } else { Complex64::new(0.0, 0.0) };
+        return if m == 0 {
+            Complex64::new(1.0, 0.0)
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
     }
     let rising: f64 = (0..m).map(|i| (k + i) as f64).product();
     let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
@@ -114,22 +118,45 @@ impl Equations {
                 if origin && m == 0 {
                     continue; // Σ a_j = 0 holds by the choice of amplitudes (eq. 3.28)
                 }
-                rows.push(Row { pole: p.value, m, part: Part::Re, rhs: 0.0 });
+                rows.push(Row {
+                    pole: p.value,
+                    m,
+                    part: Part::Re,
+                    rhs: 0.0,
+                });
                 if p.is_complex() {
-                    rows.push(Row { pole: p.value, m, part: Part::Im, rhs: 0.0 });
+                    rows.push(Row {
+                        pole: p.value,
+                        m,
+                        part: Part::Im,
+                        rhs: 0.0,
+                    });
                 }
             }
             if origin {
                 // Boundary condition, eq. 3.36: dy = K/rbp! · F^{(rbp)}(0).
-                rows.push(Row { pole: p.value, m: p.mult, part: Part::Re, rhs: dy * factorial(p.mult) / dm.dc_gain });
+                rows.push(Row {
+                    pole: p.value,
+                    m: p.mult,
+                    part: Part::Re,
+                    rhs: dy * factorial(p.mult) / dm.dc_gain,
+                });
             }
         }
         let mut tail = Vec::new();
         for z in &dm.zeros {
             for l in 0..z.mult {
-                tail.push(TailParam { zero: z.value, power: l, part: Part::Re });
+                tail.push(TailParam {
+                    zero: z.value,
+                    power: l,
+                    part: Part::Re,
+                });
                 if z.is_complex() {
-                    tail.push(TailParam { zero: z.value, power: l, part: Part::Im });
+                    tail.push(TailParam {
+                        zero: z.value,
+                        power: l,
+                        part: Part::Im,
+                    });
                 }
             }
         }
@@ -148,7 +175,12 @@ impl Equations {
             };
             r.part.take(val)
         });
-        Equations { rows, tail, d, u_final: dm.final_level(dy) }
+        Equations {
+            rows,
+            tail,
+            d,
+            u_final: dm.final_level(dy),
+        }
     }
 
     /// Number of real equations M.
@@ -160,7 +192,15 @@ impl Equations {
     fn f(p: Complex64, m: usize, tau: f64) -> [Complex64; 3] {
         let e = (p * tau).exp();
         let mf = m as f64;
-        let pw = |k: i32| if k < 0 { 0.0 } else if k == 0 { 1.0 } else { tau.powi(k) };
+        let pw = |k: i32| {
+            if k < 0 {
+                0.0
+            } else if k == 0 {
+                1.0
+            } else {
+                tau.powi(k)
+            }
+        };
         let mi = m as i32;
         let f0 = e * pw(mi);
         let f1 = e * (p * pw(mi) + mf * pw(mi - 1));
@@ -230,9 +270,22 @@ pub(crate) fn tail_basis(t: &TailParam, tau: f64) -> (f64, f64) {
     let l = t.power;
     let lf = factorial(l);
     let e = (t.zero * tau).exp();
-    let pw = |k: i32| if k < 0 { 0.0 } else if k == 0 { 1.0 } else { tau.powi(k) };
+    let pw = |k: i32| {
+        if k < 0 {
+            0.0
+        } else if k == 0 {
+            1.0
+        } else {
+            tau.powi(k)
+        }
+    };
     let phi = e * (pw(l as i32) / lf);
-    let dphi = e * (t.zero * pw(l as i32) / lf) + e * (if l > 0 { pw(l as i32 - 1) / factorial(l - 1) } else { 0.0 });
+    let dphi = e * (t.zero * pw(l as i32) / lf)
+        + e * (if l > 0 {
+            pw(l as i32 - 1) / factorial(l - 1)
+        } else {
+            0.0
+        });
     if t.zero.im > 0.0 {
         match t.part {
             Part::Re => (2.0 * phi.re, 2.0 * dphi.re),
@@ -261,7 +314,14 @@ mod tests {
 
     #[test]
     fn beta_matches_table_3_2() {
-        let table = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 2.0, 0.0, 0.0, 0.0], [1.0, 3.0, 6.0, 6.0, 0.0, 0.0], [1.0, 4.0, 12.0, 24.0, 24.0, 0.0], [1.0, 5.0, 20.0, 60.0, 120.0, 120.0]];
+        let table = [
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+            [1.0, 2.0, 2.0, 0.0, 0.0, 0.0],
+            [1.0, 3.0, 6.0, 6.0, 0.0, 0.0],
+            [1.0, 4.0, 12.0, 24.0, 24.0, 0.0],
+            [1.0, 5.0, 20.0, 60.0, 120.0, 120.0],
+        ];
         for (q, row) in table.iter().enumerate() {
             for (k, &v) in row.iter().enumerate() {
                 assert_eq!(beta(q + 1, k + 1), v, "beta_{}({})", q + 1, k + 1);
@@ -270,7 +330,14 @@ mod tests {
     }
 
     /// Eq. 3.16 (t_0-referenced, with the β recursion of 3.17) for a pole p and q_i.
-    fn eq_3_16(p: Complex64, q: usize, t: &[f64], a: &[f64], c: &[Complex64], z: &[Complex64]) -> Complex64 {
+    fn eq_3_16(
+        p: Complex64,
+        q: usize,
+        t: &[f64],
+        a: &[f64],
+        c: &[Complex64],
+        z: &[Complex64],
+    ) -> Complex64 {
         let tn = *t.last().unwrap();
         let mut s = Complex64::new(0.0, 0.0);
         for (&tj, &aj) in t.iter().zip(a) {
@@ -299,8 +366,24 @@ mod tests {
             zeros: vec![Rep { value: z, mult: 1 }],
             dc_gain: 1.0,
             rigid: 0,
-            plant: slew_model::Model::from_roots(vec![slew_model::Root::new(p, 1), slew_model::Root::new(p.conj(), 1)], vec![], 1.0).unwrap(),
-            poles_only: slew_model::Model::from_roots(vec![slew_model::Root::new(p, 1), slew_model::Root::new(p.conj(), 1)], vec![], 1.0).unwrap(),
+            plant: slew_model::Model::from_roots(
+                vec![
+                    slew_model::Root::new(p, 1),
+                    slew_model::Root::new(p.conj(), 1),
+                ],
+                vec![],
+                1.0,
+            )
+            .unwrap(),
+            poles_only: slew_model::Model::from_roots(
+                vec![
+                    slew_model::Root::new(p, 1),
+                    slew_model::Root::new(p.conj(), 1),
+                ],
+                vec![],
+                1.0,
+            )
+            .unwrap(),
             notes: vec![],
         };
         let eq = Equations::new(&dm, 0.0);
@@ -315,10 +398,17 @@ mod tests {
             for i in 0..=m {
                 let binom = factorial(m) / (factorial(i) * factorial(m - i));
                 let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-                want += binom * tn.powi((m - i) as i32) * (p * tn).exp() * sign * eq_3_16(p, i + 1, &t, &a, &[cz, cz.conj()], &[z, z.conj()]);
+                want += binom
+                    * tn.powi((m - i) as i32)
+                    * (p * tn).exp()
+                    * sign
+                    * eq_3_16(p, i + 1, &t, &a, &[cz, cz.conj()], &[z, z.conj()]);
             }
             let got = Complex64::new(ours[2 * m], ours[2 * m + 1]);
-            assert!((got - want).norm() < 1e-11 * want.norm().max(1.0), "m={m}: {got} vs {want}");
+            assert!(
+                (got - want).norm() < 1e-11 * want.norm().max(1.0),
+                "m={m}: {got} vs {want}"
+            );
         }
     }
 }

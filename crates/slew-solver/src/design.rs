@@ -43,7 +43,14 @@ pub(crate) struct DesignModel {
 }
 
 fn reps(roots: &[Root]) -> Vec<Rep> {
-    roots.iter().filter(|r| r.value.im >= 0.0).map(|r| Rep { value: r.value, mult: r.multiplicity }).collect()
+    roots
+        .iter()
+        .filter(|r| r.value.im >= 0.0)
+        .map(|r| Rep {
+            value: r.value,
+            mult: r.multiplicity,
+        })
+        .collect()
 }
 
 fn full(reps: &[Rep]) -> Vec<Root> {
@@ -72,14 +79,22 @@ impl DesignModel {
         let mut notes = Vec::new();
         let (rbp, rbz) = (user.rigid_body_poles(), user.rigid_body_zeros());
         if rbz > rbp {
-            return Err(SolveError::RigidBodyZeros { zeros: rbz, poles: rbp });
+            return Err(SolveError::RigidBodyZeros {
+                zeros: rbz,
+                poles: rbp,
+            });
         }
         let mut poles = reps(&user.poles);
         let mut zeros = reps(&user.zeros);
         if rbz > 0 {
-            notes.push(format!("{rbz} zero(s) at s = 0 cancelled against rigid-body poles"));
+            notes.push(format!(
+                "{rbz} zero(s) at s = 0 cancelled against rigid-body poles"
+            ));
             zeros.retain(|z| z.value != Complex64::new(0.0, 0.0));
-            if let Some(p) = poles.iter_mut().find(|p| p.value == Complex64::new(0.0, 0.0)) {
+            if let Some(p) = poles
+                .iter_mut()
+                .find(|p| p.value == Complex64::new(0.0, 0.0))
+            {
                 p.mult -= rbz;
             }
             poles.retain(|p| p.mult > 0);
@@ -89,7 +104,10 @@ impl DesignModel {
         }
         // Exact pole-zero cancellations leave nothing to cancel or to put in a tail.
         for z in zeros.iter_mut() {
-            if let Some(p) = poles.iter_mut().find(|p| (p.value - z.value).norm() <= 1e-9 * p.value.norm().max(1e-300)) {
+            if let Some(p) = poles
+                .iter_mut()
+                .find(|p| (p.value - z.value).norm() <= 1e-9 * p.value.norm().max(1e-300))
+            {
                 let k = p.mult.min(z.mult);
                 p.mult -= k;
                 z.mult -= k;
@@ -102,12 +120,22 @@ impl DesignModel {
         match problem.design.zeros {
             Zeros::Ignore => {
                 if !zeros.is_empty() {
-                    notes.push(format!("{} zero(s) ignored by design.zeros = \"ignore\" (same DC gain, no tail)", zeros.iter().map(|z| z.mult * if z.is_complex() { 2 } else { 1 }).sum::<usize>()));
+                    notes.push(format!(
+                        "{} zero(s) ignored by design.zeros = \"ignore\" (same DC gain, no tail)",
+                        zeros
+                            .iter()
+                            .map(|z| z.mult * if z.is_complex() { 2 } else { 1 })
+                            .sum::<usize>()
+                    ));
                 }
                 zeros.clear();
             }
             Zeros::Use => {
-                let dropped: Vec<String> = zeros.iter().filter(|z| z.value.re >= 0.0).map(|z| fmt_root(z.value)).collect();
+                let dropped: Vec<String> = zeros
+                    .iter()
+                    .filter(|z| z.value.re >= 0.0)
+                    .map(|z| fmt_root(z.value))
+                    .collect();
                 if !dropped.is_empty() {
                     notes.push(format!(
                         "non-minimum-phase or undamped zero(s) {} dropped keeping the DC gain (thesis 3.5, eqs. 3.47-3.48)",
@@ -122,14 +150,30 @@ impl DesignModel {
             let found = poles
                 .iter_mut()
                 .filter(|p| p.value != Complex64::new(0.0, 0.0) || target.norm() == 0.0)
-                .min_by(|a, b| (a.value - target).norm().partial_cmp(&(b.value - target).norm()).unwrap_or(std::cmp::Ordering::Equal));
+                .min_by(|a, b| {
+                    (a.value - target)
+                        .norm()
+                        .partial_cmp(&(b.value - target).norm())
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                });
             match found {
-                Some(p) if (p.value - target).norm() <= ROBUST_MATCH_TOL * target.norm().max(1e-12) => {
+                Some(p)
+                    if (p.value - target).norm() <= ROBUST_MATCH_TOL * target.norm().max(1e-12) =>
+                {
                     p.mult += r.extra;
-                    notes.push(format!("robust: {} extra cop(ies) of pole {}", r.extra, fmt_root(p.value)));
+                    notes.push(format!(
+                        "robust: {} extra cop(ies) of pole {}",
+                        r.extra,
+                        fmt_root(p.value)
+                    ));
                 }
                 _ => {
-                    let list: Vec<String> = user.poles.iter().filter(|p| p.value.im >= 0.0).map(|p| fmt_root(p.value)).collect();
+                    let list: Vec<String> = user
+                        .poles
+                        .iter()
+                        .filter(|p| p.value.im >= 0.0)
+                        .map(|p| fmt_root(p.value))
+                        .collect();
                     return Err(SolveError::Design(format!(
                         "robust pole [{}, {}] matches no model pole within relative 1e-6; model poles: {}",
                         r.pole[0],
@@ -139,14 +183,28 @@ impl DesignModel {
                 }
             }
         }
-        let rigid = poles.iter().find(|p| p.value == Complex64::new(0.0, 0.0)).map_or(0, |p| p.mult);
+        let rigid = poles
+            .iter()
+            .find(|p| p.value == Complex64::new(0.0, 0.0))
+            .map_or(0, |p| p.mult);
         let poles_only = Model::from_roots(full(&poles), Vec::new(), 1.0)?;
-        Ok(DesignModel { poles, zeros, dc_gain, rigid, plant: user, poles_only, notes })
+        Ok(DesignModel {
+            poles,
+            zeros,
+            dc_gain,
+            rigid,
+            plant: user,
+            poles_only,
+            notes,
+        })
     }
 
     /// Number of real tail parameters r (zeros counted with multiplicity).
     pub fn tail_params(&self) -> usize {
-        self.zeros.iter().map(|z| z.mult * if z.is_complex() { 2 } else { 1 }).sum()
+        self.zeros
+            .iter()
+            .map(|z| z.mult * if z.is_complex() { 2 } else { 1 })
+            .sum()
     }
 
     /// The command level after the pulse train: dy / K without rigid-body poles,

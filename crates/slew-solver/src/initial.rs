@@ -26,12 +26,16 @@ pub(crate) struct Guess {
     pub tau: Vec<f64>,
     /// Tail coefficients.
     pub c: Vec<f64>,
+    /// Tail inequalities the LP found active (index into
+    /// [`crate::newton::tail_inequalities`], τ of the sample, dual value).
+    pub active_tail: Vec<(usize, f64, f64)>,
 }
 
 struct LpResult {
     k: f64,
     u: Vec<f64>,
     c: Vec<f64>,
+    active_tail: Vec<(usize, f64, f64)>,
 }
 
 /// The LP of one horizon.
@@ -54,10 +58,19 @@ impl Lp<'_> {
         let kcol = n + r;
         let h = horizon / n as f64;
         let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
-        let final_per_k = if self.dm.rigid == 0 { self.sign / self.dm.dc_gain } else { 0.0 };
+        let final_per_k = if self.dm.rigid == 0 {
+            self.sign / self.dm.dc_gain
+        } else {
+            0.0
+        };
         let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
         let mut b = Vec::new();
-        let mut push = |row: usize, col: usize, v: f64, ri: &mut Vec<usize>, ci: &mut Vec<usize>, vv: &mut Vec<f64>| {
+        let push = |row: usize,
+                    col: usize,
+                    v: f64,
+                    ri: &mut Vec<usize>,
+                    ci: &mut Vec<usize>,
+                    vv: &mut Vec<f64>| {
             if v != 0.0 {
                 ri.push(row);
                 ci.push(col);
@@ -74,10 +87,18 @@ impl Lp<'_> {
                 push(i, n + k, self.eq.d[(i, k)], &mut ri, &mut ci, &mut vv);
             }
             let rhs_per_k = self.sign * self.eq.rows[i].rhs / self.dy;
-            push(i, kcol, f_end * final_per_k - rhs_per_k, &mut ri, &mut ci, &mut vv);
+            push(
+                i,
+                kcol,
+                f_end * final_per_k - rhs_per_k,
+                &mut ri,
+                &mut ci,
+                &mut vv,
+            );
             b.push(0.0);
         }
         let mut row = m;
+        let mut tail_rows: Vec<(usize, usize, f64)> = Vec::new(); // (row, inequality, τ)
         for j in 0..n {
             push(row, j, 1.0, &mut ri, &mut ci, &mut vv);
             b.push(self.limits.u_max);
@@ -87,21 +108,28 @@ impl Lp<'_> {
         }
         for &tau in &self.tail_samples {
             let phis: Vec<f64> = self.eq.tail.iter().map(|p| tail_basis(p, tau).0).collect();
-            for (sgn, bound) in [(1.0, self.limits.u_max), (-1.0, -self.limits.u_min)] {
+            for (ineq, (sgn, bound)) in [(1.0, self.limits.u_max), (-1.0, -self.limits.u_min)]
+                .into_iter()
+                .enumerate()
+            {
                 for (k, &f) in phis.iter().enumerate() {
                     push(row, n + k, sgn * f, &mut ri, &mut ci, &mut vv);
                 }
                 push(row, kcol, sgn * final_per_k, &mut ri, &mut ci, &mut vv);
                 b.push(bound);
+                tail_rows.push((row, ineq, tau));
                 row += 1;
             }
             if let Some(s) = self.settle.filter(|s| tau >= s.time) {
                 let bound = s.fraction * self.limits.u_max.min(-self.limits.u_min);
-                for sgn in [1.0, -1.0] {
+                for (ineq, sgn) in [(2, 1.0), (3, -1.0)] {
                     for (k, &f) in phis.iter().enumerate() {
                         push(row, n + k, sgn * f, &mut ri, &mut ci, &mut vv);
                     }
+                    // The band is centred on the final level: u − u_final within ±bound.
+                    push(row, kcol, 0.0, &mut ri, &mut ci, &mut vv);
                     b.push(bound);
+                    tail_rows.push((row, ineq, tau));
                     row += 1;
                 }
             }
@@ -113,8 +141,15 @@ impl Lp<'_> {
         let p = CscMatrix::zeros((nv, nv));
         let mut q = vec![0.0; nv];
         q[kcol] = -1.0;
-        let cones = [SupportedConeT::ZeroConeT(m), SupportedConeT::NonnegativeConeT(row - m)];
-        let settings = DefaultSettings { verbose: false, max_iter: 200, ..Default::default() };
+        let cones = [
+            SupportedConeT::ZeroConeT(m),
+            SupportedConeT::NonnegativeConeT(row - m),
+        ];
+        let settings = DefaultSettings {
+            verbose: false,
+            max_iter: 200,
+            ..Default::default()
+        };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
         solver.solve();
         match solver.solution.status {
@@ -122,7 +157,22 @@ impl Lp<'_> {
             _ => return None,
         }
         let x = &solver.solution.x;
-        Some(LpResult { k: x[kcol], u: x[..n].to_vec(), c: x[n..n + r].to_vec() })
+        let z = &solver.solution.z;
+        let zmax = tail_rows
+            .iter()
+            .map(|&(row, _, _)| z[row])
+            .fold(0.0f64, f64::max);
+        let active_tail = tail_rows
+            .iter()
+            .filter(|&&(row, _, _)| z[row] > 1e-6_f64.max(1e-3 * zmax))
+            .map(|&(row, ineq, tau)| (ineq, tau, z[row]))
+            .collect();
+        Some(LpResult {
+            k: x[kcol],
+            u: x[..n].to_vec(),
+            c: x[n..n + r].to_vec(),
+            active_tail,
+        })
     }
 }
 
@@ -137,9 +187,22 @@ pub(crate) fn guess(
 ) -> Result<Guess, SolveError> {
     let (slow, fast) = dm.time_scales();
     let tail_samples = tail_samples(dm, settle);
-    let lp = Lp { eq, dm, limits, sign: dy.signum(), dy, cells, tail_samples, settle };
+    let lp = Lp {
+        eq,
+        dm,
+        limits,
+        sign: dy.signum(),
+        dy,
+        cells,
+        tail_samples,
+        settle,
+    };
     let target = dy.abs();
-    let k_of = |t: f64| lp.solve(t).map(|r| r.k);
+    let solves = std::cell::Cell::new(0usize);
+    let k_of = |t: f64| {
+        solves.set(solves.get() + 1);
+        lp.solve(t).map(|r| r.k)
+    };
     // Bracket T*: k*(lo) < |dy| <= k*(hi).
     let mut hi = (slow * 0.5).max(fast);
     let mut k_hi = k_of(hi).unwrap_or(0.0);
@@ -153,7 +216,9 @@ pub(crate) fn guess(
         k_hi = k_of(hi).unwrap_or(0.0);
         tries += 1;
         if tries > 40 {
-            return Err(SolveError::NoSolution(format!("no horizon up to {hi:.3e} s moves the output by {dy} within the limits")));
+            return Err(SolveError::NoSolution(format!(
+                "no horizon up to {hi:.3e} s moves the output by {dy} within the limits"
+            )));
         }
     }
     if lo == 0.0 {
@@ -171,12 +236,14 @@ pub(crate) fn guess(
             hi = t2;
             k_hi = k2;
             if t < 1e-12 {
-                return Err(SolveError::NoSolution("the move needs no time at all; check dy and the gain".into()));
+                return Err(SolveError::NoSolution(
+                    "the move needs no time at all; check dy and the gain".into(),
+                ));
             }
         }
     }
     // Illinois regula falsi on k*(T) − |dy|.
-    let tol = hi / (4.0 * cells as f64);
+    let tol = hi / (2.0 * cells as f64);
     let mut side = 0;
     for _ in 0..60 {
         if hi - lo <= tol {
@@ -204,11 +271,21 @@ pub(crate) fn guess(
             side = -1;
         }
     }
-    let sol = lp.solve(hi).ok_or_else(|| SolveError::NoSolution("the discretised problem became infeasible at the bracket".into()))?;
+    tracing::debug!(
+        cells,
+        lp_solves = solves.get(),
+        samples = lp.tail_samples.len(),
+        "LP bracket"
+    );
+    let sol = lp.solve(hi).ok_or_else(|| {
+        SolveError::NoSolution("the discretised problem became infeasible at the bracket".into())
+    })?;
     Ok(extract(&sol, hi, limits, cells))
 }
 
-/// τ samples for the tail constraint of the LP (the exact solve checks the true extremum).
+/// τ samples for the tail constraint of the LP (the exact solve then enforces
+/// the true extremum): dense near t_n, where the tail is largest, then growing
+/// geometrically by 5 % per sample out to six of the slowest zero time constants.
 fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
     if dm.zeros.is_empty() {
         return Vec::new();
@@ -218,16 +295,32 @@ fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
     for z in &dm.zeros {
         slowest = slowest.max(z.mult as f64 / -z.value.re);
         if z.value.im > 0.0 {
-            step = step.min(2.0 * std::f64::consts::PI / z.value.im / 16.0);
+            step = step.min(2.0 * std::f64::consts::PI / z.value.im / 12.0);
         }
         step = step.min(0.25 / -z.value.re);
     }
     let mut horizon = 6.0 * slowest;
+    let mut out = vec![0.0];
+    let mut t = 0.0;
+    let mut h = step;
     if let Some(s) = settle {
         horizon = horizon.max(s.time + 4.0 * slowest);
+        // The settle bound starts at s.time: sample densely there too.
+        let mut ts = s.time;
+        let mut hs = step;
+        while ts < horizon {
+            out.push(ts);
+            ts += hs;
+            hs *= 1.05;
+        }
     }
-    let n = ((horizon / step).ceil() as usize).clamp(8, 600);
-    (0..=n).map(|i| horizon * i as f64 / n as f64).collect()
+    while t < horizon && out.len() < 2000 {
+        t += h;
+        h *= 1.05;
+        out.push(t);
+    }
+    out.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    out
 }
 
 /// Bang-bang projection of the LP's cell levels: runs at a limit are pulses;
@@ -245,7 +338,13 @@ fn extract(sol: &LpResult, horizon: f64, limits: Limits, cells: usize) -> Guess 
             None
         }
     };
-    let other = |l: f64| if l == limits.u_max { limits.u_min } else { limits.u_max };
+    let other = |l: f64| {
+        if l == limits.u_max {
+            limits.u_min
+        } else {
+            limits.u_max
+        }
+    };
     // Segments of (level, duration) of a bang-bang command with equal area.
     let mut segs: Vec<(f64, f64)> = Vec::new();
     let mut i = 0;
@@ -269,7 +368,11 @@ fn extract(sol: &LpResult, horizon: f64, limits: Limits, cells: usize) -> Guess 
             (Some(p), _) => (p, other(p)),
             (None, Some(n)) => (other(n), n),
             (None, None) => {
-                let l = if area >= 0.0 { limits.u_max } else { limits.u_min };
+                let l = if area >= 0.0 {
+                    limits.u_max
+                } else {
+                    limits.u_min
+                };
                 (l, other(l))
             }
         };
@@ -305,5 +408,10 @@ fn extract(sol: &LpResult, horizon: f64, limits: Limits, cells: usize) -> Guess 
         t += s.1;
     }
     tau.push(0.0);
-    Guess { levels, tau, c: sol.c.clone() }
+    Guess {
+        levels,
+        tau,
+        c: sol.c.clone(),
+        active_tail: sol.active_tail.clone(),
+    }
 }

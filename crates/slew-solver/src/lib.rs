@@ -78,22 +78,44 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let mut failures = Vec::new();
     for &cells in &CELL_LADDER {
         let guess = initial::guess(&eq, &dm, limits, dy, cells, settle)?;
-        let Some(cand) = newton::refine(&eq, limits, settle, &guess) else {
+        tracing::debug!(
+            cells,
+            elapsed_us = start.elapsed().as_secs_f64() * 1e6,
+            switches = guess.levels.len() + 1,
+            t_n = guess.tau[0],
+            "LP start"
+        );
+        let cand = newton::refine(&eq, limits, settle, &guess);
+        tracing::debug!(
+            cells,
+            elapsed_us = start.elapsed().as_secs_f64() * 1e6,
+            converged = cand.is_some(),
+            "Newton"
+        );
+        let Some(cand) = cand else {
             tracing::debug!(cells, "Newton did not converge from the LP start");
-            failures.push(format!("Newton did not converge from the {cells}-cell start"));
+            failures.push(format!(
+                "Newton did not converge from the {cells}-cell start"
+            ));
             continue;
         };
         let sol = assemble(&dm, &eq, &cand, problem, start);
         let t = sol.switch_times.clone();
         let report = pmp::verify(&dm.poles_only, &cand.levels, &t, limits);
         tracing::debug!(cells, switches = t.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
-        let ok = report.status == PmpStatus::Optimal && sol.verification.max_residual <= 1e-6 * dy.abs();
-        let better = best.as_ref().is_none_or(|(b, _)| sol.arrival_time < b.arrival_time);
+        let ok =
+            report.status == PmpStatus::Optimal && sol.verification.max_residual <= 1e-6 * dy.abs();
+        let better = best
+            .as_ref()
+            .is_none_or(|(b, _)| sol.arrival_time < b.arrival_time);
         if ok {
             best = Some((sol, report));
             break;
         }
-        failures.push(format!("{cells}-cell start: t_n = {:.6}: {}", sol.arrival_time, report.reason));
+        failures.push(format!(
+            "{cells}-cell start: t_n = {:.6}: {}",
+            sol.arrival_time, report.reason
+        ));
         if better {
             best = Some((sol, report));
         }
@@ -119,7 +141,13 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
 }
 
 /// Builds the [`Solution`] of a candidate and runs the simulation check.
-fn assemble(dm: &DesignModel, eq: &Equations, cand: &newton::Candidate, problem: &Problem, start: Instant) -> Solution {
+fn assemble(
+    dm: &DesignModel,
+    eq: &Equations,
+    cand: &newton::Candidate,
+    problem: &Problem,
+    start: Instant,
+) -> Solution {
     let tn = cand.tau[0];
     let mut switch_times: Vec<f64> = cand.tau.iter().map(|tau| tn - tau).collect();
     switch_times[0] = 0.0;
@@ -131,15 +159,34 @@ fn assemble(dm: &DesignModel, eq: &Equations, cand: &newton::Candidate, problem:
         if p.zero.im > 0.0 {
             debug_assert_eq!(eq.tail[i + 1].part, Part::Im);
             let c = Complex64::new(cand.c[i], cand.c[i + 1]);
-            tail.push(TailTerm { zero: [p.zero.re, p.zero.im], coefficient: [c.re, c.im], power: p.power as u32 });
-            tail.push(TailTerm { zero: [p.zero.re, -p.zero.im], coefficient: [c.re, -c.im], power: p.power as u32 });
+            tail.push(TailTerm {
+                zero: [p.zero.re, p.zero.im],
+                coefficient: [c.re, c.im],
+                power: p.power as u32,
+            });
+            tail.push(TailTerm {
+                zero: [p.zero.re, -p.zero.im],
+                coefficient: [c.re, -c.im],
+                power: p.power as u32,
+            });
             i += 2;
         } else {
-            tail.push(TailTerm { zero: [p.zero.re, 0.0], coefficient: [cand.c[i], 0.0], power: p.power as u32 });
+            tail.push(TailTerm {
+                zero: [p.zero.re, 0.0],
+                coefficient: [cand.c[i], 0.0],
+                power: p.power as u32,
+            });
             i += 1;
         }
     }
-    let sim = check::simulate(&dm.plant, &switch_times, &amps, &tail, eq.u_final, problem.motion.dy);
+    let sim = check::simulate(
+        &dm.plant,
+        &switch_times,
+        &amps,
+        &tail,
+        eq.u_final,
+        problem.motion.dy,
+    );
     let mut notes = dm.notes.clone();
     if cand.residual > 1e-9 {
         notes.push(format!("constraint residual {:.1e}", cand.residual));
@@ -150,7 +197,11 @@ fn assemble(dm: &DesignModel, eq: &Equations, cand: &newton::Candidate, problem:
         amplitudes: amps,
         tail,
         final_value: eq.u_final,
-        verification: Verification { pmp: PmpStatus::NotApplicable, max_residual: sim.max_residual, peak_command: sim.peak_command },
+        verification: Verification {
+            pmp: PmpStatus::NotApplicable,
+            max_residual: sim.max_residual,
+            peak_command: sim.peak_command,
+        },
         notes,
         solve_time_us: start.elapsed().as_secs_f64() * 1e6,
     }

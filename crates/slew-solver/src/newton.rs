@@ -35,10 +35,16 @@ struct Active {
     sign: f64,
     bound: f64,
     from: f64,
+    /// Where the extremum is (tracked from iteration to iteration).
+    tau: f64,
 }
 
 /// The inequalities the tail must satisfy.
-pub(crate) fn tail_inequalities(eq: &Equations, limits: Limits, settle: Option<crate::TailSettle>) -> Vec<(f64, f64, f64)> {
+pub(crate) fn tail_inequalities(
+    eq: &Equations,
+    limits: Limits,
+    settle: Option<crate::TailSettle>,
+) -> Vec<(f64, f64, f64)> {
     let mut v = vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)];
     if let Some(s) = settle {
         let band = s.fraction * limits.u_max.min(-limits.u_min);
@@ -50,7 +56,6 @@ pub(crate) fn tail_inequalities(eq: &Equations, limits: Limits, settle: Option<c
 
 struct State<'a> {
     eq: &'a Equations,
-    limits: Limits,
     levels: Vec<f64>,
     tau: Vec<f64>,
     c: Vec<f64>,
@@ -69,22 +74,53 @@ impl State<'_> {
     }
 
     fn tail(&self) -> Tail<'_> {
-        Tail { params: &self.eq.tail, coeffs: &self.c, u_final: self.eq.u_final }
+        Tail {
+            params: &self.eq.tail,
+            coeffs: &self.c,
+            u_final: self.eq.u_final,
+        }
     }
 
-    /// g_a = s (u(τ*) − bound) and ∂g_a/∂c at the current extremum.
-    fn tail_rows(&self) -> Vec<(f64, Vec<f64>)> {
-        if self.active.is_empty() {
-            return Vec::new();
+    /// Moves each active extremum to where it is for the current c.
+    fn retrack(&mut self) {
+        let width = self.tail().track_width();
+        let tracked: Vec<f64> = self
+            .active
+            .iter()
+            .map(|a| self.tail().track(a.tau, a.sign, a.from, width).tau)
+            .collect();
+        for (a, t) in self.active.iter_mut().zip(tracked) {
+            a.tau = t;
         }
+    }
+
+    /// g_a = s (u(τ_a) − bound), ∂g_a/∂c and the curvature term of the envelope
+    /// theorem, −s φ'φ'ᵀ/u''(τ_a), for an interior extremum.
+    fn tail_rows(&self) -> Vec<(f64, Vec<f64>, Option<(Vec<f64>, f64)>)> {
+        let tail = self.tail();
         self.active
             .iter()
             .map(|act| {
-                let (hi, lo) = self.tail().extrema_from(act.from);
-                let e = if act.sign > 0.0 { hi } else { lo };
-                let tau = if e.tau.is_finite() { e.tau } else { act.from };
-                let grad: Vec<f64> = self.eq.tail.iter().map(|p| act.sign * tail_basis(p, tau).0).collect();
-                (act.sign * (e.value - act.bound), grad)
+                let (u, _) = tail.eval(act.tau);
+                let grad: Vec<f64> = self
+                    .eq
+                    .tail
+                    .iter()
+                    .map(|p| act.sign * tail_basis(p, act.tau).0)
+                    .collect();
+                let curv = if act.tau > act.from + 1e-12 {
+                    let dphi: Vec<f64> = self
+                        .eq
+                        .tail
+                        .iter()
+                        .map(|p| tail_basis(p, act.tau).1)
+                        .collect();
+                    let upp = tail.second_derivative(act.tau);
+                    (upp.abs() > 1e-300).then(|| (dphi, -act.sign / upp))
+                } else {
+                    None
+                };
+                (act.sign * (u - act.bound), grad, curv)
             })
             .collect()
     }
@@ -110,9 +146,18 @@ impl State<'_> {
             f[j] = st[j] + if j == 0 { 1.0 } else { 0.0 };
             k[(j, j)] = w[j];
         }
+        for (ai, (_, _, curv)) in rows.iter().enumerate() {
+            if let Some((dphi, fac)) = curv {
+                for p in 0..r {
+                    for q in 0..r {
+                        k[(n + p, n + q)] += nu[ai] * fac * dphi[p] * dphi[q];
+                    }
+                }
+            }
+        }
         // Stationarity in c.
         let mut sc = self.eq.d.transpose() * &lam;
-        for (ai, (_, g)) in rows.iter().enumerate() {
+        for (ai, (_, g, _)) in rows.iter().enumerate() {
             for kk in 0..r {
                 sc[kk] += nu[ai] * g[kk];
             }
@@ -125,17 +170,18 @@ impl State<'_> {
         for i in 0..m {
             f[n + r + i] = res[i];
         }
-        for (ai, (g, _)) in rows.iter().enumerate() {
+        for (ai, (g, _, _)) in rows.iter().enumerate() {
             f[n + r + m + ai] = *g;
         }
         // Jacobian blocks.
         k.view_mut((0, n + r), (n, m)).copy_from(&jt.transpose());
         k.view_mut((n + r, 0), (m, n)).copy_from(&jt);
         if r > 0 {
-            k.view_mut((n, n + r), (r, m)).copy_from(&self.eq.d.transpose());
+            k.view_mut((n, n + r), (r, m))
+                .copy_from(&self.eq.d.transpose());
             k.view_mut((n + r, n), (m, r)).copy_from(&self.eq.d);
         }
-        for (ai, (_, g)) in rows.iter().enumerate() {
+        for (ai, (_, g, _)) in rows.iter().enumerate() {
             for kk in 0..r {
                 k[(n + kk, n + r + m + ai)] = g[kk];
                 k[(n + r + m + ai, n + kk)] = g[kk];
@@ -158,7 +204,7 @@ impl State<'_> {
         if r > 0 {
             g.view_mut((n, 0), (r, m)).copy_from(&self.eq.d.transpose());
         }
-        for (ai, (_, gr)) in rows.iter().enumerate() {
+        for (ai, (_, gr, _)) in rows.iter().enumerate() {
             for kk in 0..r {
                 g[(n + kk, m + ai)] = gr[kk];
             }
@@ -166,13 +212,27 @@ impl State<'_> {
         let mut rhs = DVector::zeros(n + r);
         rhs[0] = -1.0;
         let svd = g.svd(true, true);
-        let x = svd.solve(&rhs, 1e-12).unwrap_or_else(|_| DVector::zeros(m + na));
+        let x = svd
+            .solve(&rhs, 1e-12)
+            .unwrap_or_else(|_| DVector::zeros(m + na));
         self.lambda = x.rows(0, m).iter().copied().collect();
         self.nu = x.rows(m, na).iter().copied().collect();
     }
 
-    fn norm(f: &DVector<f64>) -> f64 {
-        f.iter().fold(0.0, |acc, x| acc.max(x.abs()))
+    fn candidate(&self) -> Candidate {
+        let amp_scale = self
+            .a()
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.abs()))
+            .max(1e-300);
+        let res = self.eq.residual(&self.tau, &self.a(), &self.c);
+        let feas = res.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        Candidate {
+            levels: self.levels.clone(),
+            tau: self.tau.clone(),
+            c: self.c.clone(),
+            residual: feas / amp_scale,
+        }
     }
 
     /// Removes the pulse `j` (its duration went to zero).
@@ -201,12 +261,18 @@ impl State<'_> {
     }
 }
 
-/// Newton iterations from a guess; returns `None` if it does not converge.
-pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailSettle>, guess: &Guess) -> Option<Candidate> {
+/// Newton iterations from a guess, with an active-set search over the tail
+/// inequalities; returns `None` if no active set converges to a feasible point.
+pub(crate) fn refine(
+    eq: &Equations,
+    limits: Limits,
+    settle: Option<crate::TailSettle>,
+    guess: &Guess,
+) -> Option<Candidate> {
     let ineqs = tail_inequalities(eq, limits, settle);
-    let mut s = State {
+    let span = limits.u_max - limits.u_min;
+    let mut start = State {
         eq,
-        limits,
         levels: guess.levels.clone(),
         tau: guess.tau.clone(),
         c: guess.c.clone(),
@@ -214,66 +280,156 @@ pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailS
         active: Vec::new(),
         nu: Vec::new(),
     };
-    let span = limits.u_max - limits.u_min;
     if !eq.tail.is_empty() {
-        for &(sign, bound, from) in &ineqs {
-            let (hi, lo) = s.tail().extrema_from(from);
-            let v = if sign > 0.0 { hi.value } else { lo.value };
-            if sign * (v - bound) >= -1e-2 * span {
-                s.active.push(Active { sign, bound, from });
+        start.active = from_lp(&start, &ineqs, &guess.active_tail);
+    }
+    tracing::trace!(active = ?start.active, lp = ?guess.active_tail, "initial tail active set");
+    // Each entry: an active set and the point to start from (its parent's solution).
+    type Point = (Vec<f64>, Vec<f64>, Vec<f64>);
+    let mut queue: Vec<(Vec<Active>, Point)> = vec![(
+        start.active.clone(),
+        (start.levels.clone(), start.tau.clone(), start.c.clone()),
+    )];
+    let mut tried: Vec<Vec<Active>> = Vec::new();
+    let mut best: Option<Candidate> = None;
+    while let Some((set, (levels, tau, c))) = queue.pop() {
+        if tried.len() >= 40 {
+            break;
+        }
+        if tried.iter().any(|t| same_set(t, &set, span)) {
+            continue;
+        }
+        tried.push(set.clone());
+        let mut s = State {
+            eq,
+            levels,
+            tau,
+            c,
+            lambda: Vec::new(),
+            active: set,
+            nu: Vec::new(),
+        };
+        s.retrack();
+        s.init_multipliers();
+        let Some(s) = newton_fixed(s) else { continue };
+        if eq.tail.is_empty() {
+            return Some(s.candidate());
+        }
+        let width = s.tail().track_width();
+        let new: Vec<Active> = violations(&s, &ineqs, 1e-10 * span)
+            .into_iter()
+            .filter(|v| {
+                !s.active.iter().any(|a| {
+                    a.sign == v.sign && a.bound == v.bound && (a.tau - v.tau).abs() < width
+                })
+            })
+            .collect();
+        let negative: Vec<usize> = (0..s.nu.len()).filter(|&i| s.nu[i] < -1e-9).collect();
+        tracing::trace!(
+            t_n = s.tau[0],
+            active = s.active.len(),
+            violations = new.len(),
+            negative = negative.len(),
+            "active set converged"
+        );
+        if new.is_empty() && negative.is_empty() {
+            let cand = s.candidate();
+            if best.as_ref().is_none_or(|b| cand.tau[0] < b.tau[0]) {
+                best = Some(cand);
+            }
+            break;
+        }
+        // Drop constraints with negative multipliers.
+        let here: Point = (s.levels.clone(), s.tau.clone(), s.c.clone());
+        for &i in &negative {
+            let mut next = s.active.clone();
+            next.remove(i);
+            queue.push((next, here.clone()));
+        }
+        // Add violated extrema; with too many for the degrees of freedom, try
+        // every subset of the right size that contains a new one.
+        if !new.is_empty() {
+            let mut union = s.active.clone();
+            union.extend(new.iter().copied());
+            let dof = (s.n() + s.c.len()).saturating_sub(eq.len());
+            if union.len() <= dof {
+                queue.push((union, here.clone()));
+            } else {
+                for subset in subsets(union.len(), dof) {
+                    let pick: Vec<Active> = subset.iter().map(|&i| union[i]).collect();
+                    if pick.iter().any(|p| new.contains(p)) {
+                        queue.insert(0, (pick, here.clone()));
+                    }
+                }
             }
         }
     }
-    s.init_multipliers();
+    best
+}
+
+/// Index subsets of {0..n} of size k (n is small).
+fn subsets(n: usize, k: usize) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    if k == 0 || k > n || n > 12 {
+        return out;
+    }
+    let mut idx: Vec<usize> = (0..k).collect();
+    loop {
+        out.push(idx.clone());
+        let mut i = k;
+        while i > 0 && idx[i - 1] == n - k + i - 1 {
+            i -= 1;
+        }
+        if i == 0 {
+            break;
+        }
+        idx[i - 1] += 1;
+        for j in i..k {
+            idx[j] = idx[j - 1] + 1;
+        }
+    }
+    out
+}
+
+fn same_set(a: &[Active], b: &[Active], span: f64) -> bool {
+    a.len() == b.len()
+        && a.iter().all(|x| {
+            b.iter().any(|y| {
+                x.sign == y.sign
+                    && (x.bound - y.bound).abs() <= 1e-12 * span
+                    && (x.tau - y.tau).abs() <= 1e-6 * (1.0 + x.tau)
+            })
+        })
+}
+
+/// Newton on the KKT system for a fixed active set.
+fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
+    let eq = s.eq;
     let amp_scale = s.a().iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
-    let mut converged_rounds = 0;
-    for _iter in 0..200 {
+    for iter in 0..100 {
         let (f, k) = s.system();
-        let fnorm = State::norm(&f);
         let n = s.n();
         let r = s.c.len();
         let m = eq.len();
-        let feas = f.rows(n + r, m + s.active.len()).iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let feas = f
+            .rows(n + r, m + s.active.len())
+            .iter()
+            .fold(0.0f64, |a, x| a.max(x.abs()));
         let stat = f.rows(0, n + r).iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        tracing::trace!(
+            iter,
+            n,
+            active = s.active.len(),
+            feas,
+            stat,
+            t_n = s.tau[0],
+            "newton"
+        );
         if feas <= 1e-13 * amp_scale && stat <= 1e-8 {
-            // Converged for this active set: check the tail limits and multipliers.
-            let mut changed = false;
-            if !eq.tail.is_empty() {
-                for &(sign, bound, from) in &ineqs {
-                    let act = Active { sign, bound, from };
-                    if s.active.contains(&act) {
-                        continue;
-                    }
-                    let (hi, lo) = s.tail().extrema_from(from);
-                    let v = if sign > 0.0 { hi.value } else { lo.value };
-                    if sign * (v - bound) > 1e-10 * span {
-                        s.active.push(act);
-                        s.nu.push(0.0);
-                        changed = true;
-                    }
-                }
-                if !changed {
-                    if let Some(i) = s.nu.iter().position(|&v| v < -1e-9) {
-                        s.active.remove(i);
-                        changed = true;
-                    }
-                }
-            }
-            if !changed {
-                return Some(Candidate { residual: feas / amp_scale, levels: s.levels, tau: s.tau, c: s.c });
-            }
-            converged_rounds += 1;
-            if converged_rounds > 6 {
-                return None;
-            }
-            s.init_multipliers();
-            continue;
+            return Some(s);
         }
         let svd = k.svd(true, true);
-        let step = match svd.solve(&(-&f), 1e-14) {
-            Ok(x) => x,
-            Err(_) => return None,
-        };
+        let step = svd.solve(&(-&f), 1e-14).ok()?;
         // Fraction to the boundary: no pulse may reach negative length.
         let dur = State::durations(&s.tau);
         let mut alpha: f64 = 1.0;
@@ -284,13 +440,12 @@ pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailS
             }
         }
         // Backtracking on the KKT residual norm.
-        let base = fnorm;
+        let base = f.norm();
         let mut accepted = false;
         let mut t = alpha.max(1e-12);
         for _ in 0..30 {
             let mut trial = State {
                 eq,
-                limits,
                 levels: s.levels.clone(),
                 tau: s.tau.clone(),
                 c: s.c.clone(),
@@ -310,8 +465,9 @@ pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailS
             for ai in 0..s.active.len() {
                 trial.nu[ai] += t * step[n + r + m + ai];
             }
+            trial.retrack();
             let (ft, _) = trial.system();
-            if State::norm(&ft) < (1.0 - 1e-4 * t) * base || t < 1e-6 {
+            if ft.norm() < (1.0 - 1e-4 * t) * base {
                 s = trial;
                 accepted = true;
                 break;
@@ -319,6 +475,7 @@ pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailS
             t *= 0.5;
         }
         if !accepted {
+            tracing::trace!(active = ?s.active, nu = ?s.nu, "line search failed");
             return None;
         }
         // Merge pulses that collapsed.
@@ -335,4 +492,72 @@ pub(crate) fn refine(eq: &Equations, limits: Limits, settle: Option<crate::TailS
         }
     }
     None
+}
+
+/// Active entries for every local extremum of the tail that is within `slack`
+/// of (or beyond) one of the inequalities.
+fn violations(s: &State<'_>, ineqs: &[(f64, f64, f64)], slack: f64) -> Vec<Active> {
+    let mut out = Vec::new();
+    let tail = s.tail();
+    for &(sign, bound, from) in ineqs {
+        let margin = (bound - s.eq.u_final).abs() * 0.5;
+        for e in tail.local_extrema(from, margin) {
+            if e.sign == sign && sign * (e.value - bound) >= slack {
+                out.push(Active {
+                    sign,
+                    bound,
+                    from,
+                    tau: e.tau,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// The local extrema nearest the tail samples the LP found active (its duals),
+/// at most as many as the degrees of freedom left by the equality rows.
+fn from_lp(
+    s: &State<'_>,
+    ineqs: &[(f64, f64, f64)],
+    lp_active: &[(usize, f64, f64)],
+) -> Vec<Active> {
+    let tail = s.tail();
+    let dof = (s.n() + s.c.len()).saturating_sub(s.eq.len());
+    let mut cands: Vec<(f64, Active)> = Vec::new();
+    for (idx, &(sign, bound, from)) in ineqs.iter().enumerate() {
+        let margin = (bound - s.eq.u_final).abs() * 0.5;
+        let extrema: Vec<_> = tail
+            .local_extrema(from, margin)
+            .into_iter()
+            .filter(|e| e.sign == sign)
+            .collect();
+        for &(i, tau, dual) in lp_active.iter().filter(|a| a.0 == idx) {
+            if let Some(e) = extrema.iter().min_by(|a, b| {
+                (a.tau - tau)
+                    .abs()
+                    .partial_cmp(&(b.tau - tau).abs())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            }) {
+                let _ = i;
+                match cands
+                    .iter_mut()
+                    .find(|c| c.1.sign == sign && c.1.bound == bound && c.1.tau == e.tau)
+                {
+                    Some(c) => c.0 += dual,
+                    None => cands.push((
+                        dual,
+                        Active {
+                            sign,
+                            bound,
+                            from,
+                            tau: e.tau,
+                        },
+                    )),
+                }
+            }
+        }
+    }
+    cands.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+    cands.into_iter().take(dof).map(|c| c.1).collect()
 }

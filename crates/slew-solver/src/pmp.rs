@@ -49,7 +49,10 @@ pub struct PmpReport {
 
 impl PmpReport {
     fn fail(reason: impl Into<String>) -> Self {
-        PmpReport { status: PmpStatus::NotOptimal, reason: reason.into() }
+        PmpReport {
+            status: PmpStatus::NotOptimal,
+            reason: reason.into(),
+        }
     }
 }
 
@@ -65,19 +68,31 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
     }
     for &l in levels {
         if l != limits.u_max && l != limits.u_min {
-            return PmpReport { status: PmpStatus::NotApplicable, reason: "pulse train is not bang-bang".into() };
+            return PmpReport {
+                status: PmpStatus::NotApplicable,
+                reason: "pulse train is not bang-bang".into(),
+            };
         }
     }
     // Step 3: null space of the switching conditions.
     let interior = &t[1..n];
-    let rows: Vec<DVector<f64>> = interior.iter().map(|&tj| (a * (tn - tj)).exp() * b).collect();
+    let rows: Vec<DVector<f64>> = interior
+        .iter()
+        .map(|&tj| (a * (tn - tj)).exp() * b)
+        .collect();
     let basis = match null_space(&rows, nx) {
         Ok(b) => b,
         Err(e) => return PmpReport::fail(e),
     };
     // Switching-function samples for each basis vector.
-    let fastest = poles_only.poles.iter().map(|p| p.value.norm()).fold(0.0, f64::max).max(1e-12);
-    let k = ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(4000, 200_000);
+    let fastest = poles_only
+        .poles
+        .iter()
+        .map(|p| p.value.norm())
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let k =
+        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(4000, 200_000);
     let dt = tn / k as f64;
     let step = (a * dt).exp();
     let mut v = b.clone();
@@ -91,18 +106,37 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
         let time = tn - tau;
         let near = t.iter().any(|&tj| (tj - time).abs() < 2.5 * dt) && time > 0.0 && time < tn;
         if !near {
-            let want = if level_at(time) == limits.u_max { -1.0 } else { 1.0 };
+            let want = if level_at(time) == limits.u_max {
+                -1.0
+            } else {
+                1.0
+            };
             let q: Vec<f64> = basis.iter().map(|bv| bv.dot(&v)).collect();
             samples.push((time, want, q));
         }
         v = &step * v;
     }
-    let weights = match choose_costate(&samples, basis.len()) {
+    // The LP needs only a few hundred of the samples; all of them are checked below.
+    let stride = (samples.len() / 400).max(1);
+    let coarse: Vec<_> = samples.iter().step_by(stride).cloned().collect();
+    let weights = match choose_costate(&coarse, basis.len()) {
         Some(w) => w,
         None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
     };
-    let p_n: DVector<f64> = basis.iter().zip(&weights).fold(DVector::zeros(nx), |acc, (bv, &w)| acc + bv * w);
-    let qs: Vec<(f64, f64, f64)> = samples.iter().map(|(time, want, q)| (*time, *want, q.iter().zip(&weights).map(|(a, b)| a * b).sum())).collect();
+    let p_n: DVector<f64> = basis
+        .iter()
+        .zip(&weights)
+        .fold(DVector::zeros(nx), |acc, (bv, &w)| acc + bv * w);
+    let qs: Vec<(f64, f64, f64)> = samples
+        .iter()
+        .map(|(time, want, q)| {
+            (
+                *time,
+                *want,
+                q.iter().zip(&weights).map(|(a, b)| a * b).sum(),
+            )
+        })
+        .collect();
     let qmax = qs.iter().fold(0.0f64, |m, s| m.max(s.2.abs())).max(1e-300);
     if let Some(bad) = qs.iter().find(|s| s.1 * s.2 < -1e-7 * qmax) {
         return PmpReport::fail(format!("switching function has the wrong sign at t = {:.6} s (an extra switch is needed there)", bad.0));
@@ -123,13 +157,18 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
     if h0 >= 0.0 || hs.iter().any(|h| (h - h0).abs() > 1e-6 * hscale) {
         return PmpReport::fail(format!("Hamiltonian is not a negative constant along the command (values from {:.3e} to {:.3e})", hs.iter().cloned().fold(f64::INFINITY, f64::min), hs.iter().cloned().fold(f64::NEG_INFINITY, f64::max)));
     }
-    PmpReport { status: PmpStatus::Optimal, reason: String::new() }
+    PmpReport {
+        status: PmpStatus::Optimal,
+        reason: String::new(),
+    }
 }
 
 /// Orthonormal basis of {p : rᵢᵀ p = 0 ∀i}; error if only p = 0.
 fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, String> {
     if rows.is_empty() {
-        return Ok((0..nx).map(|i| DVector::from_fn(nx, |k, _| if k == i { 1.0 } else { 0.0 })).collect());
+        return Ok((0..nx)
+            .map(|i| DVector::from_fn(nx, |k, _| if k == i { 1.0 } else { 0.0 }))
+            .collect());
     }
     let m = rows.len().max(nx);
     let mut q = DMatrix::zeros(m, nx);
@@ -147,7 +186,11 @@ fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, Str
         }
     }
     if basis.is_empty() {
-        let smin = svd.singular_values.iter().cloned().fold(f64::INFINITY, f64::min);
+        let smin = svd
+            .singular_values
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
         return Err(format!("no costate makes the switching function vanish at every switch (smallest singular value {:.1e} of {:.1e})", smin, smax));
     }
     Ok(basis)
@@ -162,7 +205,11 @@ fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>
     // maximise ε s.t. want_k q_k·w >= ε, −1 <= w <= 1 (variables w, ε).
     let nv = d + 1;
     let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let scale = samples.iter().flat_map(|s| s.2.iter()).fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    let scale = samples
+        .iter()
+        .flat_map(|s| s.2.iter())
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-300);
     for (row, (_, want, q)) in samples.iter().enumerate() {
         for (k, &qk) in q.iter().enumerate() {
             ri.push(row);
@@ -189,10 +236,16 @@ fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>
     let mut q = vec![0.0; nv];
     q[d] = -1.0;
     let cones = [SupportedConeT::NonnegativeConeT(row)];
-    let settings = DefaultSettings { verbose: false, ..Default::default() };
+    let settings = DefaultSettings {
+        verbose: false,
+        ..Default::default()
+    };
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
     solver.solve();
-    if !matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
         return None;
     }
     let x = &solver.solution.x;

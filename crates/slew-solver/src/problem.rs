@@ -80,7 +80,9 @@ pub struct Problem {
 impl Problem {
     /// Parses a TOML problem file.
     pub fn from_toml_str(s: &str) -> Result<Problem, SolveError> {
-        toml::from_str(s).map_err(|e| SolveError::Parse(e.message().replace('\n', " ").to_string() + &span_note(s, e.span())))
+        toml::from_str(s).map_err(|e| {
+            SolveError::Parse(e.message().replace('\n', " ").to_string() + &span_note(s, e.span()))
+        })
     }
 
     /// Parses a JSON problem (the same schema).
@@ -96,15 +98,25 @@ impl Problem {
         }
         let dy = self.motion.dy;
         if !dy.is_finite() || dy == 0.0 {
-            return Err(SolveError::Move(format!("dy must be finite and non-zero, got {dy}")));
+            return Err(SolveError::Move(format!(
+                "dy must be finite and non-zero, got {dy}"
+            )));
         }
         for r in &self.design.robust {
             if r.extra == 0 || r.extra > 8 {
-                return Err(SolveError::Design(format!("robust extra must be 1..=8, got {}", r.extra)));
+                return Err(SolveError::Design(format!(
+                    "robust extra must be 1..=8, got {}",
+                    r.extra
+                )));
             }
         }
         if let Some(t) = self.design.tail_settle {
-            if !(t.time.is_finite() && t.time >= 0.0 && t.fraction.is_finite() && t.fraction > 0.0 && t.fraction < 1.0) {
+            if !(t.time.is_finite()
+                && t.time >= 0.0
+                && t.fraction.is_finite()
+                && t.fraction > 0.0
+                && t.fraction < 1.0)
+            {
                 return Err(SolveError::Design(format!(
                     "tail_settle needs time >= 0 s and 0 < fraction < 1, got time = {}, fraction = {}",
                     t.time, t.fraction

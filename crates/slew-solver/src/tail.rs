@@ -1,18 +1,24 @@
 //! The tail of eq. 3.37 and its true extrema on [t_n, ∞) (eq. 3.38).
 //!
 //! The tail u(τ) = u_final + Σ_k c_k φ_k(τ) is a sum of (polynomial-)damped
-//! exponentials. Its extrema are found on a grid finer than 1/32 of the fastest
-//! period and 1/8 of the fastest time constant, each bracketed extremum is refined
-//! by golden-section search, and beyond the horizon H the envelope
-//! Σ |c_k| τ^l/l! e^{Re z_k τ} bounds what is left, so nothing past H can matter.
+//! exponentials. Its local extrema are found on a grid finer than 1/32 of the
+//! fastest period and 1/8 of the fastest time constant (evaluated by recurrence,
+//! e^{z(τ+h)} = e^{zτ}e^{zh}), each bracketed extremum is refined by
+//! golden-section search, and the scan stops at the horizon where the envelope
+//! Σ |c_k| τ^l/l! e^{Re z_k τ} (which bounds |u − u_final| from there on) is
+//! below the requested margin, so nothing past it can reach a bound.
 
-use crate::constraints::{tail_basis, TailParam};
+use num_complex::Complex64;
+
+use crate::constraints::{tail_basis, Part, TailParam};
 
 /// An extremum of the tail: value and τ = t − t_n where it occurs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Extremum {
     pub value: f64,
     pub tau: f64,
+    /// +1 for a local maximum, −1 for a local minimum.
+    pub sign: f64,
 }
 
 /// The tail of a command: parameters and coefficients.
@@ -20,6 +26,10 @@ pub(crate) struct Tail<'a> {
     pub params: &'a [TailParam],
     pub coeffs: &'a [f64],
     pub u_final: f64,
+}
+
+fn factorial(n: usize) -> f64 {
+    (1..=n).map(|k| k as f64).product()
 }
 
 impl Tail<'_> {
@@ -35,86 +45,128 @@ impl Tail<'_> {
         (u, du)
     }
 
-    /// Upper bound of |u(τ) − u_final| for all τ' >= τ (a decreasing envelope
-    /// once τ is past the polynomial hump).
-    fn envelope(&self, tau: f64) -> f64 {
+    /// u''(τ) by a central difference of u'.
+    pub fn second_derivative(&self, tau: f64) -> f64 {
+        let h = 1e-5 * (1.0 + tau) * self.step();
+        (self.eval(tau + h).1 - self.eval((tau - h).max(0.0)).1) / (tau + h - (tau - h).max(0.0))
+    }
+
+    /// Upper bound of |u(τ') − u_final| for τ' >= τ once τ is past the humps
+    /// of the polynomial factors.
+    pub fn envelope(&self, tau: f64) -> f64 {
         let mut e = 0.0;
         let mut i = 0;
         while i < self.params.len() {
             let p = self.params[i];
-            let mag = if p.zero.im > 0.0 {
-                let m = 2.0 * (self.coeffs[i].powi(2) + self.coeffs[i + 1].powi(2)).sqrt();
+            let mag = if p.zero.im > 0.0
+                && i + 1 < self.params.len()
+                && self.params[i + 1].part == Part::Im
+            {
+                let m = 2.0 * self.coeffs[i].hypot(self.coeffs[i + 1]);
                 i += 2;
                 m
             } else {
                 i += 1;
-                self.coeffs[i - 1].abs()
+                self.coeffs[i - 1].abs() * if p.zero.im > 0.0 { 2.0 } else { 1.0 }
             };
-            let l = p.power as i32;
-            let fact: f64 = (1..=p.power).map(|k| k as f64).product();
-            e += mag * tau.powi(l) / fact * (p.zero.re * tau).exp();
+            e += mag * tau.powi(p.power as i32) / factorial(p.power) * (p.zero.re * tau).exp();
         }
         e
     }
 
-    /// Grid step and horizon for the extremum search.
-    fn grid(&self) -> (f64, f64) {
+    /// Grid step of the scan.
+    fn step(&self) -> f64 {
         let mut step = f64::INFINITY;
-        let mut slow: f64 = 0.0;
         for p in self.params {
-            let z = p.zero;
-            if z.im > 0.0 {
-                step = step.min(2.0 * std::f64::consts::PI / z.im / 32.0);
+            if p.zero.im > 0.0 {
+                step = step.min(2.0 * std::f64::consts::PI / p.zero.im / 32.0);
             }
-            step = step.min(1.0 / (8.0 * z.re.abs().max(1e-12)));
-            slow = slow.max((1.0 + p.power as f64) / z.re.abs().max(1e-12));
+            step = step.min(1.0 / (8.0 * p.zero.re.abs().max(1e-12)));
         }
-        (step, slow)
+        step
     }
 
-    /// The largest and smallest values of the tail on τ >= 0.
-    pub fn extrema(&self) -> (Extremum, Extremum) {
-        self.extrema_from(0.0)
-    }
-
-    /// The largest and smallest values of the tail on τ >= `from`.
-    pub fn extrema_from(&self, from: f64) -> (Extremum, Extremum) {
-        let (u0, _) = self.eval(from);
-        let mut hi = Extremum { value: u0.max(self.u_final), tau: if u0 >= self.u_final { from } else { f64::INFINITY } };
-        let mut lo = Extremum { value: u0.min(self.u_final), tau: if u0 <= self.u_final { from } else { f64::INFINITY } };
+    /// All local extrema on τ >= `from` (the endpoint included when it is one),
+    /// scanning until the envelope is below `margin`.
+    pub fn local_extrema(&self, from: f64, margin: f64) -> Vec<Extremum> {
+        let mut out = Vec::new();
+        let (u0, du0) = self.eval(from);
         if self.params.is_empty() {
-            return (hi, lo);
+            return out;
         }
-        let (step, slow) = self.grid();
-        let scale = self.envelope(from).max(self.envelope(0.0)).max(1e-300);
-        // Horizon: envelope below 1e-13 of its start, and past the polynomial humps.
-        let mut horizon = 4.0 * slow;
-        while self.envelope(horizon) > 1e-13 * scale && horizon < 1e6 * slow {
-            horizon *= 1.5;
-        }
-        let n = ((horizon / step).ceil() as usize).clamp(16, 200_000);
-        let h = horizon / n as f64;
-        let mut prev = (from, u0);
-        let mut cur = (from + h, self.eval(from + h).0);
-        for k in 2..=n + 1 {
-            let t = from + k as f64 * h;
-            let next = (t, self.eval(t).0);
-            if cur.1 >= prev.1 && cur.1 >= next.1 {
-                let e = self.refine(prev.0, next.0, 1.0);
-                if e.value > hi.value {
-                    hi = e;
-                }
+        out.push(Extremum {
+            value: u0,
+            tau: from,
+            sign: if du0 <= 0.0 { 1.0 } else { -1.0 },
+        });
+        let step = self.step();
+        let hump: f64 = self
+            .params
+            .iter()
+            .map(|p| p.power as f64 / p.zero.re.abs().max(1e-12))
+            .fold(0.0, f64::max);
+        let margin = margin.max(1e-14 * self.envelope(from).max(1e-300));
+        // Scan by recurrence on each exponential.
+        let grow: Vec<Complex64> = self.params.iter().map(|p| (p.zero * step).exp()).collect();
+        let mut e: Vec<Complex64> = self.params.iter().map(|p| (p.zero * from).exp()).collect();
+        let value = |e: &[Complex64], tau: f64| -> f64 {
+            let mut u = self.u_final;
+            for ((p, &c), ek) in self.params.iter().zip(self.coeffs).zip(e) {
+                let pw = if p.power == 0 {
+                    1.0
+                } else {
+                    tau.powi(p.power as i32) / factorial(p.power)
+                };
+                let phi = *ek * pw;
+                u += c * match (p.zero.im > 0.0, p.part) {
+                    (true, Part::Re) => 2.0 * phi.re,
+                    (true, Part::Im) => -2.0 * phi.im,
+                    _ => phi.re,
+                };
             }
-            if cur.1 <= prev.1 && cur.1 <= next.1 {
-                let e = self.refine(prev.0, next.0, -1.0);
-                if e.value < lo.value {
-                    lo = e;
-                }
+            u
+        };
+        let mut prev = (from, u0);
+        for ek in e.iter_mut().zip(&grow) {
+            *ek.0 *= ek.1;
+        }
+        let mut cur = (from + step, value(&e, from + step));
+        let mut k = 2usize;
+        loop {
+            let t = from + k as f64 * step;
+            for ek in e.iter_mut().zip(&grow) {
+                *ek.0 *= ek.1;
+            }
+            let next = (t, value(&e, t));
+            if cur.1 >= prev.1 && cur.1 > next.1 {
+                out.push(self.refine(prev.0, next.0, 1.0));
+            } else if cur.1 <= prev.1 && cur.1 < next.1 {
+                out.push(self.refine(prev.0, next.0, -1.0));
             }
             prev = cur;
             cur = next;
+            k += 1;
+            if (t - from > hump && self.envelope(t) < margin) || k > 2_000_000 {
+                break;
+            }
         }
-        (hi, lo)
+        out
+    }
+
+    /// The extremum of the given sign nearest `tau0`, within `width` of it.
+    pub fn track(&self, tau0: f64, sign: f64, from: f64, width: f64) -> Extremum {
+        let (_, d0) = self.eval(from);
+        if tau0 <= from + 1e-12 && sign * d0 <= 0.0 {
+            let (u, _) = self.eval(from);
+            return Extremum {
+                value: u,
+                tau: from,
+                sign,
+            };
+        }
+        let a = (tau0 - width).max(from);
+        let b = tau0 + width;
+        self.refine(a, b, sign)
     }
 
     /// Golden-section search for the maximum of sign·u on [a, b].
@@ -124,8 +176,8 @@ impl Tail<'_> {
         let mut x2 = a + g * (b - a);
         let mut f1 = sign * self.eval(x1).0;
         let mut f2 = sign * self.eval(x2).0;
-        for _ in 0..80 {
-            if (b - a) <= 1e-13 * b.max(1e-300) {
+        for _ in 0..100 {
+            if (b - a) <= 1e-14 * b.max(1e-300) {
                 break;
             }
             if f1 > f2 {
@@ -143,29 +195,63 @@ impl Tail<'_> {
             }
         }
         let t = 0.5 * (a + b);
-        Extremum { value: self.eval(t).0, tau: t }
+        Extremum {
+            value: self.eval(t).0,
+            tau: t,
+            sign,
+        }
+    }
+
+    /// Global maximum and minimum on τ >= 0 (u_final counts: the tail tends to it).
+    pub fn extrema(&self) -> (f64, f64) {
+        let all = self.local_extrema(0.0, 0.0);
+        let hi = all.iter().map(|e| e.value).fold(self.u_final, f64::max);
+        let lo = all.iter().map(|e| e.value).fold(self.u_final, f64::min);
+        (hi, lo)
+    }
+
+    /// Half of the grid step: how far an extremum may move and still be tracked.
+    pub fn track_width(&self) -> f64 {
+        self.step() * 4.0
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::constraints::Part;
-    use num_complex::Complex64;
 
     #[test]
     fn finds_the_true_peak_of_a_damped_sinusoid() {
-        // u = 2 Re(c e^{zτ}) with c = 0.5 (pure cosine start), z = -0.2 + 3i
         let z = Complex64::new(-0.2, 3.0);
-        let params = [TailParam { zero: z, power: 0, part: Part::Re }, TailParam { zero: z, power: 0, part: Part::Im }];
+        let params = [
+            TailParam {
+                zero: z,
+                power: 0,
+                part: Part::Re,
+            },
+            TailParam {
+                zero: z,
+                power: 0,
+                part: Part::Im,
+            },
+        ];
         let coeffs = [0.0, 0.5]; // u = -2·0.5·Im(e^{zτ}) = -e^{-0.2τ} sin 3τ
-        let tail = Tail { params: &params, coeffs: &coeffs, u_final: 0.0 };
+        let tail = Tail {
+            params: &params,
+            coeffs: &coeffs,
+            u_final: 0.0,
+        };
         let (hi, lo) = tail.extrema();
-        // min of -e^{-0.2τ} sin 3τ: derivative zero at tan 3τ = 15 → τ = atan(15)/3
+        // minimum where tan 3τ = 15
         let tau = 15f64.atan() / 3.0;
         let want = -(-0.2 * tau).exp() * (3.0 * tau).sin();
-        assert!((lo.value - want).abs() < 1e-12, "{lo:?} vs {want}");
-        assert!((lo.tau - tau).abs() < 1e-6);
-        assert!(hi.value > 0.0 && hi.value < -want);
+        assert!((lo - want).abs() < 1e-12, "{lo} vs {want}");
+        assert!(hi > 0.0 && hi < -want);
+        let mins: Vec<_> = tail
+            .local_extrema(0.0, 0.0)
+            .into_iter()
+            .filter(|e| e.sign < 0.0 && e.tau > 0.0)
+            .collect();
+        assert!((mins[0].tau - tau).abs() < 1e-7, "{mins:?}");
     }
 }

@@ -3,7 +3,10 @@
 use slew_solver::{solve, PmpStatus, Problem, Solution};
 
 fn run(system: &str, u: (f64, f64), dy: f64, design: &str) -> Solution {
-    let text = format!("[system]\n{system}\n[limits]\nu_min = {}\nu_max = {}\n[move]\ndy = {dy}\n{design}", u.0, u.1);
+    let text = format!(
+        "[system]\n{system}\n[limits]\nu_min = {}\nu_max = {}\n[move]\ndy = {dy}\n{design}",
+        u.0, u.1
+    );
     let p = Problem::from_toml_str(&text).unwrap();
     match solve(&p) {
         Ok(s) => s,
@@ -36,21 +39,45 @@ fn ex_4_3_complex_poles() {
     let w = 2.0 * std::f64::consts::PI;
     // zeta = 0.1, k = 1: m = 1/w², b = 2 ζ sqrt(k m)
     let (m, b) = (1.0 / (w * w), 2.0 * 0.1 / w);
-    let s = run(&format!("num = [1.0]\nden = [{m}, {b}, 1.0]"), (-1.0, 1.0), 0.5, "");
+    let s = run(
+        &format!("num = [1.0]\nden = [{m}, {b}, 1.0]"),
+        (-1.0, 1.0),
+        0.5,
+        "",
+    );
     assert!(close(s.arrival_time, 0.21247, 5e-6), "{s:?}");
     assert_eq!(s.verification.pmp, PmpStatus::Optimal);
     // zero damping: eqs. 4.23-4.24
-    let s0 = run(&format!("num = [1.0]\nden = [{m}, 0.0, 1.0]"), (-1.0, 1.0), 0.5, "");
+    let s0 = run(
+        &format!("num = [1.0]\nden = [{m}, 0.0, 1.0]"),
+        (-1.0, 1.0),
+        0.5,
+        "",
+    );
     let (fmax, fmin, fss) = (1.0f64, -1.0f64, 0.5f64);
-    let t1 = ((fmin * (fmax - fss) + 0.5 * fss * fss - fmax * fmax) / (fmax * (fmin - fmax))).acos() / w;
+    let t1 =
+        ((fmin * (fmax - fss) + 0.5 * fss * fss - fmax * fmax) / (fmax * (fmin - fmax))).acos() / w;
     let t2 = ((fmin * (fmax - fss) + 0.5 * fss * fss) / (fmax * (fmin - fss))).acos() / w;
-    assert!(close(s0.switch_times[1], t1, 1e-10), "{:?} vs {t1} {t2}", s0.switch_times);
-    assert!(close(s0.arrival_time, t2, 1e-10), "{:?} vs {t2}", s0.switch_times);
+    assert!(
+        close(s0.switch_times[1], t1, 1e-10),
+        "{:?} vs {t1} {t2}",
+        s0.switch_times
+    );
+    assert!(
+        close(s0.arrival_time, t2, 1e-10),
+        "{:?} vs {t2}",
+        s0.switch_times
+    );
 }
 
 #[test]
 fn ex_4_4_one_zero_two_rigid_body_poles() {
-    let s = run("num = [1.0, 2.0]\nden = [1.0, 0.0, 0.0]", (-1.0, 1.0), 1.0, "");
+    let s = run(
+        "num = [1.0, 2.0]\nden = [1.0, 0.0, 0.0]",
+        (-1.0, 1.0),
+        1.0,
+        "",
+    );
     assert_eq!(s.switch_times.len(), 3, "{s:?}");
     assert!(close(s.switch_times[1], 0.61237, 5e-6), "{s:?}");
     assert!(close(s.arrival_time, 0.72474, 5e-6), "{s:?}");

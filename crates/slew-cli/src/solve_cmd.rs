@@ -1,0 +1,105 @@
+//! `slew solve PROBLEM.toml [--json]`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use serde_json::json;
+use slew_solver::{solve, Problem, Solution, SolveError};
+
+#[derive(Args)]
+pub struct SolveArgs {
+    /// Problem file (TOML: [system], [limits], [move], optional [design]).
+    pub problem: PathBuf,
+    /// Print the command as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Reads and solves; maps errors to exit status 2.
+pub fn run(args: &SolveArgs) -> ExitCode {
+    let result = std::fs::read_to_string(&args.problem)
+        .map_err(|e| SolveError::Parse(format!("cannot read {}: {e}", args.problem.display())))
+        .and_then(|text| Problem::from_toml_str(&text))
+        .and_then(|p| solve(&p));
+    match result {
+        Ok(sol) => {
+            if args.json {
+                match serde_json::to_string_pretty(&sol) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("slew: cannot encode the solution: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+            } else {
+                print!("{}", table(&sol));
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("slew: {e}");
+            if args.json {
+                println!(
+                    "{}",
+                    json!({ "error": { "kind": e.kind(), "message": e.to_string() } })
+                );
+            }
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// A readable rendering of a solution.
+pub fn table(s: &Solution) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let levels = s.levels();
+    let _ = writeln!(
+        out,
+        "time-optimal command: {} switches, arrival t_n = {:.6} s",
+        s.switch_times.len(),
+        s.arrival_time
+    );
+    let _ = writeln!(
+        out,
+        "{:>4}  {:>12}  {:>12}  {:>12}",
+        "j", "t_j [s]", "a_j", "level after"
+    );
+    let mut acc = 0.0;
+    for (j, (&t, &a)) in s.switch_times.iter().zip(&s.amplitudes).enumerate() {
+        acc += a;
+        let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}  {:>12.6}", j, t, a, acc);
+    }
+    debug_assert_eq!(levels.len() + 1, s.amplitudes.len());
+    if !s.tail.is_empty() {
+        let _ = writeln!(out, "tail after t_n (τ = t − t_n): Σ c·τ^k/k!·e^(zτ)");
+        for term in &s.tail {
+            let _ = writeln!(
+                out,
+                "  z = {:>10.6} {:+.6}i   c = {:>10.6} {:+.6}i{}",
+                term.zero[0],
+                term.zero[1],
+                term.coefficient[0],
+                term.coefficient[1],
+                if term.power > 0 {
+                    format!("   k = {}", term.power)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    let _ = writeln!(out, "final command level: {:.6}", s.final_value);
+    let v = &s.verification;
+    let _ = writeln!(
+        out,
+        "verification: PMP {:?}, max residual after t_n {:.2e}, peak |u| {:.6}",
+        v.pmp, v.max_residual, v.peak_command
+    );
+    for n in &s.notes {
+        let _ = writeln!(out, "note: {n}");
+    }
+    let _ = writeln!(out, "solved in {:.0} µs", s.solve_time_us);
+    out
+}
