@@ -199,14 +199,6 @@ impl DesignModel {
         })
     }
 
-    /// Number of real tail parameters r (zeros counted with multiplicity).
-    pub fn tail_params(&self) -> usize {
-        self.zeros
-            .iter()
-            .map(|z| z.mult * if z.is_complex() { 2 } else { 1 })
-            .sum()
-    }
-
     /// The command level after the pulse train: dy / K without rigid-body poles,
     /// else 0 (eqs. 3.26, 3.28).
     pub fn final_level(&self, dy: f64) -> f64 {

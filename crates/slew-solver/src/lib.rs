@@ -76,8 +76,8 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let settle = problem.design.tail_settle;
     let mut best: Option<(Solution, PmpReport)> = None;
     let mut failures = Vec::new();
-    for &cells in &CELL_LADDER {
-        let guess = initial::guess(&eq, &dm, limits, dy, cells, settle)?;
+    'ladder: for &cells in &CELL_LADDER {
+        let mut guess = initial::guess(&eq, &dm, limits, dy, cells, settle)?;
         tracing::debug!(
             cells,
             elapsed_us = start.elapsed().as_secs_f64() * 1e6,
@@ -85,39 +85,46 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
             t_n = guess.tau[0],
             "LP start"
         );
-        let cand = newton::refine(&eq, limits, settle, &guess);
-        tracing::debug!(
-            cells,
-            elapsed_us = start.elapsed().as_secs_f64() * 1e6,
-            converged = cand.is_some(),
-            "Newton"
-        );
-        let Some(cand) = cand else {
-            tracing::debug!(cells, "Newton did not converge from the LP start");
+        // A failed PMP test names where pulses are missing: insert them and solve on.
+        for round in 0..=MAX_INSERTIONS {
+            let cand = newton::refine(&eq, limits, settle, &guess);
+            tracing::debug!(
+                cells,
+                round,
+                elapsed_us = start.elapsed().as_secs_f64() * 1e6,
+                converged = cand.is_some(),
+                "Newton"
+            );
+            let Some(cand) = cand else {
+                failures.push(format!(
+                    "Newton did not converge from the {cells}-cell start (round {round})"
+                ));
+                continue 'ladder;
+            };
+            let sol = assemble(&dm, &eq, &cand, problem, start);
+            let report = pmp::verify(&dm.poles_only, &cand.levels, &sol.switch_times, limits);
+            tracing::debug!(cells, round, switches = sol.switch_times.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
+            let ok = report.status == PmpStatus::Optimal
+                && sol.verification.max_residual <= 1e-6 * dy.abs();
+            if ok {
+                best = Some((sol, report));
+                break 'ladder;
+            }
             failures.push(format!(
-                "Newton did not converge from the {cells}-cell start"
+                "{cells}-cell start, round {round}: t_n = {:.6}: {}",
+                sol.arrival_time, report.reason
             ));
-            continue;
-        };
-        let sol = assemble(&dm, &eq, &cand, problem, start);
-        let t = sol.switch_times.clone();
-        let report = pmp::verify(&dm.poles_only, &cand.levels, &t, limits);
-        tracing::debug!(cells, switches = t.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
-        let ok =
-            report.status == PmpStatus::Optimal && sol.verification.max_residual <= 1e-6 * dy.abs();
-        let better = best
-            .as_ref()
-            .is_none_or(|(b, _)| sol.arrival_time < b.arrival_time);
-        if ok {
-            best = Some((sol, report));
-            break;
-        }
-        failures.push(format!(
-            "{cells}-cell start: t_n = {:.6}: {}",
-            sol.arrival_time, report.reason
-        ));
-        if better {
-            best = Some((sol, report));
+            let wrong = report.wrong_sign.clone();
+            if best
+                .as_ref()
+                .is_none_or(|(b, _)| sol.arrival_time < b.arrival_time)
+            {
+                best = Some((sol, report));
+            }
+            if wrong.is_empty() {
+                continue 'ladder;
+            }
+            guess = insert_pulses(&cand, &wrong, limits);
         }
     }
     let Some((mut sol, report)) = best else {
@@ -138,6 +145,45 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     }
     sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
     Ok(sol)
+}
+
+/// Rounds of PMP-guided pulse insertion per start.
+const MAX_INSERTIONS: usize = 3;
+
+/// A new start from a candidate with a pulse of the other level inserted on each
+/// interval where the switching function had the wrong sign.
+fn insert_pulses(cand: &newton::Candidate, wrong: &[(f64, f64)], limits: Limits) -> initial::Guess {
+    let tn = cand.tau[0];
+    // Segments (level, start, end) in time.
+    let mut segs: Vec<(f64, f64, f64)> = Vec::new();
+    for (j, &l) in cand.levels.iter().enumerate() {
+        segs.push((l, tn - cand.tau[j], tn - cand.tau[j + 1]));
+    }
+    for &(a, b) in wrong {
+        let Some(k) = segs.iter().position(|s| a >= s.1 && b <= s.2) else {
+            continue;
+        };
+        let (l, s0, s1) = segs[k];
+        let other = if l == limits.u_max {
+            limits.u_min
+        } else {
+            limits.u_max
+        };
+        let (a, b) = (a.max(s0 + 1e-9 * tn), b.min(s1 - 1e-9 * tn));
+        if b <= a {
+            continue;
+        }
+        segs.splice(k..=k, [(l, s0, a), (other, a, b), (l, b, s1)]);
+    }
+    let levels: Vec<f64> = segs.iter().map(|s| s.0).collect();
+    let mut tau: Vec<f64> = segs.iter().map(|s| tn - s.1).collect();
+    tau.push(0.0);
+    initial::Guess {
+        levels,
+        tau,
+        c: cand.c.clone(),
+        active_tail: Vec::new(),
+    }
 }
 
 /// Builds the [`Solution`] of a candidate and runs the simulation check.
@@ -187,6 +233,19 @@ fn assemble(
         eq.u_final,
         problem.motion.dy,
     );
+    // The true extremes of the tail, not the simulation's samples of it.
+    let (hi, lo) = tail::Tail {
+        params: &eq.tail,
+        coeffs: &cand.c,
+        u_final: eq.u_final,
+    }
+    .extrema();
+    let levels_peak = cand.levels.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+    let peak = sim
+        .peak_command
+        .max(hi.abs())
+        .max(lo.abs())
+        .max(levels_peak);
     let mut notes = dm.notes.clone();
     if cand.residual > 1e-9 {
         notes.push(format!("constraint residual {:.1e}", cand.residual));
@@ -200,7 +259,7 @@ fn assemble(
         verification: Verification {
             pmp: PmpStatus::NotApplicable,
             max_residual: sim.max_residual,
-            peak_command: sim.peak_command,
+            peak_command: peak,
         },
         notes,
         solve_time_us: start.elapsed().as_secs_f64() * 1e6,

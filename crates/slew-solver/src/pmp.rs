@@ -21,9 +21,9 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
-use slew_model::Model;
+use slew_model::{Model, StateSpace};
 
 use crate::Limits;
 
@@ -45,6 +45,9 @@ pub struct PmpReport {
     pub status: PmpStatus,
     /// Why it failed (empty when optimal).
     pub reason: String,
+    /// Time intervals where the switching function has the wrong sign: where
+    /// the optimal command needs a pulse of the other level.
+    pub wrong_sign: Vec<(f64, f64)>,
 }
 
 impl PmpReport {
@@ -52,13 +55,14 @@ impl PmpReport {
         PmpReport {
             status: PmpStatus::NotOptimal,
             reason: reason.into(),
+            wrong_sign: Vec::new(),
         }
     }
 }
 
 /// Runs the test on levels L_0..L_{n−1} switching at `t` (t_0 = 0 .. t_n).
 pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> PmpReport {
-    let ss = poles_only.realize();
+    let ss = modal_realization(poles_only);
     let (a, b) = (&ss.a, &ss.b);
     let nx = ss.order();
     let tn = *t.last().unwrap_or(&0.0);
@@ -71,6 +75,7 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
             return PmpReport {
                 status: PmpStatus::NotApplicable,
                 reason: "pulse train is not bang-bang".into(),
+                wrong_sign: Vec::new(),
             };
         }
     }
@@ -138,8 +143,41 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
         })
         .collect();
     let qmax = qs.iter().fold(0.0f64, |m, s| m.max(s.2.abs())).max(1e-300);
-    if let Some(bad) = qs.iter().find(|s| s.1 * s.2 < -1e-7 * qmax) {
-        return PmpReport::fail(format!("switching function has the wrong sign at t = {:.6} s (an extra switch is needed there)", bad.0));
+    // The fit's own accuracy: |q(t_j)| at the switches should be zero; a wrong
+    // sign smaller than ten times that is within the resolution of the test.
+    let at_switches = interior.iter().map(|&tj| {
+        let v = (a * (tn - tj)).exp() * b;
+        p_n.dot(&v).abs()
+    });
+    let fit = at_switches.fold(0.0f64, f64::max);
+    let tol = (1e-7 * qmax).max(10.0 * fit);
+    if qs.iter().any(|s| s.1 * s.2 < -tol) {
+        // Runs of wrong-sign samples (samples are in decreasing time).
+        let mut runs: Vec<(f64, f64)> = Vec::new();
+        let mut open: Option<(f64, f64)> = None;
+        for s in &qs {
+            if s.1 * s.2 < -tol {
+                open = Some(match open {
+                    Some((_, hi)) => (s.0, hi),
+                    None => (s.0, s.0),
+                });
+            } else if let Some(run) = open.take() {
+                runs.push(run);
+            }
+        }
+        runs.extend(open);
+        let first = runs[0];
+        let worst = qs.iter().map(|s| s.1 * s.2).fold(f64::INFINITY, f64::min) / qmax;
+        // Pad each run by a sample: a pulse needs room to grow.
+        for r in runs.iter_mut() {
+            *r = ((r.0 - dt).max(0.0), (r.1 + dt).min(tn));
+        }
+        let mut report = PmpReport::fail(format!(
+            "switching function has the wrong sign on t = {:.6}..{:.6} s (by {:.1e} of its peak; a pulse of the other level is needed there)",
+            first.0, first.1, -worst
+        ));
+        report.wrong_sign = runs;
+        return report;
     }
     // Step 4: Hamiltonian constant and negative along the command.
     let mut x = DVector::zeros(nx);
@@ -160,6 +198,61 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
     PmpReport {
         status: PmpStatus::Optimal,
         reason: String::new(),
+        wrong_sign: Vec::new(),
+    }
+}
+
+/// The real modal (Jordan) realization of the poles: one block per pole and
+/// multiplicity, `x_k' = J x_k + x_{k+1}` along each chain and the input on the
+/// last element of each chain, so `e^{Aτ}B` has entries τ^k/k!·e^{στ}(cos ωτ, sin ωτ):
+/// all of order one, which keeps the switching-time rows well conditioned.
+fn modal_realization(poles_only: &Model) -> StateSpace {
+    let reps: Vec<_> = poles_only
+        .poles
+        .iter()
+        .filter(|p| p.value.im >= 0.0)
+        .collect();
+    let nx: usize = reps
+        .iter()
+        .map(|p| p.multiplicity * if p.value.im > 0.0 { 2 } else { 1 })
+        .sum();
+    let mut a = DMatrix::zeros(nx, nx);
+    let mut b = DVector::zeros(nx);
+    let mut o = 0;
+    for p in reps {
+        let (sg, w) = (p.value.re, p.value.im);
+        let q = p.multiplicity;
+        if w > 0.0 {
+            for k in 0..q {
+                let i = o + 2 * k;
+                a[(i, i)] = sg;
+                a[(i, i + 1)] = w;
+                a[(i + 1, i)] = -w;
+                a[(i + 1, i + 1)] = sg;
+                if k + 1 < q {
+                    a[(i, i + 2)] = 1.0;
+                    a[(i + 1, i + 3)] = 1.0;
+                }
+            }
+            b[o + 2 * q - 1] = 1.0;
+            o += 2 * q;
+        } else {
+            for k in 0..q {
+                let i = o + k;
+                a[(i, i)] = sg;
+                if k + 1 < q {
+                    a[(i, i + 1)] = 1.0;
+                }
+            }
+            b[o + q - 1] = 1.0;
+            o += q;
+        }
+    }
+    StateSpace {
+        a,
+        b,
+        c: RowDVector::zeros(nx),
+        d: 0.0,
     }
 }
 

@@ -1,0 +1,238 @@
+//! `slew solve` end to end: every shipped problem file solves with a PMP proof,
+//! and every kind of bad input gives exit status 2, one line on stderr and a
+//! JSON error with the right kind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn slew() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_slew"))
+}
+
+fn config_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
+}
+
+/// Problem files among the configs (they have a [move] table).
+fn problem_files() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(config_dir())
+        .expect("config dir")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter(|p| {
+            std::fs::read_to_string(p).is_ok_and(|s| s.lines().any(|l| l.trim() == "[move]"))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_shipped_problem_solves_with_a_pmp_proof() {
+    let files = problem_files();
+    assert!(
+        files.len() >= 11,
+        "expected the thesis and MACE problem files, found {files:?}"
+    );
+    for f in files {
+        let out = slew()
+            .arg("solve")
+            .arg(&f)
+            .arg("--json")
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            f.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        assert_eq!(v["verification"]["pmp"], "optimal", "{}", f.display());
+        let dy = std::fs::read_to_string(&f).unwrap();
+        let dy: f64 = dy
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("dy = "))
+            .and_then(|s| s.parse().ok())
+            .expect("dy");
+        assert!(
+            v["verification"]["max_residual"].as_f64().unwrap() < 1e-9 * dy.abs(),
+            "{}",
+            f.display()
+        );
+        let t = v["switch_times"].as_array().unwrap();
+        assert_eq!(t[0].as_f64(), Some(0.0));
+        assert_eq!(t.last().unwrap().as_f64(), v["arrival_time"].as_f64());
+        assert_eq!(v["amplitudes"].as_array().unwrap().len(), t.len());
+        assert!(v["solve_time_us"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn the_table_is_readable() {
+    let out = slew()
+        .arg("solve")
+        .arg(config_dir().join("spring_mass.toml"))
+        .output()
+        .expect("runs");
+    assert!(out.status.success());
+    let s = String::from_utf8(out.stdout).unwrap();
+    assert!(s.contains("arrival t_n = 1.72924"), "{s}");
+    assert!(s.contains("tail after t_n"), "{s}");
+    assert!(s.contains("PMP Optimal"), "{s}");
+}
+
+fn bad(name: &str, body: &str, kind: &str, needle: &str) {
+    let dir = std::env::temp_dir().join(format!("slew-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, body).unwrap();
+    for json in [false, true] {
+        let mut cmd = slew();
+        cmd.arg("solve").arg(&path);
+        if json {
+            cmd.arg("--json");
+        }
+        let out = cmd.output().expect("runs");
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{name}: one line expected, got {err}"
+        );
+        assert!(err.contains(needle), "{name}: {err:?} lacks {needle:?}");
+        if json {
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json error");
+            assert_eq!(v["error"]["kind"], kind, "{name}: {v}");
+            assert!(v["error"]["message"].as_str().unwrap().contains(needle));
+        }
+    }
+}
+
+const LIM: &str = "[limits]\nu_min = -1.0\nu_max = 1.0\n";
+
+#[test]
+fn bad_inputs_give_their_errors() {
+    bad("malformed", "[system\nnum = [1.0]", "parse", "problem file");
+    bad(
+        "unknown_key",
+        &format!("[system]\nnum = [1.0]\nden = [1.0, 0.0]\n{LIM}[move]\ndy = 1.0\nspeed = 2\n"),
+        "parse",
+        "unknown field `speed`",
+    );
+    bad("limits", "[system]\nnum = [1.0]\nden = [1.0, 0.0]\n[limits]\nu_min = 0.5\nu_max = 1.0\n[move]\ndy = 1.0\n", "limits", "u_min < 0 < u_max");
+    bad(
+        "dy_zero",
+        &format!("[system]\nnum = [1.0]\nden = [1.0, 0.0]\n{LIM}[move]\ndy = 0.0\n"),
+        "move",
+        "non-zero",
+    );
+    bad(
+        "dy_nan",
+        &format!("[system]\nnum = [1.0]\nden = [1.0, 0.0]\n{LIM}[move]\ndy = nan\n"),
+        "move",
+        "finite",
+    );
+    bad(
+        "improper",
+        &format!("[system]\nnum = [1.0, 0.0, 1.0]\nden = [1.0, 1.0]\n{LIM}[move]\ndy = 0.5\n"),
+        "model",
+        "improper",
+    );
+    bad(
+        "empty",
+        &format!("[system]\nnum = []\nden = [1.0, 1.0]\n{LIM}[move]\ndy = 0.5\n"),
+        "model",
+        "num polynomial is empty",
+    );
+    bad(
+        "all_zero",
+        &format!("[system]\nnum = [1.0]\nden = [0.0, 0.0]\n{LIM}[move]\ndy = 0.5\n"),
+        "model",
+        "den polynomial is all zero",
+    );
+    bad(
+        "rigid_zeros",
+        &format!("[system]\nnum = [1.0, 0.0, 0.0]\nden = [1.0, 1.0, 0.0]\n{LIM}[move]\ndy = 0.5\n"),
+        "rigid_body_zeros",
+        "rigid-body zeros",
+    );
+    bad(
+        "unstable",
+        &format!("[system]\nnum = [1.0]\nden = [1.0, -1.0]\n{LIM}[move]\ndy = 0.5\n"),
+        "unstable",
+        "unstable pole",
+    );
+    bad("robust", &format!("[system]\nmodes = [{{ hz = 1.0, zeta = 0.1 }}]\n{LIM}[move]\ndy = 0.5\n[design]\nrobust = [{{ pole = [-1.0, 5.0], extra = 1 }}]\n"), "design", "matches no model pole");
+    bad(
+        "unreachable",
+        &format!("[system]\nnum = [1.0]\nden = [1.0, 1.0]\n{LIM}[move]\ndy = 1.5\n"),
+        "move",
+        "outside the open range",
+    );
+    bad(
+        "mixed_forms",
+        &format!("[system]\nnum = [1.0]\nmodes = []\n{LIM}[move]\ndy = 0.5\n"),
+        "model",
+        "mixed",
+    );
+    bad(
+        "unpaired",
+        &format!("[system]\npoles = [[-1.0, 2.0]]\n{LIM}[move]\ndy = 0.5\n"),
+        "model",
+        "conjugate",
+    );
+    let out = slew()
+        .args(["solve", "/nonexistent/problem.toml", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["error"]["kind"], "parse");
+}
+
+#[test]
+fn non_minimum_phase_zeros_are_dropped_with_a_note() {
+    let dir = std::env::temp_dir().join(format!("slew-cli-nmp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("nmp.toml");
+    // G = (s - 1)(s + 2) / (s (s + 1)(s + 3)): one NMP zero (3.47)
+    std::fs::write(
+        &path,
+        format!(
+            "[system]\nnum = [1.0, 1.0, -2.0]\nden = [1.0, 4.0, 3.0, 0.0]\n{LIM}[move]\ndy = 0.5\n"
+        ),
+    )
+    .unwrap();
+    let out = slew()
+        .arg("solve")
+        .arg(&path)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let notes = v["notes"].as_array().unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("non-minimum-phase")),
+        "{notes:?}"
+    );
+    // The tail uses only the minimum-phase zero at -2, and the residual on the
+    // real (NMP) plant is still zero.
+    let tail = v["tail"].as_array().unwrap();
+    assert_eq!(tail.len(), 1);
+    assert_eq!(tail[0]["zero"][0].as_f64(), Some(-2.0));
+    assert!(v["verification"]["max_residual"].as_f64().unwrap() < 1e-9);
+}
