@@ -25,6 +25,8 @@ struct Cli {
 enum Command {
     /// Solve a problem file and print the command (table, or JSON with --json).
     Solve(solve_cmd::SolveArgs),
+    #[command(flatten)]
+    Analysis(slew_analysis::cli::AnalysisCommand),
 }
 
 fn main() -> ExitCode {
@@ -38,5 +40,6 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Solve(args) => solve_cmd::run(&args),
+        Command::Analysis(cmd) => slew_analysis::cli::run(cmd),
     }
 }

@@ -14,10 +14,26 @@ pub struct SolveArgs {
     /// Print the command as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Command kind: time-optimal (default; robust and tail-limited designs come
+    /// from [design]), or zv, zvd, zvdd, ei, ei2, ei3, um-zv, um-zvd, step, pulse,
+    /// smooth, sampled[:PERIOD] (see `slew compare`).
+    #[arg(long)]
+    pub kind: Option<String>,
 }
 
 /// Reads and solves; maps errors to exit status 2.
 pub fn run(args: &SolveArgs) -> ExitCode {
+    if let Some(kind) = args.kind.as_deref().filter(|k| *k != "time-optimal") {
+        return run_kind(args, kind);
+    }
+    // design.sample_period selects the sampled command of that period.
+    if let Some(h) = std::fs::read_to_string(&args.problem)
+        .ok()
+        .and_then(|t| Problem::from_toml_str(&t).ok())
+        .and_then(|p| p.design.sample_period)
+    {
+        return run_kind(args, &format!("sampled:{h}"));
+    }
     let result = std::fs::read_to_string(&args.problem)
         .map_err(|e| SolveError::Parse(format!("cannot read {}: {e}", args.problem.display())))
         .and_then(|text| Problem::from_toml_str(&text))
@@ -102,4 +118,56 @@ pub fn table(s: &Solution) -> String {
     }
     let _ = writeln!(out, "solved in {:.0} µs", s.solve_time_us);
     out
+}
+
+/// `--kind K` other than time-optimal: designed by slew-analysis.
+fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
+    let fail = |kind: &str, message: String| {
+        eprintln!("slew: {message}");
+        if args.json {
+            println!(
+                "{}",
+                json!({ "error": { "kind": kind, "message": message } })
+            );
+        }
+        ExitCode::from(2)
+    };
+    let kind: slew_analysis::CommandKind = match kind.parse() {
+        Ok(k) => k,
+        Err(e) => return fail("kind", format!("{e}")),
+    };
+    let problem = match slew_analysis::cli::load(&args.problem) {
+        Ok(p) => p,
+        Err(e) => return fail("parse", e.to_string()),
+    };
+    match slew_analysis::design(&problem, &kind) {
+        Ok(d) => {
+            if args.json {
+                match serde_json::to_string_pretty(&d) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("slew: cannot encode the command: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+            } else {
+                println!(
+                    "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
+                    d.kind,
+                    d.steps.len(),
+                    d.move_time,
+                    d.peak_command()
+                );
+                println!("{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
+                for (j, s) in d.steps.iter().enumerate() {
+                    println!("{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
+                }
+                for n in &d.notes {
+                    println!("note: {n}");
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail("design", e.to_string()),
+    }
 }

@@ -19,6 +19,9 @@ pub struct SimReport {
     pub horizon: f64,
 }
 
+/// One zero of the tail: (re, im, highest power, [(power, c re, c im)]).
+type ExoBlock = (f64, f64, usize, Vec<(usize, f64, f64)>);
+
 /// Exosystem for the tail: w' = Z w, u_tail = hᵀ w, w(0) given.
 struct Exo {
     z: DMatrix<f64>,
@@ -28,7 +31,7 @@ struct Exo {
 
 fn exosystem(tail: &[TailTerm], u_final: f64) -> Exo {
     // One state for the constant level, then a chain per (zero, power ≤ max power).
-    let mut blocks: Vec<(f64, f64, usize, Vec<(usize, f64, f64)>)> = Vec::new(); // (re, im, maxpow, [(pow, cre, cim)])
+    let mut blocks: Vec<ExoBlock> = Vec::new();
     for term in tail.iter().filter(|t| t.zero[1] >= 0.0) {
         let (re, im) = (term.zero[0], term.zero[1]);
         match blocks.iter_mut().find(|b| b.0 == re && b.1 == im) {
@@ -140,13 +143,13 @@ pub fn simulate(
         fast = fast.max(r.norm());
     }
     let t_n = switch_times[n];
-    let horizon = (6.0 * slow).max(2.0 * t_n).max(1.0).min(1e4);
+    let horizon = (5.0 * slow).max(2.0 * t_n).clamp(1.0, 1e4);
     let period = if fast > 0.0 {
         2.0 * std::f64::consts::PI / fast
     } else {
         horizon
     };
-    let steps = ((horizon / (period / 25.0)).ceil() as usize).clamp(2000, 100_000);
+    let steps = ((horizon / (period / 16.0)).ceil() as usize).clamp(1000, 100_000);
     let dt = horizon / steps as f64;
     let exo = exosystem(tail, u_final);
     let nw = exo.h.len();

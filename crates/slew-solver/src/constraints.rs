@@ -99,7 +99,7 @@ fn dpow(p: Complex64, z: Complex64, k: usize, m: usize) -> Complex64 {
         };
     }
     let rising: f64 = (0..m).map(|i| (k + i) as f64).product();
-    let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = if m.is_multiple_of(2) { 1.0 } else { -1.0 };
     (p - z).powi(-((k + m) as i32)) * (sign * rising)
 }
 

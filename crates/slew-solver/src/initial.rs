@@ -145,9 +145,13 @@ impl Lp<'_> {
             SupportedConeT::ZeroConeT(m),
             SupportedConeT::NonnegativeConeT(row - m),
         ];
+        // A start needs switch positions to a fraction of a cell, not 1e-8.
         let settings = DefaultSettings {
             verbose: false,
-            max_iter: 200,
+            max_iter: 100,
+            tol_gap_abs: 1e-7,
+            tol_gap_rel: 1e-7,
+            tol_feas: 1e-7,
             ..Default::default()
         };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
@@ -184,6 +188,7 @@ pub(crate) fn guess(
     dy: f64,
     cells: usize,
     settle: Option<TailSettle>,
+    hint: Option<f64>,
 ) -> Result<Guess, SolveError> {
     let (slow, fast) = dm.time_scales();
     let tail_samples = tail_samples(dm, settle);
@@ -198,94 +203,85 @@ pub(crate) fn guess(
         settle,
     };
     let target = dy.abs();
-    let solves = std::cell::Cell::new(0usize);
-    let k_of = |t: f64| {
-        solves.set(solves.get() + 1);
-        lp.solve(t).map(|r| r.k)
-    };
-    // Bracket T*: k*(lo) < |dy| <= k*(hi).
-    let mut hi = (slow * 0.5).max(fast);
-    let mut k_hi = k_of(hi).unwrap_or(0.0);
-    let mut lo = 0.0;
-    let mut k_lo = 0.0;
-    let mut tries = 0;
-    while k_hi < target {
-        lo = hi;
-        k_lo = k_hi;
-        hi *= 2.0;
-        k_hi = k_of(hi).unwrap_or(0.0);
-        tries += 1;
-        if tries > 40 {
-            return Err(SolveError::NoSolution(format!(
-                "no horizon up to {hi:.3e} s moves the output by {dy} within the limits"
-            )));
+    let mut solves = 0usize;
+    // Bracket T* (k*(lo) < |dy| <= k*(hi)) and close it by a secant on
+    // log k*(T) against log T, aiming alternately just above and just below
+    // |dy| so that both ends close in; bisection (geometric) when a step would
+    // leave the bracket.
+    let mut lo: Option<(f64, f64)> = None;
+    let mut hi: Option<(f64, LpResult)> = None;
+    let mut last: Option<(f64, f64)> = None;
+    let mut t = hint.unwrap_or((slow * 0.5).max(fast));
+    let rel_tol = 1.0 / cells as f64;
+    for round in 0..60 {
+        solves += 1;
+        let res = lp.solve(t);
+        let k = res.as_ref().map_or(0.0, |r| r.k.max(0.0));
+        tracing::trace!(round, horizon = t, k, target, "LP horizon");
+        if k >= target {
+            if let Some(r) = res {
+                hi = Some((t, r));
+            }
+        } else {
+            lo = Some((t, k));
         }
-    }
-    if lo == 0.0 {
-        // Shrink to find a lower bracket.
-        let mut t = hi;
-        loop {
-            let t2 = t * 0.5;
-            let k2 = k_of(t2).unwrap_or(0.0);
-            if k2 < target {
-                lo = t2;
-                k_lo = k2;
+        if let (Some((l, _)), Some((h, _))) = (lo, hi.as_ref()) {
+            if *h - l <= rel_tol * *h {
                 break;
             }
-            t = t2;
-            hi = t2;
-            k_hi = k2;
-            if t < 1e-12 {
-                return Err(SolveError::NoSolution(
-                    "the move needs no time at all; check dy and the gain".into(),
-                ));
-            }
         }
-    }
-    // Illinois regula falsi on k*(T) − |dy|.
-    let tol = hi / (2.0 * cells as f64);
-    let mut side = 0;
-    for _ in 0..60 {
-        if hi - lo <= tol {
-            break;
-        }
-        let (glo, ghi) = (k_lo - target, k_hi - target);
-        let mut t = hi - ghi * (hi - lo) / (ghi - glo);
-        if !(t > lo && t < hi) {
-            t = 0.5 * (lo + hi);
-        }
-        let kt = k_of(t).unwrap_or(0.0);
-        if kt >= target {
-            hi = t;
-            k_hi = kt;
-            if side == 1 {
-                k_lo = target + (k_lo - target) * 0.5;
+        // Propose the next horizon.
+        let aim = target
+            * if round % 2 == 0 {
+                1.0 + 0.3 * rel_tol
+            } else {
+                1.0 - 0.3 * rel_tol
+            };
+        let mut next = match last {
+            Some((t0, k0))
+                if k0 > 0.0 && k > 0.0 && (t - t0).abs() > 0.0 && (k - k0).abs() > 0.0 =>
+            {
+                let alpha = ((k / k0).ln() / (t / t0).ln()).clamp(0.2, 20.0);
+                t * (aim / k).powf(1.0 / alpha)
             }
-            side = 1;
-        } else {
-            lo = t;
-            k_lo = kt;
-            if side == -1 {
-                k_hi = target + (k_hi - target) * 0.5;
-            }
-            side = -1;
+            _ if k >= target => t * 0.25,
+            _ => t * 4.0,
+        };
+        next = next.clamp(t / 8.0, t * 8.0);
+        match (lo, hi.as_ref()) {
+            (Some((l, _)), Some((h, _))) if !(next > l && next < *h) => next = (l * *h).sqrt(),
+            (Some((l, _)), None) if next <= l => next = l * 4.0,
+            (None, Some((h, _))) if next >= *h => next = *h * 0.25,
+            _ => {}
+        }
+        last = Some((t, k));
+        t = next;
+        if t > 1e7 * slow {
+            return Err(SolveError::NoSolution(format!(
+                "no horizon up to {t:.3e} s moves the output by {dy} within the limits"
+            )));
+        }
+        if t < 1e-12 {
+            return Err(SolveError::NoSolution(
+                "the move needs no time at all; check dy and the gain".into(),
+            ));
         }
     }
     tracing::debug!(
         cells,
-        lp_solves = solves.get(),
+        lp_solves = solves,
         samples = lp.tail_samples.len(),
         "LP bracket"
     );
-    let sol = lp.solve(hi).ok_or_else(|| {
-        SolveError::NoSolution("the discretised problem became infeasible at the bracket".into())
+    let (t_hi, sol) = hi.ok_or_else(|| {
+        SolveError::NoSolution("the discretised problem has no feasible horizon".into())
     })?;
-    Ok(extract(&sol, hi, limits, cells))
+    Ok(extract(&sol, t_hi, limits, cells))
 }
 
 /// τ samples for the tail constraint of the LP (the exact solve then enforces
 /// the true extremum): dense near t_n, where the tail is largest, then growing
-/// geometrically by 5 % per sample out to six of the slowest zero time constants.
+/// geometrically by 12 % per sample out to six of the slowest zero time constants.
 fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
     if dm.zeros.is_empty() {
         return Vec::new();
@@ -311,12 +307,12 @@ fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
         while ts < horizon {
             out.push(ts);
             ts += hs;
-            hs *= 1.05;
+            hs *= 1.12;
         }
     }
     while t < horizon && out.len() < 2000 {
         t += h;
-        h *= 1.05;
+        h *= 1.12;
         out.push(t);
     }
     out.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));

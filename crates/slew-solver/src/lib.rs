@@ -55,13 +55,18 @@ use constraints::{amplitudes, Equations, Part};
 use design::DesignModel;
 
 /// LP grid sizes tried in turn; a finer grid resolves switches a coarse one merged.
-const CELL_LADDER: [usize; 4] = [60, 120, 240, 480];
+const CELL_LADDER: [usize; 5] = [32, 64, 128, 256, 512];
 
 /// Solves a problem: the time-optimal (or, with `tail_settle`, the tail-limited
 /// time-efficient) command with its PMP and simulation checks.
 pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let start = Instant::now();
     problem.validate()?;
+    if problem.design.sample_period.is_some() {
+        return Err(SolveError::Design(
+            "design.sample_period asks for a sampled command: it is designed by slew_analysis::design (`slew solve` does this), not by the continuous-time solver".into(),
+        ));
+    }
     let dm = DesignModel::new(problem)?;
     let limits = problem.limits;
     let dy = problem.motion.dy;
@@ -75,9 +80,11 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let eq = Equations::new(&dm, dy);
     let settle = problem.design.tail_settle;
     let mut best: Option<(Solution, PmpReport)> = None;
+    let mut hint = None;
     let mut failures = Vec::new();
     'ladder: for &cells in &CELL_LADDER {
-        let mut guess = initial::guess(&eq, &dm, limits, dy, cells, settle)?;
+        let mut guess = initial::guess(&eq, &dm, limits, dy, cells, settle, hint)?;
+        hint = Some(guess.tau[0]);
         tracing::debug!(
             cells,
             elapsed_us = start.elapsed().as_secs_f64() * 1e6,

@@ -15,8 +15,11 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::constraints::{amplitudes, tail_basis, Equations};
 use crate::initial::Guess;
-use crate::tail::Tail;
+use crate::tail::{Extremum, Tail};
 use crate::Limits;
+
+/// g_a, ∂g_a/∂c, and (φ', −s/u'') for the curvature term when the extremum is interior.
+type TailRow = (f64, Vec<f64>, Option<(Vec<f64>, f64)>);
 
 /// A converged candidate.
 #[derive(Debug, Clone)]
@@ -96,7 +99,7 @@ impl State<'_> {
 
     /// g_a = s (u(τ_a) − bound), ∂g_a/∂c and the curvature term of the envelope
     /// theorem, −s φ'φ'ᵀ/u''(τ_a), for an interior extremum.
-    fn tail_rows(&self) -> Vec<(f64, Vec<f64>, Option<(Vec<f64>, f64)>)> {
+    fn tail_rows(&self) -> Vec<TailRow> {
         let tail = self.tail();
         self.active
             .iter()
@@ -253,6 +256,29 @@ impl State<'_> {
             self.tau.drain(j..j + 2);
         }
         self.init_multipliers();
+    }
+
+    /// Two active entries that track the same extremum (an interior peak that
+    /// ran into the start of the tail, say) are one constraint: keep one, add
+    /// the multipliers.
+    fn merge_coincident_extrema(&mut self) {
+        let w = 0.25 * self.tail().track_width();
+        let mut i = 0;
+        while i < self.active.len() {
+            let mut j = i + 1;
+            while j < self.active.len() {
+                let (a, b) = (self.active[i], self.active[j]);
+                if a.sign == b.sign && a.bound == b.bound && (a.tau - b.tau).abs() < w {
+                    self.active[i].tau = a.tau.min(b.tau);
+                    self.nu[i] += self.nu[j];
+                    self.active.remove(j);
+                    self.nu.remove(j);
+                } else {
+                    j += 1;
+                }
+            }
+            i += 1;
+        }
     }
 
     /// Pulse durations τ_j − τ_{j+1}.
@@ -478,6 +504,7 @@ fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
             tracing::trace!(active = ?s.active, nu = ?s.nu, "line search failed");
             return None;
         }
+        s.merge_coincident_extrema();
         // Merge pulses that collapsed.
         let horizon = s.tau[0];
         loop {
@@ -501,7 +528,9 @@ fn violations(s: &State<'_>, ineqs: &[(f64, f64, f64)], slack: f64) -> Vec<Activ
     let tail = s.tail();
     for &(sign, bound, from) in ineqs {
         let margin = (bound - s.eq.u_final).abs() * 0.5;
-        for e in tail.local_extrema(from, margin) {
+        let window = 0.05 * (bound - s.eq.u_final).abs();
+        let keep = |e: &Extremum| e.sign == sign && sign * (e.value - bound) >= slack - window;
+        for e in tail.local_extrema_where(from, margin, &keep) {
             if e.sign == sign && sign * (e.value - bound) >= slack {
                 out.push(Active {
                     sign,
@@ -527,11 +556,13 @@ fn from_lp(
     let mut cands: Vec<(f64, Active)> = Vec::new();
     for (idx, &(sign, bound, from)) in ineqs.iter().enumerate() {
         let margin = (bound - s.eq.u_final).abs() * 0.5;
-        let extrema: Vec<_> = tail
-            .local_extrema(from, margin)
-            .into_iter()
-            .filter(|e| e.sign == sign)
-            .collect();
+        let near_lp = |e: &Extremum| {
+            e.sign == sign
+                && lp_active
+                    .iter()
+                    .any(|a| a.0 == idx && (a.1 - e.tau).abs() <= 2.0 * tail.track_width())
+        };
+        let extrema: Vec<_> = tail.local_extrema_where(from, margin, &near_lp);
         for &(i, tau, dual) in lp_active.iter().filter(|a| a.0 == idx) {
             if let Some(e) = extrema.iter().min_by(|a, b| {
                 (a.tau - tau)

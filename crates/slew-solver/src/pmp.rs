@@ -97,7 +97,7 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
         .fold(0.0, f64::max)
         .max(1e-12);
     let k =
-        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(4000, 200_000);
+        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(2000, 200_000);
     let dt = tn / k as f64;
     let step = (a * dt).exp();
     let mut v = b.clone();
@@ -122,12 +122,39 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
         v = &step * v;
     }
     // The LP needs only a few hundred of the samples; all of them are checked below.
-    let stride = (samples.len() / 400).max(1);
-    let coarse: Vec<_> = samples.iter().step_by(stride).cloned().collect();
-    let weights = match choose_costate(&coarse, basis.len()) {
-        Some(w) => w,
-        None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
-    };
+    // With a multi-dimensional null space the LP sees a few hundred samples, then
+    // every sample is checked and the worst offenders join the LP (cutting planes).
+    let stride = (samples.len() / 150).max(1);
+    let mut coarse: Vec<_> = samples.iter().step_by(stride).cloned().collect();
+    if let Some(last) = samples.last() {
+        coarse.push(last.clone());
+    }
+    let mut weights = Vec::new();
+    for _round in 0..6 {
+        weights = match choose_costate(&coarse, basis.len()) {
+            Some(w) => w,
+            None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
+        };
+        if basis.len() == 1 {
+            break;
+        }
+        let margin =
+            |q: &[f64], want: f64| want * q.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>();
+        let mut bad: Vec<_> = samples
+            .iter()
+            .filter(|(_, want, q)| margin(q, *want) <= 0.0)
+            .cloned()
+            .collect();
+        if bad.is_empty() {
+            break;
+        }
+        bad.sort_by(|a, b| {
+            margin(&a.2, a.1)
+                .partial_cmp(&margin(&b.2, b.1))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        coarse.extend(bad.into_iter().take(50));
+    }
     let p_n: DVector<f64> = basis
         .iter()
         .zip(&weights)

@@ -60,6 +60,11 @@ pub struct Design {
     pub robust: Vec<Robust>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tail_settle: Option<TailSettle>,
+    /// Design for a zero-order hold at this period (s): the shortest sample
+    /// sequence that brings the sampled system exactly to rest. Designed by
+    /// `slew_analysis::design` (the `slew solve` CLI dispatches there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_period: Option<f64>,
     /// Return the best command found even if it fails the PMP test.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub accept_not_optimal: bool,
@@ -107,6 +112,13 @@ impl Problem {
                 return Err(SolveError::Design(format!(
                     "robust extra must be 1..=8, got {}",
                     r.extra
+                )));
+            }
+        }
+        if let Some(h) = self.design.sample_period {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(SolveError::Design(format!(
+                    "sample_period must be a finite period > 0 s, got {h}"
                 )));
             }
         }

@@ -87,8 +87,14 @@ impl Tail<'_> {
     }
 
     /// All local extrema on τ >= `from` (the endpoint included when it is one),
-    /// scanning until the envelope is below `margin`.
-    pub fn local_extrema(&self, from: f64, margin: f64) -> Vec<Extremum> {
+    /// scanning until the envelope is below `margin`, refining only the sampled
+    /// extrema that `keep` accepts (refinement moves a value by far less than a grid cell's swing).
+    pub fn local_extrema_where(
+        &self,
+        from: f64,
+        margin: f64,
+        keep: &dyn Fn(&Extremum) -> bool,
+    ) -> Vec<Extremum> {
         let mut out = Vec::new();
         let (u0, du0) = self.eval(from);
         if self.params.is_empty() {
@@ -138,15 +144,28 @@ impl Tail<'_> {
                 *ek.0 *= ek.1;
             }
             let next = (t, value(&e, t));
-            if cur.1 >= prev.1 && cur.1 > next.1 {
-                out.push(self.refine(prev.0, next.0, 1.0));
+            let sign = if cur.1 >= prev.1 && cur.1 > next.1 {
+                1.0
             } else if cur.1 <= prev.1 && cur.1 < next.1 {
-                out.push(self.refine(prev.0, next.0, -1.0));
+                -1.0
+            } else {
+                0.0
+            };
+            if sign != 0.0
+                && keep(&Extremum {
+                    value: cur.1,
+                    tau: cur.0,
+                    sign,
+                })
+            {
+                out.push(self.refine(prev.0, next.0, sign));
             }
             prev = cur;
             cur = next;
             k += 1;
-            if (t - from > hump && self.envelope(t) < margin) || k > 2_000_000 {
+            if k.is_multiple_of(16)
+                && ((t - from > hump && self.envelope(t) < margin) || k > 2_000_000)
+            {
                 break;
             }
         }
@@ -177,7 +196,7 @@ impl Tail<'_> {
         let mut f1 = sign * self.eval(x1).0;
         let mut f2 = sign * self.eval(x2).0;
         for _ in 0..100 {
-            if (b - a) <= 1e-14 * b.max(1e-300) {
+            if (b - a) <= 1e-11 * (1.0 + b) {
                 break;
             }
             if f1 > f2 {
@@ -204,7 +223,15 @@ impl Tail<'_> {
 
     /// Global maximum and minimum on τ >= 0 (u_final counts: the tail tends to it).
     pub fn extrema(&self) -> (f64, f64) {
-        let all = self.local_extrema(0.0, 0.0);
+        // Refine only sampled extrema that could beat the best seen so far.
+        let best = std::cell::Cell::new((self.u_final, self.u_final));
+        let window = 1e-2 * self.envelope(0.0);
+        let keep = |e: &Extremum| {
+            let (hi, lo) = best.get();
+            best.set((hi.max(e.value), lo.min(e.value)));
+            (e.sign > 0.0 && e.value >= hi - window) || (e.sign < 0.0 && e.value <= lo + window)
+        };
+        let all = self.local_extrema_where(0.0, 0.0, &keep);
         let hi = all.iter().map(|e| e.value).fold(self.u_final, f64::max);
         let lo = all.iter().map(|e| e.value).fold(self.u_final, f64::min);
         (hi, lo)
@@ -248,7 +275,7 @@ mod tests {
         assert!((lo - want).abs() < 1e-12, "{lo} vs {want}");
         assert!(hi > 0.0 && hi < -want);
         let mins: Vec<_> = tail
-            .local_extrema(0.0, 0.0)
+            .local_extrema_where(0.0, 0.0, &|_| true)
             .into_iter()
             .filter(|e| e.sign < 0.0 && e.tau > 0.0)
             .collect();

@@ -1,0 +1,263 @@
+//! The `slew insensitivity | compare | plot` subcommands.
+//!
+//! Exit codes: 0 success; 2 bad input (unreadable or invalid problem file, unknown kind, bad
+//! range, kind not applicable), with one line on stderr, or `{"error":{"kind","message"}}` on
+//! stdout with `--json`; 1 when a valid problem could not be designed or written.
+
+use crate::insensitivity::{curves, ratio_grid};
+use crate::{compare, default_kinds, design, plot, AnalysisError, CommandKind};
+use serde_json::json;
+use slew_solver::Problem;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The analysis subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum AnalysisCommand {
+    /// Insensitivity curves: peak residual (% of move) vs each pole's / zero's frequency.
+    Insensitivity(InsensitivityArgs),
+    /// One row per command kind: time, peak, tail, residuals at +-10/20 %, widths, switches.
+    Compare(CompareArgs),
+    /// Plot commands and their simulated responses.
+    Plot(PlotArgs),
+}
+
+/// `slew insensitivity PROBLEM.toml [--kind K]... [--json] [--out curves.svg]`
+#[derive(Debug, clap::Args)]
+pub struct InsensitivityArgs {
+    /// problem file (TOML)
+    pub problem: PathBuf,
+    /// command kinds to overlay (repeatable)
+    #[arg(long = "kind", default_value = "time-optimal")]
+    pub kinds: Vec<String>,
+    /// machine-readable output
+    #[arg(long)]
+    pub json: bool,
+    /// SVG file for the curves
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// lowest frequency ratio
+    #[arg(long, default_value_t = 0.5)]
+    pub from: f64,
+    /// highest frequency ratio
+    #[arg(long, default_value_t = 1.5)]
+    pub to: f64,
+    /// number of ratios
+    #[arg(long, default_value_t = 101)]
+    pub points: usize,
+}
+
+/// `slew compare PROBLEM.toml [--kind K]... [--json] [--out compare.svg]`
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// problem file (TOML)
+    pub problem: PathBuf,
+    /// kinds to compare (default: every applicable kind)
+    #[arg(long = "kind")]
+    pub kinds: Vec<String>,
+    /// machine-readable output
+    #[arg(long)]
+    pub json: bool,
+    /// SVG file with the commands and responses
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `slew plot PROBLEM.toml [--kind K]... --out FILE.svg`
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// problem file (TOML)
+    pub problem: PathBuf,
+    /// kinds to plot (repeatable)
+    #[arg(long = "kind", default_value = "time-optimal")]
+    pub kinds: Vec<String>,
+    /// SVG output file
+    #[arg(long)]
+    pub out: PathBuf,
+    /// machine-readable output
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs a subcommand and maps the outcome to an exit code (see the module docs).
+pub fn run(cmd: AnalysisCommand) -> ExitCode {
+    let json = match &cmd {
+        AnalysisCommand::Insensitivity(a) => a.json,
+        AnalysisCommand::Compare(a) => a.json,
+        AnalysisCommand::Plot(a) => a.json,
+    };
+    let result = match cmd {
+        AnalysisCommand::Insensitivity(a) => insensitivity(&a),
+        AnalysisCommand::Compare(a) => compare_cmd(&a),
+        AnalysisCommand::Plot(a) => plot_cmd(&a),
+    };
+    match result {
+        Ok(out) => {
+            println!("{out}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            let code = if is_input_error(&e) { 2 } else { 1 };
+            if json {
+                println!(
+                    "{}",
+                    json!({"error": {"kind": e.kind(), "message": e.to_string()}})
+                );
+            } else {
+                eprintln!("error: {}", e.to_string().replace('\n', " "));
+            }
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn is_input_error(e: &AnalysisError) -> bool {
+    match e {
+        AnalysisError::Solve(s) => matches!(
+            s.kind(),
+            "parse" | "model" | "limits" | "move" | "rigid_body_zeros" | "unstable" | "design"
+        ),
+        AnalysisError::Model(_)
+        | AnalysisError::BadKind(_)
+        | AnalysisError::NotApplicable { .. }
+        | AnalysisError::BadRange { .. } => true,
+        AnalysisError::Io { path, .. } => path.ends_with(".toml"),
+        AnalysisError::Shaping(_) | AnalysisError::Verification(_) | AnalysisError::Plot(_) => {
+            false
+        }
+    }
+}
+
+/// Reads and parses a problem file.
+pub fn load(path: &Path) -> Result<Problem, AnalysisError> {
+    let text = std::fs::read_to_string(path).map_err(|e| AnalysisError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    Ok(Problem::from_toml_str(&text)?)
+}
+
+fn kinds(list: &[String]) -> Result<Vec<CommandKind>, AnalysisError> {
+    list.iter().map(|s| s.parse()).collect()
+}
+
+fn title(path: &Path) -> String {
+    path.file_stem()
+        .map_or("problem".into(), |s| s.to_string_lossy().into_owned())
+}
+
+fn insensitivity(a: &InsensitivityArgs) -> Result<String, AnalysisError> {
+    let problem = load(&a.problem)?;
+    let model = problem.system.to_model()?;
+    let grid = ratio_grid(a.from, a.to, a.points)?;
+    let mut sets = Vec::new();
+    for k in kinds(&a.kinds)? {
+        let d = design(&problem, &k)?;
+        sets.push((k.to_string(), curves(&model, &d, problem.motion.dy, &grid)?));
+    }
+    if let Some(out) = &a.out {
+        plot::plot_curves(out, &format!("{}: insensitivity", title(&a.problem)), &sets)?;
+    }
+    if a.json {
+        let v: Vec<_> = sets
+            .iter()
+            .map(|(k, c)| json!({"kind": k, "curves": c}))
+            .collect();
+        return Ok(serde_json::Value::Array(v).to_string());
+    }
+    let mut s = String::from("| kind | root | 5 % band | width |\n|---|---|---|---|\n");
+    for (k, cs) in &sets {
+        for c in cs {
+            s += &format!(
+                "| {k} | {} | {:.3} .. {:.3} | {}{:.3} |\n",
+                c.item.label(),
+                c.width.lo,
+                c.width.hi,
+                if c.width.open { ">=" } else { "" },
+                c.width.width
+            );
+        }
+    }
+    Ok(s)
+}
+
+/// Kinds drawn in the compare figure when no `--kind` is given (the full set is unreadable).
+const PLOTTED_BY_DEFAULT: [&str; 8] = [
+    "time-optimal",
+    "robust",
+    "no-tail",
+    "zvd",
+    "ei",
+    "step",
+    "pulse",
+    "smooth",
+];
+
+fn compare_cmd(a: &CompareArgs) -> Result<String, AnalysisError> {
+    let problem = load(&a.problem)?;
+    let model = problem.system.to_model()?;
+    let explicit = !a.kinds.is_empty();
+    let mut cmp = if explicit {
+        compare(&problem, &kinds(&a.kinds)?)?
+    } else {
+        compare(&problem, &default_kinds(&model))?
+    };
+    if !explicit {
+        // Tail-limited commands at a half and a quarter of the time-optimal tail length (5.2).
+        let tail = cmp
+            .rows
+            .iter()
+            .find(|r| r.kind == "time-optimal")
+            .and_then(|r| r.tail_length)
+            .filter(|t| t.is_finite() && *t > 0.0);
+        if let Some(t) = tail {
+            let extra: Vec<CommandKind> = [0.5, 0.25]
+                .iter()
+                .map(|f| CommandKind::TailLimited {
+                    time: ((t * f) * 10.0).round() / 10.0,
+                })
+                .collect();
+            cmp.extend(compare(&problem, &extra)?);
+        }
+    }
+    if let Some(out) = &a.out {
+        let refs: Vec<_> = cmp
+            .designed
+            .iter()
+            .filter(|d| explicit || PLOTTED_BY_DEFAULT.contains(&d.kind.to_string().as_str()))
+            .collect();
+        plot::plot_commands(
+            out,
+            &format!("{}: commands and responses", title(&a.problem)),
+            &model,
+            problem.motion.dy,
+            &refs,
+        )?;
+    }
+    if a.json {
+        return Ok(serde_json::to_string(&cmp).unwrap_or_default());
+    }
+    Ok(cmp.to_markdown())
+}
+
+fn plot_cmd(a: &PlotArgs) -> Result<String, AnalysisError> {
+    let problem = load(&a.problem)?;
+    let model = problem.system.to_model()?;
+    let designed = kinds(&a.kinds)?
+        .iter()
+        .map(|k| design(&problem, k))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<_> = designed.iter().collect();
+    plot::plot_commands(
+        &a.out,
+        &format!("{}: command and response", title(&a.problem)),
+        &model,
+        problem.motion.dy,
+        &refs,
+    )?;
+    Ok(if a.json {
+        json!({"written": a.out.display().to_string()}).to_string()
+    } else {
+        format!("wrote {}", a.out.display())
+    })
+}

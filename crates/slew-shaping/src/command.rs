@@ -1,0 +1,452 @@
+//! Commands as sums of steps and polynomial pieces, the moves built from them, and the smooth
+//! baselines.
+//!
+//! A [`Command`] is `u(t) = sum_j a_j 1(t - t_j) + sum_k P_k(t - s_k) [s_k <= t < e_k]`: the
+//! pulse-train part of Tuttle's eq. 3.1 plus polynomial pieces for the smooth s-curve.
+
+use crate::{Shaper, ShapingError};
+use serde::{Deserialize, Serialize};
+
+/// A step `amplitude * 1(t - time)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// switch time in seconds
+    pub time: f64,
+    /// step height (change of the command)
+    pub amplitude: f64,
+}
+
+/// A polynomial piece `sum_k coefficients[k] (t - start)^k` on `start <= t < end`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolyPiece {
+    /// start time in seconds
+    pub start: f64,
+    /// end time in seconds (exclusive)
+    pub end: f64,
+    /// coefficients in powers of `t - start`
+    pub coefficients: Vec<f64>,
+}
+
+impl PolyPiece {
+    /// Value at `t` (zero outside the piece).
+    pub fn value_at(&self, t: f64) -> f64 {
+        if t < self.start || t >= self.end {
+            return 0.0;
+        }
+        let x = t - self.start;
+        self.coefficients
+            .iter()
+            .rev()
+            .fold(0.0, |acc, c| acc * x + c)
+    }
+}
+
+/// A command: steps plus polynomial pieces (see the module docs).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Command {
+    /// steps, sorted by time, equal times merged
+    pub steps: Vec<Step>,
+    /// polynomial pieces
+    pub pieces: Vec<PolyPiece>,
+}
+
+impl Command {
+    /// A command from steps (sorted and merged here).
+    pub fn from_steps(mut steps: Vec<Step>) -> Command {
+        steps.sort_by(|a, b| a.time.total_cmp(&b.time));
+        let mut merged: Vec<Step> = Vec::with_capacity(steps.len());
+        for s in steps {
+            match merged.last_mut() {
+                Some(l) if (s.time - l.time).abs() <= 1e-12 * (1.0 + s.time.abs()) => {
+                    l.amplitude += s.amplitude;
+                }
+                _ => merged.push(s),
+            }
+        }
+        merged.retain(|s| s.amplitude.abs() > 1e-14);
+        Command {
+            steps: merged,
+            pieces: Vec::new(),
+        }
+    }
+
+    /// `u(t)`.
+    pub fn value_at(&self, t: f64) -> f64 {
+        let s: f64 = self
+            .steps
+            .iter()
+            .filter(|s| s.time <= t)
+            .map(|s| s.amplitude)
+            .sum();
+        s + self.pieces.iter().map(|p| p.value_at(t)).sum::<f64>()
+    }
+
+    /// Time after which the command is constant.
+    pub fn end_time(&self) -> f64 {
+        let s = self.steps.iter().map(|s| s.time).fold(0.0, f64::max);
+        self.pieces.iter().map(|p| p.end).fold(s, f64::max)
+    }
+
+    /// Final (constant) value.
+    pub fn final_value(&self) -> f64 {
+        self.steps.iter().map(|s| s.amplitude).sum()
+    }
+
+    /// Largest and smallest value of the command (exact for steps; pieces sampled densely).
+    pub fn range(&self) -> (f64, f64) {
+        let mut times: Vec<f64> = self.steps.iter().map(|s| s.time).collect();
+        for p in &self.pieces {
+            times.extend((0..=400).map(|i| p.start + (p.end - p.start) * i as f64 / 400.0));
+            times.push(p.end - 1e-12 * (1.0 + p.end));
+        }
+        times.push(0.0);
+        times
+            .iter()
+            .map(|t| self.value_at(*t))
+            .fold((0.0_f64, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    }
+
+    /// Number of switches (steps) of the command.
+    pub fn switches(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// The command filtered by a shaper: `sum_i A_i u(t - t_i)`.
+    pub fn shaped(&self, shaper: &Shaper) -> Command {
+        let mut steps = Vec::new();
+        let mut pieces = Vec::new();
+        for imp in shaper.impulses() {
+            steps.extend(self.steps.iter().map(|s| Step {
+                time: s.time + imp.time,
+                amplitude: s.amplitude * imp.amplitude,
+            }));
+            pieces.extend(self.pieces.iter().map(|p| PolyPiece {
+                start: p.start + imp.time,
+                end: p.end + imp.time,
+                coefficients: p.coefficients.iter().map(|c| c * imp.amplitude).collect(),
+            }));
+        }
+        let mut c = Command::from_steps(steps);
+        c.pieces = pieces;
+        c
+    }
+}
+
+/// The plant data a move needs: number of rigid-body poles, static gain of the non-rigid part
+/// (`lim s^rbp G(s)`, s -> 0), actuator limits and the output change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MoveSpec {
+    /// rigid-body poles (0, 1 or 2 supported)
+    pub rigid_body_poles: usize,
+    /// static gain of the non-rigid part
+    pub dc_gain: f64,
+    /// lower actuator limit
+    pub u_min: f64,
+    /// upper actuator limit
+    pub u_max: f64,
+    /// output change
+    pub dy: f64,
+}
+
+impl MoveSpec {
+    fn validate(&self) -> Result<(), ShapingError> {
+        if !(self.u_min.is_finite() && self.u_max.is_finite() && self.u_min < self.u_max) {
+            return Err(ShapingError::BadLimits {
+                u_min: self.u_min,
+                u_max: self.u_max,
+            });
+        }
+        if !(self.dy.is_finite() && self.dy != 0.0) {
+            return Err(ShapingError::BadMove(self.dy));
+        }
+        if !(self.dc_gain.is_finite() && self.dc_gain != 0.0) {
+            return Err(ShapingError::BadGain(self.dc_gain));
+        }
+        if self.rigid_body_poles > 2 {
+            return Err(ShapingError::TooManyRigidBodyPoles(self.rigid_body_poles));
+        }
+        Ok(())
+    }
+
+    /// `D = dy / dc_gain`: the "rigid-body distance" the command must integrate to.
+    fn distance(&self) -> f64 {
+        self.dy / self.dc_gain
+    }
+
+    /// Limits in the direction of motion: (accelerating level, decelerating level).
+    fn levels(&self, scale: f64) -> Result<(f64, f64), ShapingError> {
+        let (toward, back) = if self.distance() > 0.0 {
+            (self.u_max, self.u_min)
+        } else {
+            (self.u_min, self.u_max)
+        };
+        if toward * self.distance() <= 0.0 {
+            return Err(ShapingError::NoAuthority {
+                u_min: self.u_min,
+                u_max: self.u_max,
+            });
+        }
+        Ok((toward * scale, back * scale))
+    }
+}
+
+/// The unshaped minimum-time profile of the rigid-body part (the plain step or single pulse
+/// baseline), with the limits multiplied by `scale` in (0, 1]:
+/// * 0 rigid-body poles: the step `dy/dc` at t = 0 (must lie within the limits);
+/// * 1 pole: one pulse at the limit toward the goal, of width `D / u` (`D = dy/dc`);
+/// * 2 poles: bang-bang with accelerating level `u_a` for `t_a` and decelerating level `u_d` for
+///   `t_d = r t_a`, `r = |u_a / u_d|`, `t_a = sqrt(2 D / (u_a (1 + r)))` (zero final velocity
+///   and position `D`).
+pub fn rigid_body_profile(spec: &MoveSpec, scale: f64) -> Result<Command, ShapingError> {
+    spec.validate()?;
+    let d = spec.distance();
+    match spec.rigid_body_poles {
+        0 => {
+            if d < spec.u_min || d > spec.u_max {
+                return Err(ShapingError::OutOfLimits {
+                    required: d,
+                    u_min: spec.u_min,
+                    u_max: spec.u_max,
+                });
+            }
+            Ok(Command::from_steps(vec![Step {
+                time: 0.0,
+                amplitude: d,
+            }]))
+        }
+        1 => {
+            let (u, _) = spec.levels(scale)?;
+            let width = d / u;
+            Ok(Command::from_steps(vec![
+                Step {
+                    time: 0.0,
+                    amplitude: u,
+                },
+                Step {
+                    time: width,
+                    amplitude: -u,
+                },
+            ]))
+        }
+        _ => {
+            let (ua, ud) = spec.levels(scale)?;
+            if ud * ua >= 0.0 {
+                return Err(ShapingError::NoAuthority {
+                    u_min: spec.u_min,
+                    u_max: spec.u_max,
+                });
+            }
+            let r = (ua / ud).abs();
+            let ta = (2.0 * d / (ua * (1.0 + r))).sqrt();
+            let td = r * ta;
+            Ok(Command::from_steps(vec![
+                Step {
+                    time: 0.0,
+                    amplitude: ua,
+                },
+                Step {
+                    time: ta,
+                    amplitude: ud - ua,
+                },
+                Step {
+                    time: ta + td,
+                    amplitude: -ud,
+                },
+            ]))
+        }
+    }
+}
+
+/// A shaped move: the rigid-body profile convolved with the shaper, with the limits scaled down
+/// (bisection on the scale) until the shaped command stays within `[u_min, u_max]`. For systems
+/// without rigid-body poles the step is fixed by `dy`, so the move fails if the shaped step
+/// leaves the limits.
+pub fn shaped_move(spec: &MoveSpec, shaper: &Shaper) -> Result<Command, ShapingError> {
+    let inside = |c: &Command| {
+        let (lo, hi) = c.range();
+        lo >= spec.u_min - 1e-12 * spec.u_min.abs().max(1.0)
+            && hi <= spec.u_max + 1e-12 * spec.u_max.abs().max(1.0)
+    };
+    let full = rigid_body_profile(spec, 1.0)?.shaped(shaper);
+    if inside(&full) {
+        return Ok(full);
+    }
+    if spec.rigid_body_poles == 0 {
+        let (lo, hi) = full.range();
+        let required = if hi > spec.u_max { hi } else { lo };
+        return Err(ShapingError::OutOfLimits {
+            required,
+            u_min: spec.u_min,
+            u_max: spec.u_max,
+        });
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let mut best = None;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        let c = rigid_body_profile(spec, mid)?.shaped(shaper);
+        if inside(&c) {
+            lo = mid;
+            best = Some(c);
+        } else {
+            hi = mid;
+        }
+    }
+    best.ok_or(ShapingError::NoAuthority {
+        u_min: spec.u_min,
+        u_max: spec.u_max,
+    })
+}
+
+/// The smooth (s-curve) baseline of Fig. 7.3: the minimum-jerk position profile
+/// `s(x) = 10x^3 - 15x^4 + 6x^5`, `x = t/T`, differentiated once per rigid-body pole:
+/// `u(t) = D s^(rbp)(t/T) / T^rbp`, `D = dy/dc`. `T` is the larger of `min_duration` and the
+/// shortest duration that keeps `u` within the limits (peaks of `s'` and `s''` are 15/8 and
+/// 10/sqrt(3)).
+pub fn smooth_move(spec: &MoveSpec, min_duration: f64) -> Result<Command, ShapingError> {
+    spec.validate()?;
+    if !(min_duration.is_finite() && min_duration > 0.0) {
+        return Err(ShapingError::BadDuration {
+            what: "smooth move duration",
+            value: min_duration,
+        });
+    }
+    let d = spec.distance();
+    let (coeffs, t) = match spec.rigid_body_poles {
+        0 => {
+            rigid_body_profile(spec, 1.0)?;
+            let t = min_duration;
+            let c = vec![
+                0.0,
+                0.0,
+                0.0,
+                10.0 * d / t.powi(3),
+                -15.0 * d / t.powi(4),
+                6.0 * d / t.powi(5),
+            ];
+            (c, t)
+        }
+        1 => {
+            let (u, _) = spec.levels(1.0)?;
+            let t = min_duration.max(15.0 / 8.0 * d / u);
+            let c = vec![
+                0.0,
+                0.0,
+                30.0 * d / t.powi(3),
+                -60.0 * d / t.powi(4),
+                30.0 * d / t.powi(5),
+            ];
+            (c, t)
+        }
+        _ => {
+            let (ua, ud) = spec.levels(1.0)?;
+            let u = ua.abs().min(ud.abs());
+            let t = min_duration.max((10.0 / 3f64.sqrt() * d.abs() / u).sqrt());
+            let c = vec![
+                0.0,
+                60.0 * d / t.powi(3),
+                -180.0 * d / t.powi(4),
+                120.0 * d / t.powi(5),
+            ];
+            (c, t)
+        }
+    };
+    let mut cmd = Command::default();
+    if spec.rigid_body_poles == 0 {
+        cmd.steps.push(Step {
+            time: t,
+            amplitude: d,
+        });
+    }
+    cmd.pieces.push(PolyPiece {
+        start: 0.0,
+        end: t,
+        coefficients: coeffs,
+    });
+    Ok(cmd)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Mode, ShaperKind};
+
+    fn spec(rbp: usize) -> MoveSpec {
+        MoveSpec {
+            rigid_body_poles: rbp,
+            dc_gain: 2.0,
+            u_min: -1.0,
+            u_max: 1.5,
+            dy: 1.0,
+        }
+    }
+
+    /// Integral of u (q times) by fine quadrature, to check the rigid-body distance.
+    fn moments(c: &Command, horizon: f64) -> (f64, f64) {
+        let n = 200_000;
+        let h = horizon / n as f64;
+        let (mut i1, mut i2) = (0.0, 0.0);
+        for k in 0..n {
+            let t = (k as f64 + 0.5) * h;
+            let u = c.value_at(t);
+            i1 += u * h;
+            i2 += u * (horizon - t) * h;
+        }
+        (i1, i2)
+    }
+
+    #[test]
+    fn rigid_body_profiles_reach_the_distance() {
+        let c1 = rigid_body_profile(&spec(1), 1.0).unwrap();
+        assert!((moments(&c1, 3.0).0 - 0.5).abs() < 1e-4);
+        let c2 = rigid_body_profile(&spec(2), 1.0).unwrap();
+        let (v, x) = moments(&c2, 3.0);
+        assert!(v.abs() < 1e-4 && (x - 0.5).abs() < 1e-4, "{v} {x}");
+        assert!((c2.value_at(0.1) - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn shaped_moves_stay_in_limits() {
+        let m = Mode::new(1.0, 0.05).unwrap();
+        for kind in [ShaperKind::Zvd, ShaperKind::UmZv] {
+            let s = kind.design(m).unwrap();
+            for rbp in 0..=2 {
+                let c = shaped_move(&spec(rbp), &s).unwrap();
+                let (lo, hi) = c.range();
+                assert!(
+                    lo >= -1.0 - 1e-9 && hi <= 1.5 + 1e-9,
+                    "{} {rbp}",
+                    kind.name()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn smooth_moves_integrate_to_distance() {
+        for rbp in 1..=2 {
+            let c = smooth_move(&spec(rbp), 0.5).unwrap();
+            let (lo, hi) = c.range();
+            assert!(lo >= -1.0 - 1e-9 && hi <= 1.5 + 1e-9);
+            let (v, x) = moments(&c, 4.0);
+            if rbp == 1 {
+                assert!((v - 0.5).abs() < 1e-4);
+            } else {
+                assert!(v.abs() < 1e-4 && (x - 0.5).abs() < 1e-4);
+            }
+        }
+        let c0 = smooth_move(&spec(0), 0.5).unwrap();
+        assert!((c0.value_at(0.25) - 0.25).abs() < 1e-12);
+        assert!((c0.value_at(0.7) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn out_of_limits_step_is_an_error() {
+        let mut s = spec(0);
+        s.dy = 10.0;
+        assert!(matches!(
+            rigid_body_profile(&s, 1.0),
+            Err(ShapingError::OutOfLimits { .. })
+        ));
+    }
+}
