@@ -17,10 +17,23 @@ fn config(name: &str) -> Problem {
 }
 
 fn modes_problem(n: usize) -> Problem {
-    let modes = (0..n).map(|k| Mode { hz: 0.5 * 1.37f64.powi(k as i32), zeta: 0.02 + 0.01 * k as f64 }).collect();
+    let modes = (0..n)
+        .map(|k| Mode {
+            hz: 0.5 * 1.37f64.powi(k as i32),
+            zeta: 0.02 + 0.01 * k as f64,
+        })
+        .collect();
     Problem {
-        system: SystemSpec { modes: Some(modes), rigid_body_poles: Some(1), dc_gain: Some(1.0), ..Default::default() },
-        limits: Limits { u_min: -1.0, u_max: 1.0 },
+        system: SystemSpec {
+            modes: Some(modes),
+            rigid_body_poles: Some(1),
+            dc_gain: Some(1.0),
+            ..Default::default()
+        },
+        limits: Limits {
+            u_min: -1.0,
+            u_max: 1.0,
+        },
         motion: Move { dy: 1.0 },
         design: Default::default(),
     }
@@ -44,20 +57,45 @@ fn percentiles(p: &Problem, runs: usize) -> (f64, f64) {
 
 fn main() {
     // `cargo bench` passes --bench; nothing else to parse.
-    let runs: usize = std::env::var("SLEW_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
-    let mut cases: Vec<(String, Problem)> = ["ex4_1_rigid_body", "spring_mass", "spring_mass_no_zeros", "mace_3mode", "mace_4mode", "mace_zeros", "mace_robust"]
-        .iter()
-        .map(|n| (n.to_string(), config(n)))
-        .collect();
+    let runs: usize = std::env::var("SLEW_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    let mut cases: Vec<(String, Problem)> = [
+        "ex4_1_rigid_body",
+        "spring_mass",
+        "spring_mass_no_zeros",
+        "mace_3mode",
+        "mace_4mode",
+        "mace_zeros",
+        "mace_robust",
+    ]
+    .iter()
+    .map(|n| (n.to_string(), config(n)))
+    .collect();
     for n in 1..=10 {
         cases.push((format!("modes/{n}"), modes_problem(n)));
     }
     let (base, _) = percentiles(&cases[0].1, runs);
-    println!("{:<22} {:>12} {:>12} {:>10} {:>10}", "case", "median [us]", "p99 [us]", "median/b", "p99/b");
+    println!(
+        "{:<22} {:>12} {:>12} {:>10} {:>10}",
+        "case", "median [us]", "p99 [us]", "median/b", "p99/b"
+    );
     for (name, p) in &cases {
-        let r = if name.starts_with("modes/") && name.len() > 7 { runs / 4 } else { runs };
+        let r = if name.starts_with("modes/") && name.len() > 7 {
+            runs / 4
+        } else {
+            runs
+        };
         let (m, p99) = percentiles(p, r.max(20));
-        println!("{:<22} {:>12.0} {:>12.0} {:>10.1} {:>10.1}", name, m, p99, m / base, p99 / base);
+        println!(
+            "{:<22} {:>12.0} {:>12.0} {:>10.1} {:>10.1}",
+            name,
+            m,
+            p99,
+            m / base,
+            p99 / base
+        );
     }
     println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10: a quarter)");
 }

@@ -55,7 +55,9 @@ use constraints::{amplitudes, Equations, Part};
 use design::DesignModel;
 
 /// LP grid sizes tried in turn; a finer grid resolves switches a coarse one merged.
-const CELL_LADDER: [usize; 5] = [32, 64, 128, 256, 512];
+/// The ladder starts at two to four cells per pole (a complex mode usually adds
+/// two switches), so large systems skip grids too coarse to hold their switches.
+const CELL_LADDER: [usize; 6] = [32, 64, 128, 256, 512, 1024];
 
 /// Solves a problem: the time-optimal (or, with `tail_settle`, the tail-limited
 /// time-efficient) command with its PMP and simulation checks.
@@ -82,7 +84,14 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let mut best: Option<(Solution, PmpReport)> = None;
     let mut hint = None;
     let mut failures = Vec::new();
-    'ladder: for &cells in &CELL_LADDER {
+    let first = 4 * dm.poles_only.order();
+    let ladder: Vec<usize> = CELL_LADDER
+        .iter()
+        .copied()
+        .filter(|&c| 2 * c > first)
+        .take(5)
+        .collect();
+    'ladder: for &cells in &ladder {
         let mut guess = initial::guess(&eq, &dm, limits, dy, cells, settle, hint)?;
         hint = Some(guess.tau[0]);
         tracing::debug!(

@@ -97,7 +97,7 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
         .fold(0.0, f64::max)
         .max(1e-12);
     let k =
-        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(2000, 200_000);
+        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(1000, 200_000);
     let dt = tn / k as f64;
     let step = (a * dt).exp();
     let mut v = b.clone();
