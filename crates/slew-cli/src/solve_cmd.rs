@@ -49,7 +49,12 @@ pub fn run(args: &SolveArgs) -> ExitCode {
                     }
                 }
             } else {
-                print!("{}", table(&sol));
+                let label = match std::fs::read_to_string(&args.problem).ok().and_then(|t| Problem::from_toml_str(&t).ok()) {
+                    Some(p) if p.design.tail_settle.is_some() => "tail-limited time-efficient",
+                    Some(p) if !p.design.robust.is_empty() => "robust time-optimal",
+                    _ => "time-optimal",
+                };
+                print!("{}", table(&sol, label));
             }
             ExitCode::SUCCESS
         }
@@ -67,13 +72,13 @@ pub fn run(args: &SolveArgs) -> ExitCode {
 }
 
 /// A readable rendering of a solution.
-pub fn table(s: &Solution) -> String {
+pub fn table(s: &Solution, label: &str) -> String {
     use std::fmt::Write;
     let mut out = String::new();
     let levels = s.levels();
     let _ = writeln!(
         out,
-        "time-optimal command: {} switches, arrival t_n = {:.6} s",
+        "{label} command: {} switches, arrival t_n = {:.6} s",
         s.switch_times.len(),
         s.arrival_time
     );

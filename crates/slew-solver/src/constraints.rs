@@ -183,6 +183,28 @@ impl Equations {
         }
     }
 
+    /// Weights w_g of eq. 5.7 at τ = t_f for each exponential of the tail
+    /// (grouped as in `initial::envelope_groups`): the envelope of the group is
+    /// w_g·|c_g| with |c_g| the modulus of its (complex) coefficient, so
+    /// w = 2 t_f^l/l! e^{Re z t_f} for a conjugate pair, t_f^l/l! e^{z t_f} for a
+    /// real zero. (Eq. 5.7 as printed omits the modulus and the pair's factor 2.)
+    pub fn envelope_weights(&self, tf: f64) -> Vec<f64> {
+        let mut w = Vec::new();
+        let mut i = 0;
+        while i < self.tail.len() {
+            let p = self.tail[i];
+            let base = tf.powi(p.power as i32) / factorial(p.power) * (p.zero.re * tf).exp();
+            if p.zero.im > 0.0 {
+                w.push(2.0 * base);
+                i += 2;
+            } else {
+                w.push(base);
+                i += 1;
+            }
+        }
+        w
+    }
+
     /// Number of real equations M.
     pub fn len(&self) -> usize {
         self.rows.len()

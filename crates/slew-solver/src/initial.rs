@@ -54,7 +54,10 @@ impl Lp<'_> {
     fn solve(&self, horizon: f64) -> Option<LpResult> {
         let n = self.cells;
         let r = self.eq.tail.len();
-        let nv = n + r + 1;
+        let groups = envelope_groups(self.eq);
+        let env = self.settle.map(|s| (s, self.eq.envelope_weights(s.time)));
+        let ns = if env.is_some() { groups.len() } else { 0 };
+        let nv = n + r + 1 + ns;
         let kcol = n + r;
         let h = horizon / n as f64;
         let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
@@ -120,31 +123,52 @@ impl Lp<'_> {
                 tail_rows.push((row, ineq, tau));
                 row += 1;
             }
-            if let Some(s) = self.settle.filter(|s| tau >= s.time) {
-                let bound = s.fraction * self.limits.u_max.min(-self.limits.u_min);
-                for (ineq, sgn) in [(2, 1.0), (3, -1.0)] {
-                    for (k, &f) in phis.iter().enumerate() {
-                        push(row, n + k, sgn * f, &mut ri, &mut ci, &mut vv);
-                    }
-                    // The band is centred on the final level: u − u_final within ±bound.
-                    push(row, kcol, 0.0, &mut ri, &mut ci, &mut vv);
-                    b.push(bound);
-                    tail_rows.push((row, ineq, tau));
-                    row += 1;
-                }
-            }
         }
         push(row, kcol, -1.0, &mut ri, &mut ci, &mut vv);
         b.push(0.0);
         row += 1;
+        // Eq. 5.7: Σ_k w_k |c_k| <= fraction·u_lim, with s_k >= |c_k| (real
+        // zeros: two rows; complex pairs: a second-order cone after the rows).
+        let mut soc = Vec::new();
+        if let Some((settle, w)) = &env {
+            let scol = n + r + 1;
+            for (g, grp) in groups.iter().enumerate() {
+                if grp.len() == 1 {
+                    for sgn in [1.0, -1.0] {
+                        push(row, n + grp[0], sgn, &mut ri, &mut ci, &mut vv);
+                        push(row, scol + g, -1.0, &mut ri, &mut ci, &mut vv);
+                        b.push(0.0);
+                        row += 1;
+                    }
+                }
+            }
+            for (g, &wg) in w.iter().enumerate() {
+                push(row, scol + g, wg, &mut ri, &mut ci, &mut vv);
+            }
+            b.push(settle.fraction * self.limits.u_max.min(-self.limits.u_min));
+            tail_rows.push((row, 2, settle.time));
+            row += 1;
+            for (g, grp) in groups.iter().enumerate() {
+                if grp.len() == 2 {
+                    push(row, scol + g, -1.0, &mut ri, &mut ci, &mut vv);
+                    push(row + 1, n + grp[0], -1.0, &mut ri, &mut ci, &mut vv);
+                    push(row + 2, n + grp[1], -1.0, &mut ri, &mut ci, &mut vv);
+                    b.extend([0.0, 0.0, 0.0]);
+                    row += 3;
+                    soc.push(SupportedConeT::SecondOrderConeT(3));
+                }
+            }
+        }
+        let soc_rows = 3 * soc.len();
         let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
         let p = CscMatrix::zeros((nv, nv));
         let mut q = vec![0.0; nv];
         q[kcol] = -1.0;
-        let cones = [
+        let mut cones = vec![
             SupportedConeT::ZeroConeT(m),
-            SupportedConeT::NonnegativeConeT(row - m),
+            SupportedConeT::NonnegativeConeT(row - m - soc_rows),
         ];
+        cones.extend(soc);
         // A start needs switch positions to a fraction of a cell, not 1e-8.
         let settings = DefaultSettings {
             verbose: false,
@@ -279,6 +303,22 @@ pub(crate) fn guess(
     Ok(extract(&sol, t_hi, limits, cells))
 }
 
+/// Tail parameters grouped by exponential: a complex pair (α, β) or a real one.
+pub(crate) fn envelope_groups(eq: &Equations) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < eq.tail.len() {
+        if eq.tail[i].zero.im > 0.0 {
+            out.push(vec![i, i + 1]);
+            i += 2;
+        } else {
+            out.push(vec![i]);
+            i += 1;
+        }
+    }
+    out
+}
+
 /// τ samples for the tail constraint of the LP (the exact solve then enforces
 /// the true extremum): dense near t_n, where the tail is largest, then growing
 /// geometrically by 12 % per sample out to six of the slowest zero time constants.
@@ -295,21 +335,11 @@ fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
         }
         step = step.min(0.25 / -z.value.re);
     }
-    let mut horizon = 6.0 * slowest;
+    let _ = settle;
+    let horizon = 6.0 * slowest;
     let mut out = vec![0.0];
     let mut t = 0.0;
     let mut h = step;
-    if let Some(s) = settle {
-        horizon = horizon.max(s.time + 4.0 * slowest);
-        // The settle bound starts at s.time: sample densely there too.
-        let mut ts = s.time;
-        let mut hs = step;
-        while ts < horizon {
-            out.push(ts);
-            ts += hs;
-            hs *= 1.12;
-        }
-    }
     while t < horizon && out.len() < 2000 {
         t += h;
         h *= 1.12;

@@ -18,8 +18,8 @@ use crate::initial::Guess;
 use crate::tail::{Extremum, Tail};
 use crate::Limits;
 
-/// g_a, ∂g_a/∂c, and (φ', −s/u'') for the curvature term when the extremum is interior.
-type TailRow = (f64, Vec<f64>, Option<(Vec<f64>, f64)>);
+/// g_a, ∂g_a/∂c, and the curvature ∂²g_a/∂c² (None when zero).
+type TailRow = (f64, Vec<f64>, Curvature);
 
 /// A converged candidate.
 #[derive(Debug, Clone)]
@@ -31,8 +31,10 @@ pub(crate) struct Candidate {
     pub residual: f64,
 }
 
-/// An active tail inequality  sign·(u(τ*) − bound) <= 0  on τ >= `from`: the
-/// actuator limits (eq. 3.38, from = 0) or the tail-length bound (eq. 5.7).
+/// An active tail inequality: either  sign·(u(τ*) − bound) <= 0  at a tracked
+/// local extremum τ* (the actuator limits, eq. 3.38, from = 0), or — with
+/// `envelope` — the tail-length bound of eq. 5.7, Σ_g w_g |c_g| <= bound at
+/// τ = `from` = t_f.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Active {
     sign: f64,
@@ -40,22 +42,27 @@ struct Active {
     from: f64,
     /// Where the extremum is (tracked from iteration to iteration).
     tau: f64,
+    envelope: bool,
 }
 
-/// The inequalities the tail must satisfy.
-pub(crate) fn tail_inequalities(
-    eq: &Equations,
-    limits: Limits,
-    settle: Option<crate::TailSettle>,
-) -> Vec<(f64, f64, f64)> {
-    let mut v = vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)];
-    if let Some(s) = settle {
-        let band = s.fraction * limits.u_max.min(-limits.u_min);
-        v.push((1.0, eq.u_final + band, s.time));
-        v.push((-1.0, eq.u_final - band, s.time));
-    }
-    v
+/// The actuator-limit inequalities on the tail: (sign, bound, from).
+fn tail_inequalities(limits: Limits) -> Vec<(f64, f64, f64)> {
+    vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)]
 }
+
+/// The eq. 5.7 constraint of a tail-length bound, if any.
+fn envelope_constraint(limits: Limits, settle: Option<crate::TailSettle>) -> Option<Active> {
+    settle.map(|s| Active {
+        sign: 1.0,
+        bound: s.fraction * limits.u_max.min(-limits.u_min),
+        from: s.time,
+        tau: s.time,
+        envelope: true,
+    })
+}
+
+/// Type of a curvature block added to the c–c part of the KKT matrix.
+type Curvature = Option<DMatrix<f64>>;
 
 struct State<'a> {
     eq: &'a Equations,
@@ -90,7 +97,13 @@ impl State<'_> {
         let tracked: Vec<f64> = self
             .active
             .iter()
-            .map(|a| self.tail().track(a.tau, a.sign, a.from, width).tau)
+            .map(|a| {
+                if a.envelope {
+                    a.tau
+                } else {
+                    self.tail().track(a.tau, a.sign, a.from, width).tau
+                }
+            })
             .collect();
         for (a, t) in self.active.iter_mut().zip(tracked) {
             a.tau = t;
@@ -104,6 +117,9 @@ impl State<'_> {
         self.active
             .iter()
             .map(|act| {
+                if act.envelope {
+                    return self.envelope_row(act);
+                }
                 let (u, _) = tail.eval(act.tau);
                 let grad: Vec<f64> = self
                     .eq
@@ -119,13 +135,45 @@ impl State<'_> {
                         .map(|p| tail_basis(p, act.tau).1)
                         .collect();
                     let upp = tail.second_derivative(act.tau);
-                    (upp.abs() > 1e-300).then(|| (dphi, -act.sign / upp))
+                    (upp.abs() > 1e-300).then(|| {
+                        let fac = -act.sign / upp;
+                        DMatrix::from_fn(dphi.len(), dphi.len(), |p, q| fac * dphi[p] * dphi[q])
+                    })
                 } else {
                     None
                 };
                 (act.sign * (u - act.bound), grad, curv)
             })
             .collect()
+    }
+
+    /// Eq. 5.7: g = Σ_g w_g |c_g| − bound, its gradient and curvature.
+    fn envelope_row(&self, act: &Active) -> TailRow {
+        let r = self.c.len();
+        let w = self.eq.envelope_weights(act.from);
+        let groups = crate::initial::envelope_groups(self.eq);
+        let mut g = -act.bound;
+        let mut grad = vec![0.0; r];
+        let mut curv = DMatrix::zeros(r, r);
+        for (grp, &wg) in groups.iter().zip(&w) {
+            if grp.len() == 2 {
+                let (a, b) = (self.c[grp[0]], self.c[grp[1]]);
+                let m = a.hypot(b).max(1e-300);
+                g += wg * m;
+                grad[grp[0]] = wg * a / m;
+                grad[grp[1]] = wg * b / m;
+                let m3 = m * m * m;
+                curv[(grp[0], grp[0])] = wg * b * b / m3;
+                curv[(grp[1], grp[1])] = wg * a * a / m3;
+                curv[(grp[0], grp[1])] = -wg * a * b / m3;
+                curv[(grp[1], grp[0])] = -wg * a * b / m3;
+            } else {
+                let c = self.c[grp[0]];
+                g += wg * c.abs();
+                grad[grp[0]] = wg * c.signum();
+            }
+        }
+        (g, grad, Some(curv))
     }
 
     /// KKT residual F and its Jacobian.
@@ -150,10 +198,10 @@ impl State<'_> {
             k[(j, j)] = w[j];
         }
         for (ai, (_, _, curv)) in rows.iter().enumerate() {
-            if let Some((dphi, fac)) = curv {
+            if let Some(cm) = curv {
                 for p in 0..r {
                     for q in 0..r {
-                        k[(n + p, n + q)] += nu[ai] * fac * dphi[p] * dphi[q];
+                        k[(n + p, n + q)] += nu[ai] * cm[(p, q)];
                     }
                 }
             }
@@ -268,7 +316,12 @@ impl State<'_> {
             let mut j = i + 1;
             while j < self.active.len() {
                 let (a, b) = (self.active[i], self.active[j]);
-                if a.sign == b.sign && a.bound == b.bound && (a.tau - b.tau).abs() < w {
+                if !a.envelope
+                    && !b.envelope
+                    && a.sign == b.sign
+                    && a.bound == b.bound
+                    && (a.tau - b.tau).abs() < w
+                {
                     self.active[i].tau = a.tau.min(b.tau);
                     self.nu[i] += self.nu[j];
                     self.active.remove(j);
@@ -295,7 +348,8 @@ pub(crate) fn refine(
     settle: Option<crate::TailSettle>,
     guess: &Guess,
 ) -> Option<Candidate> {
-    let ineqs = tail_inequalities(eq, limits, settle);
+    let ineqs = tail_inequalities(limits);
+    let envelope = envelope_constraint(limits, settle);
     let span = limits.u_max - limits.u_min;
     let mut start = State {
         eq,
@@ -308,6 +362,9 @@ pub(crate) fn refine(
     };
     if !eq.tail.is_empty() {
         start.active = from_lp(&start, &ineqs, &guess.active_tail);
+        if let Some(e) = envelope.filter(|_| guess.active_tail.iter().any(|a| a.0 == 2)) {
+            start.active.push(e);
+        }
     }
     tracing::trace!(active = ?start.active, lp = ?guess.active_tail, "initial tail active set");
     // Each entry: an active set and the point to start from (its parent's solution).
@@ -342,14 +399,23 @@ pub(crate) fn refine(
             return Some(s.candidate());
         }
         let width = s.tail().track_width();
-        let new: Vec<Active> = violations(&s, &ineqs, 1e-10 * span)
+        let mut new: Vec<Active> = violations(&s, &ineqs, 1e-10 * span)
             .into_iter()
             .filter(|v| {
                 !s.active.iter().any(|a| {
-                    a.sign == v.sign && a.bound == v.bound && (a.tau - v.tau).abs() < width
+                    !a.envelope
+                        && a.sign == v.sign
+                        && a.bound == v.bound
+                        && (a.tau - v.tau).abs() < width
                 })
             })
             .collect();
+        if let Some(e) = envelope {
+            let over = s.envelope_row(&e).0 > 1e-10 * span;
+            if over && !s.active.iter().any(|a| a.envelope) {
+                new.push(e);
+            }
+        }
         let negative: Vec<usize> = (0..s.nu.len()).filter(|&i| s.nu[i] < -1e-9).collect();
         tracing::trace!(
             t_n = s.tau[0],
@@ -420,11 +486,13 @@ fn subsets(n: usize, k: usize) -> Vec<Vec<usize>> {
 fn same_set(a: &[Active], b: &[Active], span: f64) -> bool {
     a.len() == b.len()
         && a.iter().all(|x| {
-            b.iter().any(|y| {
-                x.sign == y.sign
-                    && (x.bound - y.bound).abs() <= 1e-12 * span
-                    && (x.tau - y.tau).abs() <= 1e-6 * (1.0 + x.tau)
-            })
+            (x.envelope && b.iter().any(|y| y.envelope))
+                || b.iter().any(|y| {
+                    !y.envelope
+                        && x.sign == y.sign
+                        && (x.bound - y.bound).abs() <= 1e-12 * span
+                        && (x.tau - y.tau).abs() <= 1e-6 * (1.0 + x.tau)
+                })
         })
 }
 
@@ -537,6 +605,7 @@ fn violations(s: &State<'_>, ineqs: &[(f64, f64, f64)], slack: f64) -> Vec<Activ
                     bound,
                     from,
                     tau: e.tau,
+                    envelope: false,
                 });
             }
         }
@@ -583,6 +652,7 @@ fn from_lp(
                             bound,
                             from,
                             tau: e.tau,
+                            envelope: false,
                         },
                     )),
                 }

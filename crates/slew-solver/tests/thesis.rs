@@ -96,3 +96,30 @@ fn ex_4_5_spring_mass() {
     assert!(close(s.arrival_time, 3.84197, 5e-5), "{s:?}");
     assert_eq!(s.verification.pmp, PmpStatus::Optimal);
 }
+
+/// Envelope of eq. 5.7 at t_f: Σ over the tail's exponentials of |c|·e^{Re z t_f}
+/// (each conjugate pair counted twice, as its two terms are listed).
+fn envelope(s: &Solution, tf: f64) -> f64 {
+    s.tail.iter().map(|t| t.coefficient[0].hypot(t.coefficient[1]) * (t.zero[0] * tf).exp()).sum()
+}
+
+#[test]
+fn ch5_2_tail_length_limited_spring_mass() {
+    let sys = "num = [2.0, 0.8, 2.0]\nden = [2.0, 4.4, 6.8, 2.0, 0.0]";
+    let optimal = run(sys, (-1.0, 1.0), 0.5, "");
+    let free_env = envelope(&optimal, 12.0);
+    let mut last = optimal.arrival_time;
+    for tf in [12.0, 6.0] {
+        let s = run(sys, (-1.0, 1.0), 0.5, &format!("[design]\ntail_settle = {{ time = {tf}, fraction = 0.05 }}"));
+        // Fig. 5.9: the limited tails cost time and add switches (two more at 12 s).
+        assert!(s.arrival_time > last, "{tf}: {} <= {last}", s.arrival_time);
+        assert_eq!(s.switch_times.len(), optimal.switch_times.len() + 2, "{tf}: {s:?}");
+        assert!(envelope(&s, tf) <= 0.05 * (1.0 + 1e-9), "{tf}: envelope {}", envelope(&s, tf));
+        assert_eq!(s.verification.pmp, PmpStatus::Optimal);
+        last = s.arrival_time;
+    }
+    assert!(free_env > 0.05, "the unconstrained tail must violate the 12 s bound for the test to mean anything ({free_env})");
+    // Without a tail at all: the zeros-ignored command of 4.5.
+    let none = run(sys, (-1.0, 1.0), 0.5, "[design]\nzeros = \"ignore\"");
+    assert!(none.arrival_time > last);
+}
