@@ -66,9 +66,9 @@ fn full(reps: &[Rep]) -> Vec<Root> {
 
 fn fmt_root(z: Complex64) -> String {
     if z.im == 0.0 {
-        format!("{:.6}", z.re)
+        format!("{:.10}", z.re)
     } else {
-        format!("{:.6}{:+.6}i", z.re, z.im)
+        format!("{:.10}{:+.10}i", z.re, z.im)
     }
 }
 

@@ -43,6 +43,9 @@ struct Active {
     /// Where the extremum is (tracked from iteration to iteration).
     tau: f64,
     envelope: bool,
+    /// A tail parameter held at zero: on the faces of the eq. 5.7 envelope
+    /// (an L1-like ball) some exponentials are switched off altogether.
+    pin: Option<usize>,
 }
 
 /// The actuator-limit inequalities on the tail: (sign, bound, from).
@@ -58,6 +61,7 @@ fn envelope_constraint(limits: Limits, settle: Option<crate::TailSettle>) -> Opt
         from: s.time,
         tau: s.time,
         envelope: true,
+        pin: None,
     })
 }
 
@@ -98,7 +102,7 @@ impl State<'_> {
             .active
             .iter()
             .map(|a| {
-                if a.envelope {
+                if a.envelope || a.pin.is_some() {
                     a.tau
                 } else {
                     self.tail().track(a.tau, a.sign, a.from, width).tau
@@ -119,6 +123,11 @@ impl State<'_> {
             .map(|act| {
                 if act.envelope {
                     return self.envelope_row(act);
+                }
+                if let Some(k) = act.pin {
+                    let mut grad = vec![0.0; self.c.len()];
+                    grad[k] = 1.0;
+                    return (self.c[k], grad, None);
                 }
                 let (u, _) = tail.eval(act.tau);
                 let grad: Vec<f64> = self
@@ -158,7 +167,10 @@ impl State<'_> {
         for (grp, &wg) in groups.iter().zip(&w) {
             if grp.len() == 2 {
                 let (a, b) = (self.c[grp[0]], self.c[grp[1]]);
-                let m = a.hypot(b).max(1e-300);
+                let m = a.hypot(b);
+                if m <= 1e-12 * act.bound.abs().max(1e-300) {
+                    continue; // switched off (pinned): no gradient, no curvature
+                }
                 g += wg * m;
                 grad[grp[0]] = wg * a / m;
                 grad[grp[1]] = wg * b / m;
@@ -169,6 +181,9 @@ impl State<'_> {
                 curv[(grp[1], grp[0])] = -wg * a * b / m3;
             } else {
                 let c = self.c[grp[0]];
+                if c == 0.0 {
+                    continue;
+                }
                 g += wg * c.abs();
                 grad[grp[0]] = wg * c.signum();
             }
@@ -318,6 +333,8 @@ impl State<'_> {
                 let (a, b) = (self.active[i], self.active[j]);
                 if !a.envelope
                     && !b.envelope
+                    && a.pin.is_none()
+                    && b.pin.is_none()
                     && a.sign == b.sign
                     && a.bound == b.bound
                     && (a.tau - b.tau).abs() < w
@@ -364,6 +381,28 @@ pub(crate) fn refine(
         start.active = from_lp(&start, &ineqs, &guess.active_tail);
         if let Some(e) = envelope.filter(|_| guess.active_tail.iter().any(|a| a.0 == 2)) {
             start.active.push(e);
+            // Exponentials the LP switched off stay off (pinned at zero).
+            let w = eq.envelope_weights(e.from);
+            for (grp, &wg) in crate::initial::envelope_groups(eq).iter().zip(&w) {
+                let mag = grp
+                    .iter()
+                    .map(|&k| start.c[k] * start.c[k])
+                    .sum::<f64>()
+                    .sqrt();
+                if wg * mag <= 1e-4 * e.bound {
+                    for &k in grp {
+                        start.c[k] = 0.0;
+                        start.active.push(Active {
+                            sign: 1.0,
+                            bound: 0.0,
+                            from: -1.0,
+                            tau: -1.0,
+                            envelope: false,
+                            pin: Some(k),
+                        });
+                    }
+                }
+            }
         }
     }
     tracing::trace!(active = ?start.active, lp = ?guess.active_tail, "initial tail active set");
@@ -416,7 +455,27 @@ pub(crate) fn refine(
                 new.push(e);
             }
         }
-        let negative: Vec<usize> = (0..s.nu.len()).filter(|&i| s.nu[i] < -1e-9).collect();
+        // Inequality multipliers must be >= 0; a pinned (switched-off) group is
+        // optimal while its multipliers lie in the envelope's subdifferential,
+        // ‖μ_g‖ <= ν_env·w_g, else it is released (added to `negative`).
+        let mut negative: Vec<usize> = (0..s.nu.len())
+            .filter(|&i| s.active[i].pin.is_none() && s.nu[i] < -1e-9)
+            .collect();
+        if let Some(ie) = s.active.iter().position(|a| a.envelope) {
+            let w = eq.envelope_weights(s.active[ie].from);
+            for (grp, &wg) in crate::initial::envelope_groups(eq).iter().zip(&w) {
+                let idx: Vec<usize> = grp
+                    .iter()
+                    .filter_map(|&k| s.active.iter().position(|a| a.pin == Some(k)))
+                    .collect();
+                if idx.len() == grp.len() {
+                    let mu = idx.iter().map(|&i| s.nu[i] * s.nu[i]).sum::<f64>().sqrt();
+                    if mu > s.nu[ie].max(0.0) * wg * (1.0 + 1e-6) + 1e-9 {
+                        negative.push(idx[0]);
+                    }
+                }
+            }
+        }
         tracing::trace!(
             t_n = s.tau[0],
             active = s.active.len(),
@@ -435,7 +494,19 @@ pub(crate) fn refine(
         let here: Point = (s.levels.clone(), s.tau.clone(), s.c.clone());
         for &i in &negative {
             let mut next = s.active.clone();
-            next.remove(i);
+            match s.active[i].pin {
+                // Release the whole group of a pinned parameter.
+                Some(k) => {
+                    let grp = crate::initial::envelope_groups(eq)
+                        .into_iter()
+                        .find(|g| g.contains(&k))
+                        .unwrap_or_default();
+                    next.retain(|a| a.pin.is_none_or(|p| !grp.contains(&p)));
+                }
+                None => {
+                    next.remove(i);
+                }
+            }
             queue.push((next, here.clone()));
         }
         // Add violated extrema; with too many for the degrees of freedom, try
@@ -489,6 +560,7 @@ fn same_set(a: &[Active], b: &[Active], span: f64) -> bool {
             (x.envelope && b.iter().any(|y| y.envelope))
                 || b.iter().any(|y| {
                     !y.envelope
+                        && x.pin == y.pin
                         && x.sign == y.sign
                         && (x.bound - y.bound).abs() <= 1e-12 * span
                         && (x.tau - y.tau).abs() <= 1e-6 * (1.0 + x.tau)
@@ -606,6 +678,7 @@ fn violations(s: &State<'_>, ineqs: &[(f64, f64, f64)], slack: f64) -> Vec<Activ
                     from,
                     tau: e.tau,
                     envelope: false,
+                    pin: None,
                 });
             }
         }
@@ -653,6 +726,7 @@ fn from_lp(
                             from,
                             tau: e.tau,
                             envelope: false,
+                            pin: None,
                         },
                     )),
                 }

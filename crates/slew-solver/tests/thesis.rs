@@ -100,7 +100,10 @@ fn ex_4_5_spring_mass() {
 /// Envelope of eq. 5.7 at t_f: Σ over the tail's exponentials of |c|·e^{Re z t_f}
 /// (each conjugate pair counted twice, as its two terms are listed).
 fn envelope(s: &Solution, tf: f64) -> f64 {
-    s.tail.iter().map(|t| t.coefficient[0].hypot(t.coefficient[1]) * (t.zero[0] * tf).exp()).sum()
+    s.tail
+        .iter()
+        .map(|t| t.coefficient[0].hypot(t.coefficient[1]) * (t.zero[0] * tf).exp())
+        .sum()
 }
 
 #[test]
@@ -110,11 +113,24 @@ fn ch5_2_tail_length_limited_spring_mass() {
     let free_env = envelope(&optimal, 12.0);
     let mut last = optimal.arrival_time;
     for tf in [12.0, 6.0] {
-        let s = run(sys, (-1.0, 1.0), 0.5, &format!("[design]\ntail_settle = {{ time = {tf}, fraction = 0.05 }}"));
+        let s = run(
+            sys,
+            (-1.0, 1.0),
+            0.5,
+            &format!("[design]\ntail_settle = {{ time = {tf}, fraction = 0.05 }}"),
+        );
         // Fig. 5.9: the limited tails cost time and add switches (two more at 12 s).
         assert!(s.arrival_time > last, "{tf}: {} <= {last}", s.arrival_time);
-        assert_eq!(s.switch_times.len(), optimal.switch_times.len() + 2, "{tf}: {s:?}");
-        assert!(envelope(&s, tf) <= 0.05 * (1.0 + 1e-9), "{tf}: envelope {}", envelope(&s, tf));
+        assert_eq!(
+            s.switch_times.len(),
+            optimal.switch_times.len() + 2,
+            "{tf}: {s:?}"
+        );
+        assert!(
+            envelope(&s, tf) <= 0.05 * (1.0 + 1e-9),
+            "{tf}: envelope {}",
+            envelope(&s, tf)
+        );
         assert_eq!(s.verification.pmp, PmpStatus::Optimal);
         last = s.arrival_time;
     }
