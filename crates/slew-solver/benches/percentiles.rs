@@ -8,36 +8,10 @@
 
 use std::time::Instant;
 
-use slew_model::{Mode, SystemSpec};
-use slew_solver::{solve, Limits, Move, Problem};
+mod common;
 
-fn config(name: &str) -> Problem {
-    let path = format!("{}/../../config/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-    Problem::from_toml_str(&std::fs::read_to_string(&path).expect("config file")).expect("problem")
-}
-
-fn modes_problem(n: usize) -> Problem {
-    let modes = (0..n)
-        .map(|k| Mode {
-            hz: 0.5 * 1.37f64.powi(k as i32),
-            zeta: 0.02 + 0.01 * k as f64,
-        })
-        .collect();
-    Problem {
-        system: SystemSpec {
-            modes: Some(modes),
-            rigid_body_poles: Some(1),
-            dc_gain: Some(1.0),
-            ..Default::default()
-        },
-        limits: Limits {
-            u_min: -1.0,
-            u_max: 1.0,
-        },
-        motion: Move { dy: 1.0 },
-        design: Default::default(),
-    }
-}
+use common::{config, modes_problem, SHIPPED};
+use slew_solver::{solve, Problem};
 
 fn percentiles(p: &Problem, runs: usize) -> (f64, f64) {
     for _ in 0..3 {
@@ -61,18 +35,12 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
-    let mut cases: Vec<(String, Problem)> = [
-        "ex4_1_rigid_body",
-        "spring_mass",
-        "spring_mass_no_zeros",
-        "mace_3mode",
-        "mace_4mode",
-        "mace_zeros",
-        "mace_robust",
-    ]
-    .iter()
-    .map(|n| (n.to_string(), config(n)))
-    .collect();
+    let mut cases: Vec<(String, Problem)> = std::iter::once("ex4_1_rigid_body")
+        .chain(SHIPPED)
+        .collect::<Vec<_>>()
+        .iter()
+        .map(|n| (n.to_string(), config(n)))
+        .collect();
     for n in 1..=10 {
         cases.push((format!("modes/{n}"), modes_problem(n)));
     }

@@ -383,29 +383,22 @@ mod tests {
         let p = Complex64::new(-0.4, 1.3);
         let z = Complex64::new(-0.2, 0.98);
         let cz = Complex64::new(0.3, -0.7);
+        let model = slew_model::Model::from_roots(
+            vec![
+                slew_model::Root::new(p, 1),
+                slew_model::Root::new(p.conj(), 1),
+            ],
+            vec![],
+            1.0,
+        )
+        .unwrap();
         let dm = crate::design::DesignModel {
             poles: vec![Rep { value: p, mult: 4 }],
             zeros: vec![Rep { value: z, mult: 1 }],
             dc_gain: 1.0,
             rigid: 0,
-            plant: slew_model::Model::from_roots(
-                vec![
-                    slew_model::Root::new(p, 1),
-                    slew_model::Root::new(p.conj(), 1),
-                ],
-                vec![],
-                1.0,
-            )
-            .unwrap(),
-            poles_only: slew_model::Model::from_roots(
-                vec![
-                    slew_model::Root::new(p, 1),
-                    slew_model::Root::new(p.conj(), 1),
-                ],
-                vec![],
-                1.0,
-            )
-            .unwrap(),
+            plant: model.clone(),
+            poles_only: model,
             notes: vec![],
         };
         let eq = Equations::new(&dm, 0.0);

@@ -48,6 +48,20 @@ struct Active {
     pin: Option<usize>,
 }
 
+impl Active {
+    /// The limit inequality `sign·(u(τ) − bound) <= 0` at the extremum near `tau`.
+    fn extremum(sign: f64, bound: f64, from: f64, tau: f64) -> Active {
+        Active {
+            sign,
+            bound,
+            from,
+            tau,
+            envelope: false,
+            pin: None,
+        }
+    }
+}
+
 /// The actuator-limit inequalities on the tail: (sign, bound, from).
 fn tail_inequalities(limits: Limits) -> Vec<(f64, f64, f64)> {
     vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)]
@@ -191,94 +205,73 @@ impl State<'_> {
         (g, grad, Some(curv))
     }
 
-    /// KKT residual F and its Jacobian.
+    /// Jacobian of all equality rows [R − rhs; g_a] with respect to [τ; c]
+    /// ((m + na) × (n + r)), with the tail rows it was built from.
+    fn constraint_jacobian(&self, a: &[f64]) -> (DMatrix<f64>, Vec<TailRow>) {
+        let (n, r, m) = (self.n(), self.c.len(), self.eq.len());
+        let rows = self.tail_rows();
+        let mut j = DMatrix::zeros(m + rows.len(), n + r);
+        j.view_mut((0, 0), (m, n))
+            .copy_from(&self.eq.jac_tau(&self.tau, a));
+        if r > 0 {
+            j.view_mut((0, n), (m, r)).copy_from(&self.eq.d);
+        }
+        for (ai, (_, g, _)) in rows.iter().enumerate() {
+            for kk in 0..r {
+                j[(m + ai, n + kk)] = g[kk];
+            }
+        }
+        (j, rows)
+    }
+
+    /// KKT residual F and its Jacobian:
+    /// F = [e_0 + Jᵀ(λ, ν); R − rhs; g],  K = [[W, Jᵀ], [J, 0]].
     fn system(&self) -> (DVector<f64>, DMatrix<f64>) {
-        let n = self.n();
-        let r = self.c.len();
-        let m = self.eq.len();
+        let (n, r, m) = (self.n(), self.c.len(), self.eq.len());
         let na = self.active.len();
         let a = self.a();
-        let jt = self.eq.jac_tau(&self.tau, &a);
-        let rows = self.tail_rows();
+        let (j, rows) = self.constraint_jacobian(&a);
         let size = n + r + m + na;
-        let lam = DVector::from_column_slice(&self.lambda);
-        let nu = DVector::from_column_slice(&self.nu);
+        let mult = DVector::from_iterator(m + na, self.lambda.iter().chain(&self.nu).copied());
         let mut f = DVector::zeros(size);
         let mut k = DMatrix::zeros(size, size);
-        // Stationarity in τ.
-        let st = jt.transpose() * &lam;
+        // Stationarity in τ and c.
+        let st = j.transpose() * &mult;
+        f.rows_mut(0, n + r).copy_from(&st);
+        f[0] += 1.0;
+        // W: the Hessian of λᵀR is diagonal in τ; the tail rows add curvature in c.
         let w = self.eq.hess_diag(&self.tau, &a, &self.lambda);
-        for j in 0..n {
-            f[j] = st[j] + if j == 0 { 1.0 } else { 0.0 };
-            k[(j, j)] = w[j];
+        for jj in 0..n {
+            k[(jj, jj)] = w[jj];
         }
         for (ai, (_, _, curv)) in rows.iter().enumerate() {
             if let Some(cm) = curv {
-                for p in 0..r {
-                    for q in 0..r {
-                        k[(n + p, n + q)] += nu[ai] * cm[(p, q)];
-                    }
-                }
+                let mut block = k.view_mut((n, n), (r, r));
+                block += cm * self.nu[ai];
             }
-        }
-        // Stationarity in c.
-        let mut sc = self.eq.d.transpose() * &lam;
-        for (ai, (_, g, _)) in rows.iter().enumerate() {
-            for kk in 0..r {
-                sc[kk] += nu[ai] * g[kk];
-            }
-        }
-        for kk in 0..r {
-            f[n + kk] = sc[kk];
         }
         // Feasibility.
         let res = self.eq.residual(&self.tau, &a, &self.c);
-        for i in 0..m {
-            f[n + r + i] = res[i];
-        }
+        f.rows_mut(n + r, m).copy_from(&res);
         for (ai, (g, _, _)) in rows.iter().enumerate() {
             f[n + r + m + ai] = *g;
         }
-        // Jacobian blocks.
-        k.view_mut((0, n + r), (n, m)).copy_from(&jt.transpose());
-        k.view_mut((n + r, 0), (m, n)).copy_from(&jt);
-        if r > 0 {
-            k.view_mut((n, n + r), (r, m))
-                .copy_from(&self.eq.d.transpose());
-            k.view_mut((n + r, n), (m, r)).copy_from(&self.eq.d);
-        }
-        for (ai, (_, g, _)) in rows.iter().enumerate() {
-            for kk in 0..r {
-                k[(n + kk, n + r + m + ai)] = g[kk];
-                k[(n + r + m + ai, n + kk)] = g[kk];
-            }
-        }
+        k.view_mut((0, n + r), (n + r, m + na))
+            .copy_from(&j.transpose());
+        k.view_mut((n + r, 0), (m + na, n + r)).copy_from(&j);
         (f, k)
     }
 
-    /// λ, ν by least squares on the stationarity equations.
+    /// λ, ν by least squares on the stationarity equations Jᵀ(λ, ν) = −e_0.
     fn init_multipliers(&mut self) {
-        let n = self.n();
-        let r = self.c.len();
-        let m = self.eq.len();
+        let (n, r, m) = (self.n(), self.c.len(), self.eq.len());
         let na = self.active.len();
-        let a = self.a();
-        let jt = self.eq.jac_tau(&self.tau, &a);
-        let rows = self.tail_rows();
-        let mut g = DMatrix::zeros(n + r, m + na);
-        g.view_mut((0, 0), (n, m)).copy_from(&jt.transpose());
-        if r > 0 {
-            g.view_mut((n, 0), (r, m)).copy_from(&self.eq.d.transpose());
-        }
-        for (ai, (_, gr, _)) in rows.iter().enumerate() {
-            for kk in 0..r {
-                g[(n + kk, m + ai)] = gr[kk];
-            }
-        }
+        let (j, _) = self.constraint_jacobian(&self.a());
         let mut rhs = DVector::zeros(n + r);
         rhs[0] = -1.0;
-        let svd = g.svd(true, true);
-        let x = svd
+        let x = j
+            .transpose()
+            .svd(true, true)
             .solve(&rhs, 1e-12)
             .unwrap_or_else(|_| DVector::zeros(m + na));
         self.lambda = x.rows(0, m).iter().copied().collect();
@@ -672,14 +665,7 @@ fn violations(s: &State<'_>, ineqs: &[(f64, f64, f64)], slack: f64) -> Vec<Activ
         let keep = |e: &Extremum| e.sign == sign && sign * (e.value - bound) >= slack - window;
         for e in tail.local_extrema_where(from, margin, &keep) {
             if e.sign == sign && sign * (e.value - bound) >= slack {
-                out.push(Active {
-                    sign,
-                    bound,
-                    from,
-                    tau: e.tau,
-                    envelope: false,
-                    pin: None,
-                });
+                out.push(Active::extremum(sign, bound, from, e.tau));
             }
         }
     }
@@ -718,17 +704,7 @@ fn from_lp(
                     .find(|c| c.1.sign == sign && c.1.bound == bound && c.1.tau == e.tau)
                 {
                     Some(c) => c.0 += dual,
-                    None => cands.push((
-                        dual,
-                        Active {
-                            sign,
-                            bound,
-                            from,
-                            tau: e.tau,
-                            envelope: false,
-                            pin: None,
-                        },
-                    )),
+                    None => cands.push((dual, Active::extremum(sign, bound, from, e.tau))),
                 }
             }
         }
