@@ -284,6 +284,12 @@ pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, Analysi
             d.tail_settle = None;
             solve_with(problem, &d, *kind)
         }
+        CommandKind::Staircase => {
+            let mut d = problem.design.clone();
+            d.staircase = true;
+            d.tail_settle = None;
+            solve_with(problem, &d, *kind)
+        }
         CommandKind::Shaper { shaper, multi } => {
             let modes = flexible_modes(&model);
             if modes.is_empty() {

@@ -38,6 +38,8 @@ pub enum CommandKind {
     },
     /// time-optimal for the poles only (no tail, `design.zeros = "ignore"`)
     NoTail,
+    /// the positive staircase of thesis 5.3 (`design.staircase = true`)
+    Staircase,
     /// an input shaper applied to the minimum-time rigid-body profile (or the step)
     Shaper {
         /// the shaper row
@@ -109,6 +111,7 @@ impl FromStr for CommandKind {
                 time: param(arg, 6.0, s)?,
             }),
             "no-tail" => Ok(CommandKind::NoTail),
+            "staircase" => Ok(CommandKind::Staircase),
             "zv" => shaper(ShaperKind::Zv, MultiMode::Joint),
             "zvd" => shaper(ShaperKind::Zvd, MultiMode::Joint),
             "zvdd" => shaper(ShaperKind::Zvdd, MultiMode::Joint),
@@ -151,6 +154,7 @@ impl fmt::Display for CommandKind {
             }
             CommandKind::TailLimited { time } => write!(f, "tail:{time}"),
             CommandKind::NoTail => write!(f, "no-tail"),
+            CommandKind::Staircase => write!(f, "staircase"),
             CommandKind::Shaper { shaper, multi } => {
                 let conv = matches!(
                     (shaper, multi),
@@ -192,6 +196,7 @@ mod tests {
             "robust:1,2",
             "tail:12",
             "no-tail",
+            "staircase",
             "zv",
             "zvd",
             "zvdd",

@@ -49,7 +49,11 @@ pub fn run(args: &SolveArgs) -> ExitCode {
                     }
                 }
             } else {
-                let label = match std::fs::read_to_string(&args.problem).ok().and_then(|t| Problem::from_toml_str(&t).ok()) {
+                let label = match std::fs::read_to_string(&args.problem)
+                    .ok()
+                    .and_then(|t| Problem::from_toml_str(&t).ok())
+                {
+                    Some(p) if p.design.staircase => "positive-staircase",
                     Some(p) if p.design.tail_settle.is_some() => "tail-limited time-efficient",
                     Some(p) if !p.design.robust.is_empty() => "robust time-optimal",
                     _ => "time-optimal",

@@ -246,6 +246,15 @@ impl Equations {
         r
     }
 
+    /// f_i(τ_j) = part of τ_j^m e^{p τ_j} for every row i and every τ_j given:
+    /// ∂R/∂a_j, the row coefficients of the step amplitudes.
+    pub fn values(&self, tau: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_fn(self.rows.len(), tau.len(), |i, j| {
+            let row = self.rows[i];
+            row.part.take(Self::f(row.pole, row.m, tau[j])[0])
+        })
+    }
+
     /// ∂R/∂τ_j for the n free τ's (τ_0..τ_{n−1}).
     pub fn jac_tau(&self, tau: &[f64], a: &[f64]) -> DMatrix<f64> {
         let n = tau.len() - 1;

@@ -40,6 +40,7 @@ mod newton;
 pub mod pmp;
 mod problem;
 mod solution;
+mod staircase;
 mod tail;
 
 use std::time::Instant;
@@ -78,6 +79,9 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
             "dy = {dy} needs a steady command dy/G(0) = {u_final:.6}, outside the open range ({}, {}); accepted moves have |dy/G(0)| inside the limits",
             limits.u_min, limits.u_max
         )));
+    }
+    if problem.design.staircase {
+        return solve_staircase(&dm, problem, start);
     }
     let eq = Equations::new(&dm, dy);
     let settle = problem.design.tail_settle;
@@ -161,6 +165,50 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     }
     sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
     Ok(sol)
+}
+
+/// The positive staircase of 5.3 (see [`staircase`]), checked by simulation.
+fn solve_staircase(
+    dm: &DesignModel,
+    problem: &Problem,
+    start: Instant,
+) -> Result<Solution, SolveError> {
+    let dy = problem.motion.dy;
+    let st = staircase::staircase(dm, dy)?;
+    let tn = st.tau[0];
+    let mut switch_times: Vec<f64> = st.tau.iter().map(|t| tn - t).collect();
+    switch_times[0] = 0.0;
+    let sim = check::simulate(&dm.plant, &switch_times, &st.a, &[], dm.final_level(dy), dy);
+    let mut acc = 0.0f64;
+    let peak = st.a.iter().fold(0.0f64, |m, a| {
+        acc += a;
+        m.max(acc.abs())
+    });
+    if sim.max_residual > 1e-6 * dy.abs() {
+        return Err(SolveError::NoSolution(format!(
+            "staircase leaves a residual of {:.3e} in simulation",
+            sim.max_residual
+        )));
+    }
+    let mut notes = dm.notes.clone();
+    notes.push(
+        "positive staircase (5.3): steps of one sign, zeros not used; the PMP test does not apply"
+            .into(),
+    );
+    Ok(Solution {
+        arrival_time: tn,
+        switch_times,
+        amplitudes: st.a,
+        tail: Vec::new(),
+        final_value: dm.final_level(dy),
+        verification: Verification {
+            pmp: PmpStatus::NotApplicable,
+            max_residual: sim.max_residual,
+            peak_command: peak,
+        },
+        notes,
+        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
+    })
 }
 
 /// Rounds of PMP-guided pulse insertion per start.

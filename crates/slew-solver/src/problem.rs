@@ -65,6 +65,10 @@ pub struct Design {
     /// `slew_analysis::design` (the `slew solve` CLI dispatches there).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample_period: Option<f64>,
+    /// The positive-staircase command of 5.3: step amplitudes of the sign of
+    /// the move instead of bang-bang (systems without rigid-body poles).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub staircase: bool,
     /// Return the best command found even if it fails the PMP test.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub accept_not_optimal: bool,

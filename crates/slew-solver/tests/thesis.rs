@@ -139,3 +139,30 @@ fn ch5_2_tail_length_limited_spring_mass() {
     let none = run(sys, (-1.0, 1.0), 0.5, "[design]\nzeros = \"ignore\"");
     assert!(none.arrival_time > last);
 }
+
+/// 5.3: the positive staircase of one damped mode is the ZV shaper
+/// (impulses 1/(1+K), K/(1+K) at 0 and half the damped period, K = e^{−ζπ/√(1−ζ²)}).
+#[test]
+fn ch5_3_positive_staircase_is_the_zv_shaper_for_one_mode() {
+    let (hz, zeta) = (1.3f64, 0.08f64);
+    let s = run(
+        &format!("modes = [{{ hz = {hz}, zeta = {zeta} }}]"),
+        (-1.0, 1.0),
+        0.6,
+        "[design]\nstaircase = true",
+    );
+    let wd = 2.0 * std::f64::consts::PI * hz * (1.0 - zeta * zeta).sqrt();
+    let k = (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+    assert_eq!(s.switch_times.len(), 2, "{s:?}");
+    assert!(
+        close(s.arrival_time, std::f64::consts::PI / wd, 1e-10),
+        "{s:?}"
+    );
+    assert!(close(s.amplitudes[0], 0.6 / (1.0 + k), 1e-10), "{s:?}");
+    assert!(close(s.amplitudes[1], 0.6 * k / (1.0 + k), 1e-10), "{s:?}");
+    assert_eq!(s.verification.pmp, PmpStatus::NotApplicable);
+    // Rigid-body systems cannot have a staircase of one sign.
+    let text = "[system]\nnum = [1.0]\nden = [1.0, 0.0]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n[design]\nstaircase = true\n";
+    let e = solve(&Problem::from_toml_str(text).unwrap()).unwrap_err();
+    assert_eq!(e.kind(), "design");
+}
