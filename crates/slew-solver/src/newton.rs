@@ -372,6 +372,15 @@ pub(crate) fn refine(
     };
     if !eq.tail.is_empty() {
         start.active = from_lp(&start, &ineqs, &guess.active_tail);
+        let limit_rows = guess.active_tail.iter().filter(|a| a.0 < 2).count();
+        if start.active.is_empty() && limit_rows > 0 {
+            // The LP pressed on the limits where the exact tail has no extremum
+            // near its samples: start from the extrema closest to the limits.
+            let dof = (start.n() + start.c.len()).saturating_sub(eq.len());
+            let mut near = violations(&start, &ineqs, -0.05 * span);
+            near.truncate(dof);
+            start.active = near;
+        }
         if let Some(e) = envelope.filter(|_| guess.active_tail.iter().any(|a| a.0 == 2)) {
             start.active.push(e);
             // Exponentials the LP switched off stay off (pinned at zero).
@@ -688,7 +697,11 @@ fn from_lp(
             e.sign == sign
                 && lp_active
                     .iter()
-                    .any(|a| a.0 == idx && (a.1 - e.tau).abs() <= 2.0 * tail.track_width())
+                    // The LP samples the tail geometrically (12 % apart), so the
+                    // extremum it pressed on may lie up to a sample gap away.
+                    .any(|a| {
+                        a.0 == idx && (a.1 - e.tau).abs() <= 2.0 * tail.track_width() + 0.15 * a.1
+                    })
         };
         let extrema: Vec<_> = tail.local_extrema_where(from, margin, &near_lp);
         for &(i, tau, dual) in lp_active.iter().filter(|a| a.0 == idx) {

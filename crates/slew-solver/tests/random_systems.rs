@@ -150,7 +150,14 @@ fn random_stable_systems_get_verified_commands() {
                 }
                 solved += 1;
             }
-            Err(e) => failed.push(format!("{e}\n{}", toml::to_string(p).unwrap_or_default())),
+            Err(e) => {
+                let text = toml::to_string(p).unwrap_or_default();
+                if let Ok(dir) = std::env::var("SLEW_SWEEP_DUMP") {
+                    let _ = std::fs::create_dir_all(&dir);
+                    let _ = std::fs::write(format!("{dir}/fail-{total}.toml"), &text);
+                }
+                failed.push(format!("{e}\n{text}"));
+            }
         }
     }
     let rate = solved as f64 / total as f64;
