@@ -62,17 +62,57 @@ const CELL_LADDER: [usize; 6] = [32, 64, 128, 256, 512, 1024];
 
 /// Solves a problem: the time-optimal (or, with `tail_settle`, the tail-limited
 /// time-efficient) command with its PMP and simulation checks.
+///
+/// The problem is solved with the limits scaled to a largest magnitude of 1 (the
+/// command and the output of a linear system scale together), so tolerances
+/// mean the same whether the command is in degrees or radians.
 pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let start = Instant::now();
     problem.validate()?;
-    if problem.design.sample_period.is_some() {
-        return Err(SolveError::Design(
-            "design.sample_period asks for a sampled command: it is designed by slew_analysis::design (`slew solve` does this), not by the continuous-time solver".into(),
-        ));
+    let scale = problem.limits.u_max.max(-problem.limits.u_min);
+    if scale == 1.0 {
+        return solve_unit(problem, start);
     }
+    let mut unit = problem.clone();
+    unit.limits = Limits {
+        u_min: problem.limits.u_min / scale,
+        u_max: problem.limits.u_max / scale,
+    };
+    unit.motion.dy = problem.motion.dy / scale;
+    let mut sol = solve_unit(&unit, start).map_err(|e| match e {
+        // Messages that quote the move or the limits quote the caller's units.
+        SolveError::Move(_) => check_reachable(problem).err().unwrap_or(e),
+        other => other,
+    })?;
+    // Back to the caller's units; levels at the limits become the limits exactly.
+    let mut acc = 0.0;
+    let mut prev = 0.0;
+    for a in sol.amplitudes.iter_mut() {
+        acc += *a;
+        let level = if acc == unit.limits.u_max {
+            problem.limits.u_max
+        } else if acc == unit.limits.u_min {
+            problem.limits.u_min
+        } else {
+            acc * scale
+        };
+        *a = level - prev;
+        prev = level;
+    }
+    for t in sol.tail.iter_mut() {
+        t.coefficient = [t.coefficient[0] * scale, t.coefficient[1] * scale];
+    }
+    sol.final_value *= scale;
+    sol.verification.max_residual *= scale;
+    sol.verification.peak_command *= scale;
+    sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    Ok(sol)
+}
+
+/// dy/G(0) must lie strictly inside the limits for a system without rigid-body poles.
+fn check_reachable(problem: &Problem) -> Result<(), SolveError> {
     let dm = DesignModel::new(problem)?;
-    let limits = problem.limits;
-    let dy = problem.motion.dy;
+    let (limits, dy) = (problem.limits, problem.motion.dy);
     let u_final = dm.final_level(dy);
     if !(u_final > limits.u_min && u_final < limits.u_max) {
         return Err(SolveError::Move(format!(
@@ -80,6 +120,20 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
             limits.u_min, limits.u_max
         )));
     }
+    Ok(())
+}
+
+/// [`solve`] for limits already scaled.
+fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError> {
+    if problem.design.sample_period.is_some() {
+        return Err(SolveError::Design(
+            "design.sample_period asks for a sampled command: it is designed by slew_analysis::design (`slew solve` does this), not by the continuous-time solver".into(),
+        ));
+    }
+    check_reachable(problem)?;
+    let dm = DesignModel::new(problem)?;
+    let limits = problem.limits;
+    let dy = problem.motion.dy;
     if problem.design.staircase {
         return solve_staircase(&dm, problem, start);
     }
