@@ -66,8 +66,11 @@ pub struct CompareArgs {
 /// `slew plot PROBLEM.toml [--kind K]... --out FILE.svg`
 #[derive(Debug, clap::Args)]
 pub struct PlotArgs {
-    /// problem file (TOML)
+    /// problem file (TOML), or an MCAP recording (setpoints and response, one panel per move)
     pub problem: PathBuf,
+    /// topics to plot from a recording (comma-separated; default: setpoints and joint states)
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
     /// kinds to plot (repeatable)
     #[arg(long = "kind", default_value = "time-optimal")]
     pub kinds: Vec<String>,

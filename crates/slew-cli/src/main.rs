@@ -27,19 +27,45 @@ enum Command {
     Solve(solve_cmd::SolveArgs),
     #[command(flatten)]
     Analysis(slew_analysis::cli::AnalysisCommand),
+    #[command(flatten)]
+    Bus(slew_bus::cli::BusCommand),
+    #[command(flatten)]
+    Replay(slew_replay::cli::ReplayCommand),
 }
 
 fn main() -> ExitCode {
+    // SLEW_LOG (or RUST_LOG) filters the log; by default the nodes report
+    // progress and RustDDS's harmless shutdown noise is silenced.
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SLEW_LOG")
+        .or_else(|_| tracing_subscriber::EnvFilter::try_from_default_env())
+        .unwrap_or_else(|_| {
+            tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error")
+        });
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("SLEW_LOG")
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
+        .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     match cli.command {
         Command::Solve(args) => solve_cmd::run(&args),
+        // `slew plot` takes a problem file or a recording.
+        Command::Analysis(slew_analysis::cli::AnalysisCommand::Plot(args))
+            if args.problem.extension().is_some_and(|e| e == "mcap") =>
+        {
+            slew_replay::cli::plot_cmd(&args.problem, &args.out, &args.topics, args.json)
+        }
         Command::Analysis(cmd) => slew_analysis::cli::run(cmd),
+        Command::Bus(slew_bus::cli::BusCommand::Record(args)) if args.recover.is_some() => {
+            let paths = args.recover.unwrap_or_default();
+            slew_replay::cli::run(slew_replay::cli::ReplayCommand::Recover(
+                slew_replay::cli::RecoverArgs {
+                    input: paths[0].clone(),
+                    output: paths[1].clone(),
+                    json: false,
+                },
+            ))
+        }
+        Command::Bus(cmd) => slew_bus::cli::run(cmd),
+        Command::Replay(cmd) => slew_replay::cli::run(cmd),
     }
 }

@@ -1,0 +1,307 @@
+//! `slew bench-bus`: a long stream over separate node processes, measured from the recording.
+//!
+//! Spawns `slew serve`, `slew play`, `slew plant` and `slew record` (this executable) as four
+//! processes, plays one time-optimal command with a `--duration` hold (a 60 s stream by default)
+//! and reports: setpoint period error p50/p99/max (from the recorded DDS source timestamps),
+//! late/skipped ticks (playback status), lost messages (ticks sent - setpoints recorded),
+//! end-to-end latency playback -> plant -> recorder p50/p99, and the CPU of all node processes
+//! together (from /proc, % of one core).
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+
+use crate::analysis::{self, CommandRow};
+use crate::cli::BenchArgs;
+use crate::config::{BusConfig, DemoCommand};
+use crate::dds::{self, DdsError};
+use crate::msgs::{Play, PlaybackStatus};
+use crate::solve;
+
+/// Errors of the benchmark.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error("cannot start {0}: {1}")]
+    Spawn(String, std::io::Error),
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error("{0}")]
+    Run(String),
+    #[error(transparent)]
+    Analysis(#[from] analysis::AnalysisError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error(transparent)]
+    Model(#[from] solve::ModelConfigError),
+}
+
+/// The figures.
+#[derive(Debug)]
+pub struct BenchReport {
+    pub duration_s: f64,
+    pub fifo_priority: i32,
+    pub row: CommandRow,
+    pub cpu_percent_total: f64,
+    pub cpu_percent: Vec<(String, f64)>,
+    pub recording: PathBuf,
+}
+
+impl BenchReport {
+    pub fn format(&self) -> String {
+        let r = &self.row;
+        let mut s = format!(
+            "bench-bus: {:.0} s stream at 500 Hz, SCHED_FIFO priority {} (0 = off)\n",
+            self.duration_s, self.fifo_priority
+        );
+        s += &format!(
+            "  period error |dt_k - 2 ms|: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n",
+            r.period_err_p50_us, r.period_err_p99_us, r.period_err_max_us
+        );
+        s += &format!(
+            "  ticks: {} sent, {} late (> threshold), {} skipped, {} failed, max wake lateness {:.0} us\n",
+            r.ticks_sent, r.ticks_late, r.ticks_skipped, r.ticks_failed, r.max_lateness_us
+        );
+        s += &format!(
+            "  lost between playback and recorder: {} (recorded {}), out of order: {}\n",
+            r.lost, r.recorded, r.out_of_order
+        );
+        s += &format!(
+            "  latency playback -> plant -> recorder: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples)\n",
+            r.latency_p50_us,
+            r.latency_p99_us,
+            r.latency_max_us,
+            r.latencies_us.len()
+        );
+        s += &format!(
+            "  CPU of all nodes: {:.1} % of one core (",
+            self.cpu_percent_total
+        );
+        s += &self
+            .cpu_percent
+            .iter()
+            .map(|(n, c)| format!("{n} {c:.1} %"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        s += &format!(")\n  recording: {}\n", self.recording.display());
+        s
+    }
+
+    pub fn json(&self) -> String {
+        let r = &self.row;
+        serde_json::json!({
+            "duration_s": self.duration_s,
+            "fifo_priority": self.fifo_priority,
+            "period_error_us": { "p50": r.period_err_p50_us, "p99": r.period_err_p99_us, "max": r.period_err_max_us },
+            "ticks": { "sent": r.ticks_sent, "late": r.ticks_late, "skipped": r.ticks_skipped, "failed": r.ticks_failed, "max_lateness_us": r.max_lateness_us },
+            "lost": r.lost, "recorded": r.recorded, "out_of_order": r.out_of_order,
+            "latency_us": { "p50": r.latency_p50_us, "p99": r.latency_p99_us, "max": r.latency_max_us },
+            "cpu_percent_total": self.cpu_percent_total,
+            "recording": self.recording.display().to_string(),
+        })
+        .to_string()
+    }
+}
+
+/// utime + stime of a process, in seconds.
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // fields after "pid (comm) ": state=0 ... utime=11 stime=12
+    let ut: f64 = f.get(11)?.parse().ok()?;
+    let st: f64 = f.get(12)?.parse().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    Some((ut + st) / hz.max(1.0))
+}
+
+struct Children(Vec<(String, Child)>);
+
+impl Children {
+    fn stop(&mut self) {
+        for (_, c) in &self.0 {
+            // SAFETY: sending a signal to our own child process.
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
+        }
+        let t = Instant::now();
+        for (name, c) in &mut self.0 {
+            loop {
+                match c.try_wait() {
+                    Ok(Some(_)) => break,
+                    Ok(None) if t.elapsed() < Duration::from_secs(15) => {
+                        std::thread::sleep(Duration::from_millis(50))
+                    }
+                    _ => {
+                        tracing::warn!("{name} did not stop; killing it");
+                        let _ = c.kill();
+                        let _ = c.wait();
+                        break;
+                    }
+                }
+            }
+        }
+        self.0.clear();
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// Run the benchmark.
+pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, BenchError> {
+    let exe = std::env::current_exe().map_err(|e| BenchError::Spawn("current exe".into(), e))?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from(
+            crate::demo::default_out()
+                .to_string_lossy()
+                .replace("demo-", "bench-"),
+        )
+    });
+    let cfg_path = a.config.display().to_string();
+    let fifo = a.fifo_priority.to_string();
+    let out_s = out.display().to_string();
+    let specs: Vec<(&str, Vec<&str>)> = vec![
+        (
+            "record",
+            vec!["record", "--config", &cfg_path, "--out", &out_s],
+        ),
+        ("serve", vec!["serve", "--config", &cfg_path]),
+        (
+            "plant",
+            vec!["plant", "--config", &cfg_path, "--fifo-priority", &fifo],
+        ),
+        (
+            "play",
+            vec!["play", "--config", &cfg_path, "--fifo-priority", &fifo],
+        ),
+    ];
+    let mut children = Children(Vec::new());
+    for (name, args) in specs {
+        let c = Command::new(&exe)
+            .args(&args)
+            .env(
+                "RUST_LOG",
+                std::env::var("RUST_LOG")
+                    .unwrap_or_else(|_| "warn,rustdds=off,ros2_client=error".into()),
+            )
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .map_err(|e| BenchError::Spawn(name.to_string(), e))?;
+        children.0.push((name.to_string(), c));
+    }
+
+    let ctx = dds::context(&cfg)?;
+    let mut node = dds::node(&ctx, "bench")?;
+    let play_pub = dds::publisher::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
+    let status_sub =
+        dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
+    dds::spawn_spinner(&mut node)?;
+    tokio::time::timeout(
+        Duration::from_secs(20),
+        play_pub.wait_for_subscription(&node),
+    )
+    .await
+    .map_err(|_| BenchError::Run("the playback node did not appear within 20 s".into()))?;
+    // let the recorder and the plant finish discovery too
+    tokio::time::sleep(Duration::from_secs(3)).await;
+
+    let cmd = cfg
+        .demo
+        .commands
+        .iter()
+        .find(|c| c.method.is_none())
+        .cloned()
+        .unwrap_or(DemoCommand {
+            name: "default".into(),
+            method: None,
+            design: None,
+        });
+    let cpu0: Vec<Option<f64>> = children
+        .0
+        .iter()
+        .map(|(_, c)| cpu_seconds(c.id()))
+        .collect();
+    let t0 = Instant::now();
+    let play = Play {
+        problem_toml: cfg.problem_toml(&cmd),
+        hold_s: a.duration,
+        ..Default::default()
+    };
+    play_pub
+        .publish(play)
+        .map_err(|e| BenchError::Run(format!("Play publish failed: {e:?}")))?;
+    let mut statuses = std::pin::pin!(status_sub.async_stream());
+    let limit = Duration::from_secs_f64(a.duration + 60.0);
+    let done = tokio::time::timeout(limit, async {
+        while let Some(r) = statuses.next().await {
+            if let Ok((s, _)) = r {
+                if s.state == PlaybackStatus::STATE_DONE || s.state == PlaybackStatus::STATE_ABORTED
+                {
+                    return Some(s);
+                }
+            }
+        }
+        None
+    })
+    .await
+    .ok()
+    .flatten()
+    .ok_or_else(|| BenchError::Run("no done status from the playback node".into()))?;
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu1: Vec<Option<f64>> = children
+        .0
+        .iter()
+        .map(|(_, c)| cpu_seconds(c.id()))
+        .collect();
+    if done.state != PlaybackStatus::STATE_DONE {
+        return Err(BenchError::Run(format!(
+            "playback aborted: {}",
+            done.message
+        )));
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let names: Vec<String> = children.0.iter().map(|(n, _)| n.clone()).collect();
+    tokio::task::block_in_place(|| children.stop());
+    drop(node);
+
+    let mut cpu = Vec::new();
+    let mut total = 0.0;
+    for (i, n) in names.iter().enumerate() {
+        if let (Some(a0), Some(a1)) = (cpu0[i], cpu1[i]) {
+            let pc = 100.0 * (a1 - a0) / wall;
+            total += pc;
+            cpu.push((n.clone(), pc));
+        }
+    }
+    let driven = cfg.joints.driven_index()?;
+    let t = &cfg.topics;
+    let rec = analysis::load(
+        &out,
+        &t.commands,
+        &t.joint_states,
+        &t.status,
+        &t.solutions,
+        driven,
+    )?;
+    let (_, dc) = solve::realize_table(&cfg.plant.truth)?;
+    let rows = analysis::command_rows(&rec, dc, 1.0 / cfg.playback.rate_hz);
+    let row = rows
+        .into_iter()
+        .find(|r| r.command_id == done.command_id)
+        .ok_or_else(|| BenchError::Run("the command is not in the recording".into()))?;
+    Ok(BenchReport {
+        duration_s: a.duration,
+        fifo_priority: a.fifo_priority,
+        row,
+        cpu_percent_total: total,
+        cpu_percent: cpu,
+        recording: out,
+    })
+}

@@ -1,0 +1,178 @@
+//! The DDS participant and ROS 2 nodes of slew.
+//!
+//! Every participant is built with RustDDS `with_only_networks` on the configured interfaces
+//! (loopback by default) and handed to ros2-client with `Context::from_domain_participant`, so
+//! nothing leaves the machine unless a configuration names an interface. The domain id honours
+//! `ROS_DOMAIN_ID` (ros2-client itself ignores it). Every publisher and subscription gets an
+//! explicit QoS from the configuration; reliable publishers fail fast when full by default.
+
+use std::time::Duration;
+
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping, Subscription,
+};
+use rustdds::DomainParticipantBuilder;
+
+use crate::config::{self, BusConfig, QosSetting, ServiceMappingSetting};
+use crate::msgs::RosType;
+
+/// Errors creating DDS entities.
+#[derive(Debug, thiserror::Error)]
+pub enum DdsError {
+    #[error("cannot create the DDS participant on domain {domain}: {reason}")]
+    Participant { domain: u16, reason: String },
+    #[error("cannot create {what}: {reason}")]
+    Create { what: String, reason: String },
+    #[error("invalid ROS name {name:?}: {reason}")]
+    Name { name: String, reason: String },
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+}
+
+/// The ros2-client QoS of a configured profile.
+pub fn qos(s: &QosSetting) -> QosProfile {
+    use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+    let when_full = match s.when_full {
+        config::WhenFull::Fail => WhenFull::Fail,
+        config::WhenFull::Wait100ms => WhenFull::Wait(Duration::from_millis(100)),
+    };
+    QosProfile::subscription_default()
+        .reliability(match s.reliability {
+            config::Reliability::Reliable => Reliability::Reliable { when_full },
+            config::Reliability::BestEffort => Reliability::BestEffort,
+        })
+        .durability(match s.durability {
+            config::Durability::Volatile => Durability::Volatile,
+            config::Durability::TransientLocal => Durability::TransientLocal,
+        })
+        .history(History::KeepLast { depth: s.depth })
+}
+
+/// The ros2-client service mapping of the setting.
+pub fn service_mapping(s: ServiceMappingSetting) -> ServiceMapping {
+    match s {
+        ServiceMappingSetting::Enhanced => ServiceMapping::Enhanced,
+        ServiceMappingSetting::Cyclone => ServiceMapping::Cyclone,
+    }
+}
+
+/// Parse an absolute ROS name such as `/gimbal/commands`.
+pub fn ros_name(full: &str) -> Result<Name, DdsError> {
+    Name::parse(full).map_err(|e| DdsError::Name {
+        name: full.to_string(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// A DDS participant restricted to the configured interfaces, as a ros2-client context.
+pub fn context(cfg: &BusConfig) -> Result<Context, DdsError> {
+    let domain = cfg.domain_id()?;
+    let dp = DomainParticipantBuilder::new(domain)
+        .with_only_networks(cfg.dds.interfaces.iter().copied())
+        .build()
+        .map_err(|e| DdsError::Participant {
+            domain,
+            reason: format!("{e:?}"),
+        })?;
+    Context::from_domain_participant(dp).map_err(|e| DdsError::Participant {
+        domain,
+        reason: format!("{e:?}"),
+    })
+}
+
+/// A node named `/slew/<name>` (no rosout, no parameter services).
+pub fn node(ctx: &Context, name: &str) -> Result<Node, DdsError> {
+    let nn = NodeName::new("/slew", name).map_err(|e| DdsError::Name {
+        name: name.to_string(),
+        reason: format!("{e:?}"),
+    })?;
+    ctx.new_node(nn, NodeOptions::new().enable_rosout(false))
+        .map_err(|e| DdsError::Create {
+            what: format!("node {name}"),
+            reason: format!("{e:?}"),
+        })
+}
+
+/// Start the node's spinner on the current tokio runtime (without it, matching and services
+/// never complete). It stops when the node is dropped.
+pub fn spawn_spinner(node: &mut Node) -> Result<(), DdsError> {
+    let sp = node.spinner().map_err(|e| DdsError::Create {
+        what: "spinner".into(),
+        reason: format!("{e:?}"),
+    })?;
+    tokio::spawn(async move {
+        if let Err(e) = sp.spin().await {
+            tracing::warn!("spinner ended: {e:?}");
+        }
+    });
+    Ok(())
+}
+
+/// A publisher of `M` on `topic` with QoS `q`.
+pub fn publisher<M: RosType + serde::Serialize>(
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+) -> Result<Publisher<M>, DdsError> {
+    let qp = qos(q);
+    let t = node
+        .create_topic(&ros_name(topic)?, M::type_name(), &qp)
+        .map_err(|e| DdsError::Create {
+            what: format!("topic {topic}"),
+            reason: format!("{e:?}"),
+        })?;
+    node.create_publisher(&t, Some(qp))
+        .map_err(|e| DdsError::Create {
+            what: format!("publisher {topic}"),
+            reason: format!("{e:?}"),
+        })
+}
+
+/// A subscription to `M` on `topic` with QoS `q`.
+pub fn subscription<M: RosType>(
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+) -> Result<Subscription<M>, DdsError> {
+    let qp = qos(q);
+    let t = node
+        .create_topic(&ros_name(topic)?, M::type_name(), &qp)
+        .map_err(|e| DdsError::Create {
+            what: format!("topic {topic}"),
+            reason: format!("{e:?}"),
+        })?;
+    node.create_subscription(&t, Some(qp))
+        .map_err(|e| DdsError::Create {
+            what: format!("subscription {topic}"),
+            reason: format!("{e:?}"),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn qos_mapping_is_explicit() {
+        let q = qos(&QosSetting {
+            reliability: config::Reliability::Reliable,
+            durability: config::Durability::TransientLocal,
+            depth: 5,
+            when_full: config::WhenFull::Fail,
+        });
+        assert_eq!(
+            q.reliability,
+            ros2_client::qos::Reliability::Reliable {
+                when_full: ros2_client::qos::WhenFull::Fail
+            }
+        );
+        assert_eq!(q.history, ros2_client::qos::History::KeepLast { depth: 5 });
+        assert_eq!(q.durability, ros2_client::qos::Durability::TransientLocal);
+    }
+
+    #[test]
+    fn names() {
+        assert!(ros_name("/gimbal/commands").is_ok());
+        assert!(ros_name("no spaces allowed").is_err());
+    }
+}

@@ -1,0 +1,432 @@
+//! The simulated plant: the gimbal servo and the flexible structure.
+//!
+//! Each setpoint on `/gimbal/commands` is a zero-order hold at the servo rate: the configured
+//! continuous "truth" model is integrated exactly over each period with the
+//! [`slew_model::Zoh`] discretisation (matrix exponential, no Euler steps). The truth model is
+//! configured separately from the design model (`[plant.truth]`).
+//!
+//! Timing convention (causal): when setpoint `k` arrives the plant first advances one period
+//! with the previously held input, publishes the state reached (the position at `t_k`, which
+//! does not depend on setpoint `k`), then holds setpoint `k`. With no setpoint for
+//! `hold_timeout_periods` periods it advances on its own 500 Hz clock holding the last setpoint,
+//! so `/joint_states` keeps flowing at the servo rate when the stream stops. Joints other than
+//! the driven one follow their setpoints exactly.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::Duration;
+
+use futures::StreamExt;
+use nalgebra::DVector;
+use ros2_client::{Context, Publisher};
+use slew_model::{StateSpace, Zoh};
+
+use crate::command::CommandProfile;
+use crate::config::{BusConfig, Sampling};
+use crate::dds::{self, DdsError};
+use crate::msgs::{Float64MultiArray, Header, JointState, Time};
+use crate::rt;
+use crate::solve::{self, ModelConfigError};
+
+/// Seeded Gaussian noise (splitmix64 + Box-Muller): reproducible, no allocation.
+#[derive(Clone, Debug)]
+pub struct Noise {
+    state: u64,
+    std: f64,
+    spare: Option<f64>,
+}
+
+impl Noise {
+    pub fn new(seed: u64, std: f64) -> Self {
+        Noise {
+            state: seed,
+            std,
+            spare: None,
+        }
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// One sample of N(0, std^2) (0 when std = 0).
+    pub fn sample(&mut self) -> f64 {
+        if self.std == 0.0 {
+            return 0.0;
+        }
+        if let Some(s) = self.spare.take() {
+            return s * self.std;
+        }
+        let u1 = ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+        let u2 = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let r = (-2.0 * u1.ln()).sqrt();
+        let th = 2.0 * std::f64::consts::PI * u2;
+        self.spare = Some(r * th.sin());
+        r * th.cos() * self.std
+    }
+}
+
+/// The plant's model in discrete time.
+#[derive(Clone, Debug)]
+pub struct PlantSim {
+    ss: StateSpace,
+    zoh: Zoh,
+    x: DVector<f64>,
+    u: f64,
+}
+
+impl PlantSim {
+    /// At rest with output `y0` (input `y0 / dc_gain`; for `y0 = 0` the zero state).
+    pub fn new(ss: StateSpace, dt: f64, dc_gain: f64, y0: f64) -> Self {
+        let zoh = ss.zoh(dt);
+        let n = ss.order();
+        let (x, u) = if y0 == 0.0 || dc_gain.is_nan() || dc_gain.abs() <= 1e-12 {
+            (DVector::zeros(n), 0.0)
+        } else {
+            let u0 = y0 / dc_gain;
+            let x =
+                ss.a.clone()
+                    .lu()
+                    .solve(&(&ss.b * -u0))
+                    .unwrap_or_else(|| DVector::zeros(n));
+            (x, u0)
+        };
+        PlantSim { ss, zoh, x, u }
+    }
+
+    /// Advance one period holding the current input.
+    pub fn advance(&mut self) {
+        self.zoh.step(&mut self.x, self.u);
+    }
+
+    /// Hold `u` from now on.
+    pub fn set_input(&mut self, u: f64) {
+        self.u = u;
+    }
+
+    pub fn input(&self) -> f64 {
+        self.u
+    }
+
+    /// y = C x + D u.
+    pub fn position(&self) -> f64 {
+        self.ss.output(&self.x, self.u)
+    }
+
+    /// d/dt (C x).
+    pub fn velocity(&self) -> f64 {
+        self.ss.output_rate(&self.x, self.u)
+    }
+}
+
+/// The residual a sampling rule causes, by simulation of the plant convention above:
+/// `max |y(t_k) - y_target|` over ticks with `t_k >= t_n + dt` up to `t_n + settle_s`, for the
+/// command `profile` sampled at `dt` and held, `y_target = dc_gain * final command`.
+pub fn sampling_residual(
+    ss: &StateSpace,
+    dc_gain: f64,
+    profile: &CommandProfile,
+    final_value: f64,
+    dt: f64,
+    sampling: Sampling,
+    settle_s: f64,
+) -> f64 {
+    let mut p = PlantSim::new(ss.clone(), dt, dc_gain, 0.0);
+    let target = dc_gain * final_value;
+    let n = ((profile.arrival_time + settle_s) / dt).ceil() as u64 + 1;
+    let mut worst: f64 = 0.0;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        // state at t_k (after the previous hold), then hold setpoint k
+        // from the first tick whose previous hold lies entirely after t_n (with a feedthrough
+        // term, y(t_k-) still contains the input held before t_k)
+        if t >= profile.arrival_time + dt - 1e-12 {
+            worst = worst.max((p.position() - target).abs());
+        }
+        p.set_input(profile.setpoint(k, dt, sampling));
+        p.advance();
+    }
+    worst
+}
+
+/// Errors of the plant node.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantError {
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error(transparent)]
+    Model(#[from] ModelConfigError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error("the plant thread failed")]
+    Thread,
+}
+
+/// Totals of a plant run.
+#[derive(Clone, Debug, Default)]
+pub struct PlantReport {
+    pub setpoints: u64,
+    pub rejected: u64,
+    pub hold_ticks: u64,
+    pub published: u64,
+    pub publish_failed: u64,
+}
+
+struct PlantLoop {
+    sim: PlantSim,
+    dt_ns: u64,
+    timeout_ns: u64,
+    driven: usize,
+    joints: usize,
+    noise: Noise,
+    msg: JointState,
+    fifo: Option<i32>,
+}
+
+impl PlantLoop {
+    fn publish(&mut self, out: &Publisher<JointState>, others: &[f64], rep: &mut PlantReport) {
+        let mut m = self.msg.clone();
+        m.header.stamp = Time::now();
+        for (j, (p, v)) in m.position.iter_mut().zip(m.velocity.iter_mut()).enumerate() {
+            if j == self.driven {
+                *p = self.sim.position() + self.noise.sample();
+                *v = self.sim.velocity();
+            } else {
+                *p = others.get(j).copied().unwrap_or(0.0);
+                *v = 0.0;
+            }
+        }
+        match out.publish(m) {
+            Ok(()) => rep.published += 1,
+            Err(_) => rep.publish_failed += 1,
+        }
+    }
+
+    fn run(
+        mut self,
+        rx: mpsc::Receiver<Vec<f64>>,
+        stop: Arc<AtomicBool>,
+        out: Publisher<JointState>,
+    ) -> PlantReport {
+        rt::setup_thread(self.fifo);
+        let mut rep = PlantReport::default();
+        let mut others = vec![0.0; self.joints];
+        let mut next = rt::monotonic_now_ns() + self.dt_ns;
+        while !stop.load(Ordering::Relaxed) {
+            let now = rt::monotonic_now_ns();
+            let wait = next.saturating_sub(now);
+            match rx.recv_timeout(Duration::from_nanos(wait)) {
+                Ok(sp) => {
+                    rep.setpoints += 1;
+                    self.sim.advance();
+                    self.publish(&out, &others, &mut rep);
+                    self.sim.set_input(sp[self.driven]);
+                    others.copy_from_slice(&sp);
+                    next = rt::monotonic_now_ns() + self.timeout_ns;
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    rep.hold_ticks += 1;
+                    self.sim.advance();
+                    self.publish(&out, &others, &mut rep);
+                    next += self.dt_ns;
+                    let now = rt::monotonic_now_ns();
+                    if next < now {
+                        next = now + self.dt_ns;
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        rep
+    }
+}
+
+/// Run the plant node until `stop` changes to `true`.
+pub async fn run(
+    cfg: Arc<BusConfig>,
+    ctx: &Context,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> Result<PlantReport, PlantError> {
+    let (ss, dc) = solve::realize_table(&cfg.plant.truth)?;
+    let dt = 1.0 / cfg.plant.rate_hz;
+    let joints = cfg.joints.names.len();
+    let driven = cfg.joints.driven_index()?;
+    let mut node = dds::node(ctx, "plant")?;
+    let out =
+        dds::publisher::<JointState>(&mut node, &cfg.topics.joint_states, &cfg.qos.joint_states)?;
+    let sub =
+        dds::subscription::<Float64MultiArray>(&mut node, &cfg.topics.commands, &cfg.qos.commands)?;
+    dds::spawn_spinner(&mut node)?;
+    let lp = PlantLoop {
+        sim: PlantSim::new(ss, dt, dc, cfg.joints.initial),
+        dt_ns: (dt * 1e9).round() as u64,
+        timeout_ns: (dt * cfg.plant.hold_timeout_periods * 1e9).round() as u64,
+        driven,
+        joints,
+        noise: Noise::new(cfg.plant.noise_seed, cfg.plant.noise_std),
+        msg: JointState {
+            header: Header::default(),
+            name: cfg.joints.names.clone(),
+            position: vec![cfg.joints.initial; joints],
+            velocity: vec![0.0; joints],
+            effort: Vec::new(),
+        },
+        fifo: (cfg.plant.sched_fifo_priority > 0).then_some(cfg.plant.sched_fifo_priority),
+    };
+    let (tx, rx) = mpsc::channel::<Vec<f64>>();
+    let stop_flag = Arc::new(AtomicBool::new(false));
+    let sf = stop_flag.clone();
+    let handle = std::thread::Builder::new()
+        .name("slew-plant".into())
+        .spawn(move || lp.run(rx, sf, out))
+        .map_err(|_| PlantError::Thread)?;
+    tracing::info!(
+        "plant ready: {} -> {}",
+        cfg.topics.commands,
+        cfg.topics.joint_states
+    );
+    let mut rejected = 0u64;
+    let mut stream = std::pin::pin!(sub.async_stream());
+    loop {
+        tokio::select! {
+            _ = stop.changed() => break,
+            Some(r) = stream.next() => match r {
+                Ok((m, _)) => {
+                    if m.data.len() == joints && m.data.iter().all(|v| v.is_finite()) {
+                        if tx.send(m.data).is_err() { break; }
+                    } else {
+                        rejected += 1;
+                        if rejected < 10 {
+                            tracing::warn!("setpoint ignored: {} values (expected {joints}, all finite)", m.data.len());
+                        }
+                    }
+                }
+                Err(e) => tracing::warn!("bad setpoint sample: {e:?}"),
+            },
+        }
+    }
+    stop_flag.store(true, Ordering::Relaxed);
+    drop(tx);
+    let mut rep = tokio::task::spawn_blocking(move || handle.join())
+        .await
+        .map_err(|_| PlantError::Thread)?
+        .map_err(|_| PlantError::Thread)?;
+    rep.rejected = rejected;
+    drop(node);
+    Ok(rep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::BusConfig;
+
+    #[test]
+    fn noise_is_seeded_and_scaled() {
+        let mut a = Noise::new(7, 0.5);
+        let mut b = Noise::new(7, 0.5);
+        let xs: Vec<f64> = (0..20000).map(|_| a.sample()).collect();
+        let ys: Vec<f64> = (0..20000).map(|_| b.sample()).collect();
+        assert_eq!(xs, ys);
+        let var = xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64;
+        assert!((var.sqrt() - 0.5).abs() < 0.02, "{}", var.sqrt());
+        assert_eq!(Noise::new(1, 0.0).sample(), 0.0);
+    }
+
+    #[test]
+    fn plant_reaches_dc_gain_times_input() {
+        let cfg = BusConfig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/mace.toml"
+        )))
+        .unwrap();
+        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
+        let mut p = PlantSim::new(ss.clone(), 0.002, dc, 0.0);
+        p.set_input(0.01);
+        for _ in 0..20000 {
+            p.advance();
+        }
+        assert!((p.position() - 0.01 * dc).abs() < 1e-9);
+        assert!(p.velocity().abs() < 1e-9);
+        let q = PlantSim::new(ss, 0.002, dc, 0.3);
+        assert!((q.position() - 0.3).abs() < 1e-9);
+    }
+
+    /// The figure of the sampling choice: residual after the move, design model = truth model.
+    #[test]
+    fn sampling_residual_on_mace() {
+        let cfg = BusConfig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/mace.toml"
+        )))
+        .unwrap();
+        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
+        let dy = 0.017453292519943295;
+        for cmd in cfg.demo.commands.iter().filter(|c| c.method.is_none()) {
+            let text = cfg.problem_toml(cmd);
+            let Ok(sol) = solve::solve_text(&text, "", "x") else {
+                eprintln!("WARNING {}: not solved; see solve::tests", cmd.name);
+                continue;
+            };
+            let prof = CommandProfile::from_msg(&sol).unwrap();
+            let mut r = Vec::new();
+            for s in [Sampling::Area, Sampling::Midpoint, Sampling::Start] {
+                r.push(sampling_residual(&ss, dc, &prof, sol.final_value, 0.002, s, 1.5) / dy);
+            }
+            eprintln!(
+                "{:40} residual/dy: area {:.2e} midpoint {:.2e} start {:.2e}",
+                cmd.name, r[0], r[1], r[2]
+            );
+            // the chosen sampling beats plain sample-and-hold and stays below 1 % of the move
+            assert!(
+                r[0] < 0.01,
+                "{}: area residual {:.3e} of dy",
+                cmd.name,
+                r[0]
+            );
+            assert!(
+                r[0] < r[2],
+                "{}: area {:.3e} vs start {:.3e}",
+                cmd.name,
+                r[0],
+                r[2]
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod convergence_probe {
+    use super::*;
+    use crate::config::BusConfig;
+
+    #[test]
+    #[ignore]
+    fn probe() {
+        let cfg = BusConfig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/mace.toml"
+        )))
+        .unwrap();
+        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
+        let dy = 0.017453292519943295;
+        let cmd = &cfg.demo.commands[1];
+        let sol = solve::solve_text(&cfg.problem_toml(cmd), "", "x").unwrap();
+        eprintln!("{:?} {:?}", sol.switch_times, sol.amplitudes);
+        let prof = CommandProfile::from_msg(&sol).unwrap();
+        for dt in [0.004, 0.002, 0.001, 0.0005, 0.0001] {
+            let r: Vec<f64> = [Sampling::Area, Sampling::Midpoint, Sampling::Start]
+                .iter()
+                .map(|s| sampling_residual(&ss, dc, &prof, sol.final_value, dt, *s, 1.5) / dy)
+                .collect();
+            eprintln!(
+                "dt {dt}: area {:.2e} mid {:.2e} start {:.2e}",
+                r[0], r[1], r[2]
+            );
+        }
+    }
+}

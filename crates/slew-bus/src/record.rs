@@ -1,0 +1,160 @@
+//! The recorder node: every slew topic into one MCAP file (see [`crate::recorder`]).
+//!
+//! One task per topic takes samples as they arrive (log time = receive time, publish time = DDS
+//! source timestamp, sequence = DDS sequence number) and re-encodes them as CDR (the message
+//! types mirror the .msg files field for field, so the bytes are those on the wire); a writer
+//! thread appends them to the file. The recorder's readers use a deep keep-last history so a
+//! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) the tasks end,
+//! the queue drains and the file is finished (summary and statistics).
+
+use std::path::PathBuf;
+use std::sync::{mpsc, Arc};
+
+use futures::StreamExt;
+use ros2_client::{Context, Node};
+
+use crate::config::{BusConfig, QosSetting};
+use crate::dds::{self, DdsError};
+use crate::msgs::{self, Float64MultiArray, JointState, Play, PlaybackStatus, RosType, Solution};
+use crate::recorder::{RecordSummary, RecorderError, RecorderOptions};
+use crate::rt;
+
+/// Errors of the record node.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error(transparent)]
+    Recorder(#[from] RecorderError),
+    #[error("the writer thread failed")]
+    Thread,
+}
+
+struct Entry {
+    channel: u16,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    payload: Vec<u8>,
+}
+
+fn spawn_topic<M: RosType + serde::Serialize + Sync>(
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+    channel: u16,
+    tx: mpsc::Sender<Entry>,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<u64>, DdsError> {
+    let mut deep = q.clone();
+    deep.depth = deep.depth.max(1024);
+    let sub = dds::subscription::<M>(node, topic, &deep)?;
+    let topic = topic.to_string();
+    Ok(tokio::spawn(async move {
+        let mut n = 0u64;
+        let mut stream = std::pin::pin!(sub.async_stream());
+        loop {
+            tokio::select! {
+                _ = stop.changed() => break,
+                r = stream.next() => match r {
+                    Some(Ok((m, info))) => {
+                        let log_time = rt::system_now_ns();
+                        let publish_time = info
+                            .source_timestamp()
+                            .map(|t| t.to_nanos().max(0) as u64)
+                            .unwrap_or(log_time);
+                        match msgs::to_cdr_payload(&m) {
+                            Ok(payload) => {
+                                n += 1;
+                                let e = Entry {
+                                    channel,
+                                    sequence: info.sequence_number().clamp(0, i64::from(u32::MAX)) as u32,
+                                    log_time,
+                                    publish_time,
+                                    payload,
+                                };
+                                if tx.send(e).is_err() {
+                                    break;
+                                }
+                            }
+                            Err(e) => tracing::warn!("{topic}: {e}"),
+                        }
+                    }
+                    Some(Err(e)) => tracing::warn!("{topic}: bad sample: {e:?}"),
+                    None => break,
+                },
+            }
+        }
+        n
+    }))
+}
+
+/// Record every slew topic into `out` until `stop` changes to `true`; returns what was written.
+/// `ready` (if given) is sent once all subscriptions exist.
+pub async fn run(
+    cfg: Arc<BusConfig>,
+    ctx: &Context,
+    out: PathBuf,
+    stop: tokio::sync::watch::Receiver<bool>,
+    ready: Option<tokio::sync::oneshot::Sender<()>>,
+) -> Result<RecordSummary, RecordError> {
+    let mut rec = RecorderOptions::from_config(&cfg.recorder).create(&out)?;
+    let mut node = dds::node(ctx, "recorder")?;
+    let (tx, rx) = mpsc::channel::<Entry>();
+    let t = &cfg.topics;
+    let q = &cfg.qos;
+    let mut tasks = Vec::new();
+    macro_rules! topic {
+        ($ty:ty, $name:expr, $qos:expr) => {{
+            let ch = rec.add_channel($name, <$ty as RosType>::FULL_NAME, Some($qos))?;
+            tasks.push(spawn_topic::<$ty>(
+                &mut node,
+                $name,
+                $qos,
+                ch,
+                tx.clone(),
+                stop.clone(),
+            )?);
+        }};
+    }
+    topic!(Float64MultiArray, &t.commands, &q.commands);
+    topic!(JointState, &t.joint_states, &q.joint_states);
+    topic!(PlaybackStatus, &t.status, &q.status);
+    topic!(Play, &t.play, &q.play);
+    topic!(Solution, &t.solutions, &q.solutions);
+    drop(tx);
+    dds::spawn_spinner(&mut node)?;
+    tracing::info!("recording to {}", out.display());
+    let writer = std::thread::Builder::new()
+        .name("slew-recorder".into())
+        .spawn(move || -> Result<RecordSummary, RecorderError> {
+            for e in rx {
+                rec.write(
+                    e.channel,
+                    e.sequence,
+                    e.log_time,
+                    e.publish_time,
+                    &e.payload,
+                )?;
+            }
+            rec.finish()
+        })
+        .map_err(|_| RecordError::Thread)?;
+    if let Some(r) = ready {
+        let _ = r.send(());
+    }
+    for t in tasks {
+        let _ = t.await;
+    }
+    let summary = tokio::task::spawn_blocking(move || writer.join())
+        .await
+        .map_err(|_| RecordError::Thread)?
+        .map_err(|_| RecordError::Thread)??;
+    drop(node);
+    tracing::info!(
+        "recorded {} messages to {}",
+        summary.total(),
+        summary.path.display()
+    );
+    Ok(summary)
+}

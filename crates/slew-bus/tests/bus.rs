@@ -1,0 +1,348 @@
+//! Multi-process tests over the real bus: `slew serve|play|plant|record` run as separate
+//! processes; this test process is one more participant (the client).
+//!
+//! They touch the network (loopback only), so they run only with `SLEW_BUS_TESTS=1`, inside the
+//! private network namespace that `tests/bus/run.sh` creates. The `slew` binary is taken from
+//! `SLEW_BIN`, else from the target directory of this test (`slew`, or the bus-only `slew-bus`).
+//! `SLEW_BUS_OUT` (a directory) keeps the recordings for the Python interop checks.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use slew_bus::config::BusConfig;
+use slew_bus::msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest, SolveCommandResponse};
+use slew_bus::{analysis, dds, serve, solve};
+
+fn enabled() -> bool {
+    if std::env::var("SLEW_BUS_TESTS").as_deref() == Ok("1") {
+        true
+    } else {
+        eprintln!("skipped: set SLEW_BUS_TESTS=1 (tests/bus/run.sh does, inside a private netns)");
+        false
+    }
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn config_path() -> PathBuf {
+    repo().join("config/mace.toml")
+}
+
+fn slew_bin() -> PathBuf {
+    if let Ok(p) = std::env::var("SLEW_BIN") {
+        return PathBuf::from(p);
+    }
+    let exe = std::env::current_exe().expect("current exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    for name in ["slew", "slew-bus"] {
+        let p = dir.join(name);
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!(
+        "no slew binary in {}; run `cargo build` first or set SLEW_BIN",
+        dir.display()
+    );
+}
+
+fn out_dir() -> PathBuf {
+    let d = std::env::var("SLEW_BUS_OUT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            std::env::temp_dir().join(format!("slew-bus-tests-{}", std::process::id()))
+        });
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Child processes, stopped with SIGINT (then SIGKILL) when dropped.
+struct Nodes(Vec<(String, Child)>);
+
+impl Nodes {
+    fn start(specs: &[&[&str]]) -> Nodes {
+        let bin = slew_bin();
+        let mut v = Vec::new();
+        for args in specs {
+            let c = Command::new(&bin)
+                .args(*args)
+                .current_dir(repo())
+                .env("RUST_LOG", "warn,rustdds=off,ros2_client=error")
+                .stdin(Stdio::null())
+                .spawn()
+                .unwrap_or_else(|e| panic!("start {} {args:?}: {e}", bin.display()));
+            v.push((args[0].to_string(), c));
+        }
+        Nodes(v)
+    }
+
+    /// SIGINT every node and wait; returns the exit codes.
+    fn stop(&mut self) -> Vec<(String, Option<i32>)> {
+        for (_, c) in &self.0 {
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
+        }
+        let t = Instant::now();
+        let mut codes = Vec::new();
+        for (name, c) in &mut self.0 {
+            let code = loop {
+                match c.try_wait() {
+                    Ok(Some(s)) => break s.code(),
+                    Ok(None) if t.elapsed() < Duration::from_secs(20) => {
+                        std::thread::sleep(Duration::from_millis(50))
+                    }
+                    _ => {
+                        let _ = c.kill();
+                        let _ = c.wait();
+                        break None;
+                    }
+                }
+            };
+            codes.push((name.clone(), code));
+        }
+        self.0.clear();
+        codes
+    }
+}
+
+impl Drop for Nodes {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+fn cfg() -> Arc<BusConfig> {
+    Arc::new(BusConfig::load(&config_path()).unwrap())
+}
+
+fn no_zeros_problem(c: &BusConfig) -> String {
+    let cmd = c
+        .demo
+        .commands
+        .iter()
+        .find(|c| c.name.contains("no zeros"))
+        .expect("no-zeros command in mace.toml");
+    c.problem_toml(cmd)
+}
+
+#[test]
+fn service_round_trip_good_and_bad_requests() {
+    if !enabled() {
+        return;
+    }
+    let cp = config_path().display().to_string();
+    let _nodes = Nodes::start(&[&["serve", "--config", &cp]]);
+    let c = cfg();
+    rt().block_on(async move {
+        let ctx = dds::context(&c).unwrap();
+        let mut node = dds::node(&ctx, "test_client").unwrap();
+        let q = dds::qos(&c.qos.service);
+        let client = node
+            .create_client::<SolveCommandRequest, SolveCommandResponse>(
+                dds::service_mapping(c.dds.service_mapping),
+                &dds::ros_name(&c.topics.solve_service).unwrap(),
+                &serve::service_type(),
+                q.clone(),
+                q,
+            )
+            .unwrap();
+        let sols = dds::subscription::<Solution>(&mut node, &c.topics.solutions, &c.qos.solutions).unwrap();
+        dds::spawn_spinner(&mut node).unwrap();
+        tokio::time::timeout(Duration::from_secs(30), client.wait_for_service(&node))
+            .await
+            .expect("service did not appear");
+        let call = |problem: String, method: &str| {
+            let req = SolveCommandRequest { problem_toml: problem, method: method.into() };
+            let f = client.async_call_service(req);
+            async move { tokio::time::timeout(Duration::from_secs(60), f).await.expect("timeout").expect("call") }
+        };
+        // good request
+        let r = call(no_zeros_problem(&c), "").await;
+        assert_eq!(r.error_kind, "", "{}", r.error_message);
+        assert!(!r.command_id.is_empty());
+        assert_eq!(r.pmp, "optimal");
+        assert_eq!(r.switch_times.len(), r.amplitudes.len());
+        assert!(r.arrival_time > 0.2 && r.arrival_time < 0.6, "{}", r.arrival_time);
+        // the same command on /slew/solutions
+        let mut s = std::pin::pin!(sols.async_stream());
+        let got = tokio::time::timeout(Duration::from_secs(10), async {
+            while let Some(Ok((m, _))) = s.next().await {
+                if m.command_id == r.command_id {
+                    return m;
+                }
+            }
+            panic!("solutions stream ended");
+        })
+        .await
+        .expect("solution not published");
+        assert_eq!(got.switch_times, r.switch_times);
+        // step
+        let st = call(no_zeros_problem(&c), "step").await;
+        assert_eq!(st.error_kind, "");
+        assert_eq!(st.switch_times, vec![0.0]);
+        // bad requests: typed error kinds, the server keeps serving
+        assert_eq!(call("[system\nnot toml".into(), "").await.error_kind, "parse");
+        assert_eq!(call(no_zeros_problem(&c), "warp").await.error_kind, "bad_method");
+        let unstable = "[system]\npoles = [[0.5, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
+        assert_eq!(call(unstable.into(), "").await.error_kind, "unstable");
+        let bad_limits = "[system]\npoles = [[-1.0, 0.0]]\n[limits]\nu_min = 1.0\nu_max = 2.0\n[move]\ndy = 1.0\n";
+        assert_eq!(call(bad_limits.into(), "").await.error_kind, "limits");
+        let again = call(no_zeros_problem(&c), "").await;
+        assert_eq!(again.error_kind, "");
+        assert_ne!(again.command_id, r.command_id);
+        drop(node);
+    });
+}
+
+#[test]
+fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
+    if !enabled() {
+        return;
+    }
+    let out = out_dir().join("play.mcap");
+    let _ = std::fs::remove_file(&out);
+    let cp = config_path().display().to_string();
+    let os = out.display().to_string();
+    let mut nodes = Nodes::start(&[
+        &["record", "--config", &cp, "--out", &os],
+        &["serve", "--config", &cp],
+        &["plant", "--config", &cp],
+        &["play", "--config", &cp],
+    ]);
+    let c = cfg();
+    let c2 = c.clone();
+    let (id, done) = rt().block_on(async move {
+        let c = c2;
+        let ctx = dds::context(&c).unwrap();
+        let mut node = dds::node(&ctx, "test_player").unwrap();
+        let q = dds::qos(&c.qos.service);
+        let client = node
+            .create_client::<SolveCommandRequest, SolveCommandResponse>(
+                dds::service_mapping(c.dds.service_mapping),
+                &dds::ros_name(&c.topics.solve_service).unwrap(),
+                &serve::service_type(),
+                q.clone(),
+                q,
+            )
+            .unwrap();
+        let play = dds::publisher::<Play>(&mut node, &c.topics.play, &c.qos.play).unwrap();
+        let status =
+            dds::subscription::<PlaybackStatus>(&mut node, &c.topics.status, &c.qos.status)
+                .unwrap();
+        dds::spawn_spinner(&mut node).unwrap();
+        tokio::time::timeout(Duration::from_secs(30), client.wait_for_service(&node))
+            .await
+            .expect("service");
+        tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
+            .await
+            .expect("playback");
+        // the recorder and the plant discover each other meanwhile
+        tokio::time::sleep(Duration::from_secs(3)).await;
+        let r = client
+            .async_call_service(SolveCommandRequest {
+                problem_toml: no_zeros_problem(&c),
+                method: String::new(),
+            })
+            .await
+            .expect("call");
+        assert_eq!(r.error_kind, "", "{}", r.error_message);
+        let mut st = std::pin::pin!(status.async_stream());
+        play.publish(Play {
+            command_id: r.command_id.clone(),
+            hold_s: 1.0,
+            ..Default::default()
+        })
+        .expect("publish");
+        let done = tokio::time::timeout(Duration::from_secs(30), async {
+            while let Some(Ok((s, _))) = st.next().await {
+                if s.command_id == r.command_id && s.state >= PlaybackStatus::STATE_DONE {
+                    return s;
+                }
+            }
+            panic!("status stream ended");
+        })
+        .await
+        .expect("no done status");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        drop(node);
+        (r.command_id, done)
+    });
+    let codes = nodes.stop();
+    for (n, code) in &codes {
+        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
+    }
+    assert_eq!(done.state, PlaybackStatus::STATE_DONE, "{}", done.message);
+    assert_eq!(done.ticks_skipped, 0);
+    assert_eq!(done.ticks_failed, 0);
+
+    let t = &c.topics;
+    let rec = analysis::load(
+        &out,
+        &t.commands,
+        &t.joint_states,
+        &t.status,
+        &t.solutions,
+        c.joints.driven_index().unwrap(),
+    )
+    .unwrap();
+    let (ss, dc) = solve::realize_table(&c.plant.truth).unwrap();
+    let rows = analysis::command_rows(&rec, dc, 1.0 / c.playback.rate_hz);
+    let row = rows
+        .iter()
+        .find(|r| r.command_id == id)
+        .expect("command in the recording");
+    // every setpoint the playback reports sent is in the recording, in order
+    assert_eq!(
+        row.recorded, done.ticks_sent,
+        "recorded {} of {} sent",
+        row.recorded, done.ticks_sent
+    );
+    assert_eq!(row.lost, 0);
+    assert_eq!(row.out_of_order, 0);
+    assert!(done.ticks_sent as f64 >= (row.move_time + 1.0) / 0.002);
+    // the plant at rest at the target: the residual is the sampling's own (simulated) figure
+    let sol = rec.solutions.get(&id).expect("solution recorded");
+    let prof = slew_bus::command::CommandProfile::from_msg(sol).unwrap();
+    let sim = slew_bus::plant::sampling_residual(
+        &ss,
+        dc,
+        &prof,
+        sol.final_value,
+        0.002,
+        c.playback.sampling,
+        1.0,
+    );
+    eprintln!(
+        "recorded residual {:.3e} rad, simulated {:.3e} rad, latency p50 {:.0} us p99 {:.0} us",
+        row.peak_residual, sim, row.latency_p50_us, row.latency_p99_us
+    );
+    assert!(
+        row.peak_residual <= sim * 1.5 + 1e-7,
+        "residual {:.3e} vs sampling figure {:.3e}",
+        row.peak_residual,
+        sim
+    );
+    assert!(
+        sim < 1e-3 * 0.017453292519943295,
+        "sampling residual {sim:.3e} rad is above 1e-3 of the move"
+    );
+    let last = rec.states.last().unwrap();
+    assert!(
+        (last.position - row.target).abs() < 1e-5,
+        "final position {} vs target {}",
+        last.position,
+        row.target
+    );
+}

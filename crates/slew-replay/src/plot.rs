@@ -1,0 +1,204 @@
+//! `plot`: setpoints and measured response against time, one panel per move (SVG).
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::analyze::{self, AnalyzeOptions, Series};
+use crate::error::ReplayError;
+use crate::read::Recording;
+
+/// What was drawn.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlotSummary {
+    pub output: String,
+    pub panels: usize,
+    pub topics: Vec<String>,
+}
+
+/// Plot `path` into the SVG `out`. `topics` chooses what is drawn among the setpoint topic
+/// (`std_msgs/msg/Float64MultiArray`) and the joint state topic (`sensor_msgs/msg/JointState`);
+/// empty = both default topics (`/gimbal/commands`, `/joint_states`). One panel per move
+/// (see [`crate::analyze`]); the whole recording in one panel when no move is found.
+pub fn plot_recording(
+    path: &Path,
+    out: &Path,
+    topics: &[String],
+) -> Result<PlotSummary, ReplayError> {
+    let rec = Recording::read(path)?;
+    let mut o = AnalyzeOptions::default();
+    let mut chosen: Vec<String> = Vec::new();
+    for t in topics {
+        let Some(c) = rec.channel_of(t) else {
+            return Err(ReplayError::BadOption(format!(
+                "topic {t} is not in {}",
+                path.display()
+            )));
+        };
+        match rec.type_of(c.id) {
+            "std_msgs/msg/Float64MultiArray" => o.commands_topic = t.clone(),
+            "sensor_msgs/msg/JointState" => o.states_topic = t.clone(),
+            other => {
+                return Err(ReplayError::BadOption(format!(
+                    "cannot plot {t} of type {other:?} (Float64MultiArray setpoints or JointState only)"
+                )))
+            }
+        }
+        chosen.push(t.clone());
+    }
+    let show_sp = topics.is_empty() || chosen.contains(&o.commands_topic);
+    let show_y = topics.is_empty() || chosen.contains(&o.states_topic);
+    let (mut moves, sp, ys) = analyze::plot_data(&rec, &o);
+    let report = analyze::analyze(&rec, "", &o);
+    let rec_start = rec.time_span().map(|s| s.0).unwrap_or(0);
+    let mut captions: Vec<String> = report
+        .moves
+        .iter()
+        .map(|m| {
+            let mut c = format!("move {}", m.index);
+            if let Some(id) = &m.command_id {
+                c += &format!(" {id}");
+            }
+            if let Some(k) = &m.kind {
+                c += &format!(" ({k})");
+            }
+            c += &format!(": t = 0 at {:.3} s", m.start_s);
+            if let Some(t) = m.arrival_time_s.or(m.command_end_s) {
+                c += &format!(", t_n = {t:.4} s");
+            }
+            if let Some(r) = m.peak_residual_pct {
+                c += &format!(", peak residual after t_n {r:.3} %");
+            }
+            c
+        })
+        .collect();
+    if moves.is_empty() {
+        let lo = sp.t_ns.first().copied().min(ys.t_ns.first().copied());
+        let lo = lo.or(sp.t_ns.first().copied()).or(ys.t_ns.first().copied());
+        let hi = sp.t_ns.last().copied().max(ys.t_ns.last().copied());
+        match (lo, hi) {
+            (Some(a), Some(b)) => {
+                moves.push((a, b + 1));
+                captions = vec![format!(
+                    "whole recording (no move found), t = 0 at {:.3} s",
+                    a.saturating_sub(rec_start) as f64 / 1e9
+                )];
+            }
+            _ => {
+                return Err(ReplayError::BadOption(format!(
+                    "{} holds neither setpoints on {} nor joint states on {}",
+                    path.display(),
+                    o.commands_topic,
+                    o.states_topic
+                )))
+            }
+        }
+    }
+    draw(
+        out,
+        &moves,
+        &captions,
+        show_sp.then_some(&sp),
+        show_y.then_some(&ys),
+        &o,
+    )?;
+    Ok(PlotSummary {
+        output: out.display().to_string(),
+        panels: moves.len(),
+        topics: [
+            show_sp.then(|| o.commands_topic.clone()),
+            show_y.then(|| o.states_topic.clone()),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+    })
+}
+
+fn window(s: &Series, a: u64, b: u64, t0: u64) -> Vec<(f64, f64)> {
+    s.t_ns
+        .iter()
+        .zip(&s.v)
+        .filter(|(t, v)| **t >= a && **t < b && v.is_finite())
+        .map(|(t, v)| ((i128::from(*t) - i128::from(t0)) as f64 / 1e9, *v))
+        .collect()
+}
+
+fn draw(
+    out: &Path,
+    moves: &[(u64, u64)],
+    captions: &[String],
+    sp: Option<&Series>,
+    ys: Option<&Series>,
+    o: &AnalyzeOptions,
+) -> Result<(), ReplayError> {
+    use plotters::prelude::*;
+    let perr = |e: &dyn std::fmt::Display| ReplayError::Plot(e.to_string());
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| ReplayError::Write {
+            path: out.to_path_buf(),
+            source,
+        })?;
+    }
+    let n = moves.len().max(1);
+    let root = SVGBackend::new(out, (1000, 260 * n as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| perr(&e))?;
+    let panels = root.split_evenly((n, 1));
+    let pre = 100_000_000u64; // 0.1 s before t = 0
+    for (i, ((start, end), area)) in moves.iter().zip(panels.iter()).enumerate() {
+        let a = start.saturating_sub(pre);
+        let spv = sp.map(|s| window(s, a, *end, *start)).unwrap_or_default();
+        let yv = ys.map(|s| window(s, a, *end, *start)).unwrap_or_default();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in spv.iter().chain(&yv) {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        if !lo.is_finite() {
+            (lo, hi) = (-1.0, 1.0);
+        }
+        let pad = (hi - lo).max(1e-9) * 0.08;
+        let t_end = ((*end).min(start + 3_600_000_000_000) - start) as f64 / 1e9;
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                captions
+                    .get(i)
+                    .cloned()
+                    .unwrap_or_else(|| format!("move {i}")),
+                ("sans-serif", 15),
+            )
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(64)
+            .build_cartesian_2d(-0.1..t_end.max(0.01), (lo - pad)..(hi + pad))
+            .map_err(|e| perr(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time since t = 0 (s)")
+            .y_desc("position")
+            .draw()
+            .map_err(|e| perr(&e))?;
+        if sp.is_some() {
+            chart
+                .draw_series(LineSeries::new(spv, &BLUE))
+                .map_err(|e| perr(&e))?
+                .label(format!("setpoint {}", o.commands_topic))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE));
+        }
+        if ys.is_some() {
+            chart
+                .draw_series(LineSeries::new(yv, &RED))
+                .map_err(|e| perr(&e))?
+                .label(format!("measured {}", o.states_topic))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED));
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .draw()
+            .map_err(|e| perr(&e))?;
+    }
+    root.present().map_err(|e| perr(&e))?;
+    Ok(())
+}

@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# Bus tests of slew (issue 3): multi-process Rust tests over a real DDS bus and interop checks
+# with independent implementations (Python Cyclone DDS, mcap + mcap-ros2-support, rosbags).
+#
+#   bash tests/bus/run.sh
+#
+# 1. builds the binaries (`slew`, and the bus-only `slew-bus`) and the test, debug profile,
+#    in the usual target dir (CARGO_TARGET_DIR is honoured);
+# 2. creates .venv with `python3 -m venv` and installs tests/bus/requirements.txt (pinned);
+# 3. re-executes itself in a private network namespace (`unshare --net`; as non-root also
+#    `--user --map-root-user`), brings `lo` up with multicast on, and there runs:
+#    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, SLEW_BUS_TESTS=1), which start
+#      `slew serve|play|plant|record` as separate processes;
+#    - the replay round trip (crates/slew-replay/tests/bus_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
+#    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
+#    - `slew demo`;
+#    - the Python MCAP readers on every recording.
+# Nothing leaves the namespace; nothing outside it can disturb the tests.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+cd "$ROOT"
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+
+if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
+    echo "== bus tests: build"
+    cargo build -p slew-bus --bins
+    cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
+    cargo test -p slew-bus --test bus --no-run
+    cargo test -p slew-replay --features bus --test bus_roundtrip --no-run
+    echo "== bus tests: python venv (.venv)"
+    if [[ ! -x .venv/bin/python ]]; then
+        python3 -m venv .venv
+    fi
+    .venv/bin/pip install -q --disable-pip-version-check -r tests/bus/requirements.txt
+    echo "== bus tests: entering a private network namespace"
+    if [[ "$(id -u)" == 0 ]]; then
+        exec unshare --net env SLEW_IN_NETNS=1 bash "$0" "$@"
+    else
+        exec unshare --user --map-root-user --net env SLEW_IN_NETNS=1 bash "$0" "$@"
+    fi
+fi
+
+# --- inside the namespace -------------------------------------------------------------------
+ip link set lo up
+ip link set lo multicast on
+ip -brief addr show lo
+
+# The `slew` binary with the bus subcommands, else the bus-only `slew-bus`.
+SLEW_BIN="$TARGET/debug/slew"
+if ! "$SLEW_BIN" demo --help >/dev/null 2>&1; then
+    SLEW_BIN="$TARGET/debug/slew-bus"
+fi
+export SLEW_BIN
+echo "using $SLEW_BIN"
+
+OUT="$(mktemp -d /tmp/slew-bus-tests.XXXXXX)"
+export SLEW_BUS_OUT="$OUT" SLEW_BUS_TESTS=1
+# Cyclone DDS (the Python peer) on loopback only.
+export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
+
+pids=()
+cleanup() {
+    for p in "${pids[@]:-}"; do
+        [[ -n "$p" ]] && kill -INT "$p" 2>/dev/null || true
+    done
+    wait 2>/dev/null || true
+}
+trap cleanup EXIT INT TERM
+
+echo "== multi-process tests"
+cargo test --offline -p slew-bus --test bus -- --test-threads=1
+
+echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
+SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus --test bus_roundtrip -- --nocapture
+
+echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
+"$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &
+pids+=($!)
+bench_pid=$!
+.venv/bin/python tests/bus/cyclone_sub.py --seconds 12 --min 500 --joints 2
+wait "$bench_pid"
+
+echo "== interop: MCAP readers (multi-process test and bench recordings)"
+.venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap"
+
+echo "== slew demo"
+"$SLEW_BIN" demo --out "$OUT/demo.mcap"
+.venv/bin/python tests/bus/check_mcap.py "$OUT/demo.mcap"
+
+echo "== bus tests passed (recordings in $OUT)"
