@@ -1,12 +1,22 @@
 #!/usr/bin/env bash
 # The project's one test command (README "Tests"; .ci/run calls exactly this).
 #
-# 1. Every unit, property and integration test of the workspace (`cargo test`).
+# 0. A Python venv with the independent readers and writers (Cyclone DDS, mcap,
+#    rosbags), pinned in tests/bus/requirements.txt.
+# 1. Every unit, property and integration test of the workspace (`cargo test`),
+#    including the foreign-file tests that need the venv.
 # 2. The multi-process bus tests and the interop checks with independent
 #    implementations (Cyclone DDS, the Python mcap reader, rosbags), inside a
 #    private network namespace that tests/bus/run.sh creates itself.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+echo "== python venv for the interop checks (.venv, pinned, from PyPI)"
+if [[ ! -x .venv/bin/python ]]; then
+    python3 -m venv .venv
+fi
+.venv/bin/pip install -q --disable-pip-version-check -r tests/bus/requirements.txt
+export SLEW_REQUIRE_VENV=1
 
 echo "== cargo test --workspace"
 cargo test --workspace --locked

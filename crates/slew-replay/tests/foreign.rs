@@ -16,6 +16,13 @@ fn files_from_python_mcap_and_rosbags_read_analyse_and_replay() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let python = root.join(".venv/bin/python");
     if !python.exists() {
+        // tests/run.sh creates the venv first and sets SLEW_REQUIRE_VENV: there a
+        // missing venv is a failure, not a skip.
+        assert!(
+            std::env::var_os("SLEW_REQUIRE_VENV").is_none(),
+            "SLEW_REQUIRE_VENV is set but {} is missing",
+            python.display()
+        );
         eprintln!(
             "skipped: no venv at {} (foreign writers unavailable)",
             python.display()
