@@ -131,7 +131,7 @@ impl Children {
             loop {
                 match c.try_wait() {
                     Ok(Some(_)) => break,
-                    Ok(None) if t.elapsed() < Duration::from_secs(15) => {
+                    Ok(None) if t.elapsed() < Duration::from_secs(45) => {
                         std::thread::sleep(Duration::from_millis(50))
                     }
                     _ => {
@@ -204,7 +204,7 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
         dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
     dds::spawn_spinner(&mut node)?;
     tokio::time::timeout(
-        Duration::from_secs(20),
+        Duration::from_secs(60),
         play_pub.wait_for_subscription(&node),
     )
     .await

@@ -117,9 +117,9 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
     let status_sub =
         dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
     dds::spawn_spinner(&mut node)?;
-    tokio::time::timeout(Duration::from_secs(20), client.wait_for_service(&node))
+    tokio::time::timeout(Duration::from_secs(60), client.wait_for_service(&node))
         .await
-        .map_err(|_| DemoError::NoService(20))?;
+        .map_err(|_| DemoError::NoService(60))?;
     tokio::time::timeout(
         Duration::from_secs(5),
         play_pub.wait_for_subscription(&node),

@@ -86,43 +86,11 @@ pub fn solve_text(
     let problem = Problem::from_toml_str(problem_toml)?;
     match method {
         Method::TimeOptimal => {
-            let s = solve_normalized(&problem)?;
+            let s = slew_solver::solve(&problem)?;
             Ok(to_msg(command_id, method, &s))
         }
         Method::Step => step(&problem, command_id),
     }
-}
-
-/// Solve with the command scaled to unit limits, then scale back.
-///
-/// The system is linear, so the optimal command for limits `k*[u_min, u_max]` and move `k*dy`
-/// is `k` times the one for `[u_min, u_max]` and `dy`, with the same switch times. Solving at
-/// `k = 1 / max(|u_min|, |u_max|)` keeps the solver's absolute tolerances meaningful when a
-/// scenario is in small units (radians: limits of 0.035); the returned command, tail
-/// coefficients, final value, residual and peak are scaled back by `1 / k`.
-pub fn solve_normalized(
-    problem: &Problem,
-) -> Result<slew_solver::Solution, slew_solver::SolveError> {
-    let scale = problem.limits.u_min.abs().max(problem.limits.u_max.abs());
-    if !(scale.is_finite() && scale > 0.0) || (scale - 1.0).abs() < 1e-12 {
-        return slew_solver::solve(problem);
-    }
-    let mut p = problem.clone();
-    p.limits.u_min /= scale;
-    p.limits.u_max /= scale;
-    p.motion.dy /= scale;
-    let mut s = slew_solver::solve(&p)?;
-    for a in &mut s.amplitudes {
-        *a *= scale;
-    }
-    for t in &mut s.tail {
-        t.coefficient[0] *= scale;
-        t.coefficient[1] *= scale;
-    }
-    s.final_value *= scale;
-    s.verification.max_residual *= scale;
-    s.verification.peak_command *= scale;
-    Ok(s)
 }
 
 fn step(problem: &Problem, command_id: &str) -> Result<msgs::Solution, SolveFailure> {
@@ -241,7 +209,7 @@ mod tests {
                 assert_eq!(m.pmp, "optimal", "{}", cmd.name);
                 // my evaluation of eq. 3.1 equals the solver's
                 let problem = Problem::from_toml_str(&text).unwrap();
-                let s = solve_normalized(&problem).unwrap();
+                let s = slew_solver::solve(&problem).unwrap();
                 for i in 0..400 {
                     let t = i as f64 * 0.00513;
                     assert!(
@@ -260,30 +228,6 @@ mod tests {
                 m.pmp,
                 m.solve_time_us
             );
-        }
-    }
-
-    #[test]
-    fn normalization_is_exact_scaling() {
-        let text = "[system]\nmodes = [{ hz = 1.0, zeta = 0.05 }]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.5\n";
-        let p1 = Problem::from_toml_str(text).unwrap();
-        let p2 = Problem::from_toml_str(
-            &text
-                .replace("-1.0", "-0.01")
-                .replace("u_max = 1.0", "u_max = 0.01")
-                .replace("0.5", "0.005"),
-        )
-        .unwrap();
-        let (a, b) = (
-            solve_normalized(&p1).unwrap(),
-            solve_normalized(&p2).unwrap(),
-        );
-        assert_eq!(a.switch_times.len(), b.switch_times.len());
-        for (x, y) in a.switch_times.iter().zip(&b.switch_times) {
-            assert!((x - y).abs() < 1e-12);
-        }
-        for (x, y) in a.amplitudes.iter().zip(&b.amplitudes) {
-            assert!((x * 0.01 - y).abs() < 1e-14);
         }
     }
 

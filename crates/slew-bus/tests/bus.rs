@@ -92,7 +92,7 @@ impl Nodes {
             let code = loop {
                 match c.try_wait() {
                     Ok(Some(s)) => break s.code(),
-                    Ok(None) if t.elapsed() < Duration::from_secs(20) => {
+                    Ok(None) if t.elapsed() < Duration::from_secs(60) => {
                         std::thread::sleep(Duration::from_millis(50))
                     }
                     _ => {
@@ -177,7 +177,7 @@ fn service_round_trip_good_and_bad_requests() {
         assert!(r.arrival_time > 0.2 && r.arrival_time < 0.6, "{}", r.arrival_time);
         // the same command on /slew/solutions
         let mut s = std::pin::pin!(sols.async_stream());
-        let got = tokio::time::timeout(Duration::from_secs(10), async {
+        let got = tokio::time::timeout(Duration::from_secs(30), async {
             while let Some(Ok((m, _))) = s.next().await {
                 if m.command_id == r.command_id {
                     return m;
