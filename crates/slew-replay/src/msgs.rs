@@ -1,137 +1,16 @@
 //! Serde mirrors of the ROS 2 messages slew records, and the `cdr` payload codec.
 //!
-//! CDR is positional: every struct lists the fields of its `.msg` in order (the same layout as
-//! `slew_bus::msgs`; this crate keeps its own copy so that reading recordings does not pull in
-//! the DDS stack). The CDR itself is done by the `cdr-encoding` crate (the one RustDDS uses).
+//! CDR is positional: the types are `slew_bus::msgs`, whose structs list the fields of their
+//! `.msg` files in order. The CDR itself is done by the `cdr-encoding` crate (the one RustDDS uses).
 //! A payload is the 4-byte encapsulation header (`00 01 00 00` = CDR little endian,
 //! `00 00 00 00` = CDR big endian) followed by the CDR body.
 
-use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use serde::{de::DeserializeOwned, Serialize};
 
-/// `builtin_interfaces/msg/Time`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Time {
-    pub sec: i32,
-    pub nanosec: u32,
-}
-
-impl Time {
-    /// Nanoseconds since the epoch (negative clamps to 0).
-    pub fn to_nanos(self) -> u64 {
-        if self.sec < 0 {
-            return 0;
-        }
-        self.sec as u64 * 1_000_000_000 + u64::from(self.nanosec.min(999_999_999))
-    }
-
-    /// From nanoseconds since the epoch.
-    pub fn from_nanos(ns: u64) -> Time {
-        Time {
-            sec: (ns / 1_000_000_000).min(i32::MAX as u64) as i32,
-            nanosec: (ns % 1_000_000_000) as u32,
-        }
-    }
-
-    /// The all-zero time ("not set").
-    pub fn is_zero(self) -> bool {
-        self.sec == 0 && self.nanosec == 0
-    }
-}
-
-/// `std_msgs/msg/Header`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Header {
-    pub stamp: Time,
-    pub frame_id: String,
-}
-
-/// `std_msgs/msg/MultiArrayDimension`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MultiArrayDimension {
-    pub label: String,
-    pub size: u32,
-    pub stride: u32,
-}
-
-/// `std_msgs/msg/MultiArrayLayout`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MultiArrayLayout {
-    pub dim: Vec<MultiArrayDimension>,
-    pub data_offset: u32,
-}
-
-/// `std_msgs/msg/Float64MultiArray` (the setpoints on `/gimbal/commands`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Float64MultiArray {
-    pub layout: MultiArrayLayout,
-    pub data: Vec<f64>,
-}
-
-/// `sensor_msgs/msg/JointState`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct JointState {
-    pub header: Header,
-    pub name: Vec<String>,
-    pub position: Vec<f64>,
-    pub velocity: Vec<f64>,
-    pub effort: Vec<f64>,
-}
-
-/// `slew_interfaces/msg/PlaybackStatus`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PlaybackStatus {
-    pub stamp: Time,
-    pub command_id: String,
-    pub state: u8,
-    pub progress: f64,
-    pub ticks_sent: u64,
-    pub ticks_late: u64,
-    pub ticks_skipped: u64,
-    pub ticks_failed: u64,
-    pub max_lateness_us: f64,
-    pub start_time: Time,
-    pub queued: u32,
-    pub message: String,
-}
-
-impl PlaybackStatus {
-    pub const STATE_IDLE: u8 = 0;
-    pub const STATE_PLAYING: u8 = 1;
-    pub const STATE_DONE: u8 = 2;
-    pub const STATE_ABORTED: u8 = 3;
-
-    /// The name of a state constant.
-    pub fn state_name(state: u8) -> &'static str {
-        match state {
-            Self::STATE_IDLE => "idle",
-            Self::STATE_PLAYING => "playing",
-            Self::STATE_DONE => "done",
-            Self::STATE_ABORTED => "aborted",
-            _ => "unknown",
-        }
-    }
-}
-
-/// `slew_interfaces/msg/Solution` (on `/slew/solutions`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Solution {
-    pub command_id: String,
-    pub method: String,
-    pub switch_times: Vec<f64>,
-    pub amplitudes: Vec<f64>,
-    pub tail_zeros_re: Vec<f64>,
-    pub tail_zeros_im: Vec<f64>,
-    pub tail_coefficients_re: Vec<f64>,
-    pub tail_coefficients_im: Vec<f64>,
-    pub tail_powers: Vec<u32>,
-    pub final_value: f64,
-    pub arrival_time: f64,
-    pub pmp: String,
-    pub max_residual: f64,
-    pub peak_command: f64,
-    pub solve_time_us: f64,
-    pub notes: Vec<String>,
-}
+pub use slew_bus::msgs::{
+    Float64MultiArray, Header, JointState, MultiArrayDimension, MultiArrayLayout, PlaybackStatus,
+    Solution, Time,
+};
 
 /// A `cdr` payload that could not be decoded.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
