@@ -108,12 +108,12 @@ pub fn spawn_spinner(node: &mut Node) -> Result<(), DdsError> {
     Ok(())
 }
 
-/// A publisher of `M` on `topic` with QoS `q`.
-pub fn publisher<M: RosType + serde::Serialize>(
+/// The DDS topic of `M` named `topic`, and the QoS policies of `q`.
+fn topic_of<M: RosType>(
     node: &mut Node,
     topic: &str,
     q: &QosSetting,
-) -> Result<Publisher<M>, DdsError> {
+) -> Result<(rustdds::Topic, QosProfile), DdsError> {
     let qp = qos(q);
     let t = node
         .create_topic(&ros_name(topic)?, M::type_name(), &qp)
@@ -121,6 +121,16 @@ pub fn publisher<M: RosType + serde::Serialize>(
             what: format!("topic {topic}"),
             reason: format!("{e:?}"),
         })?;
+    Ok((t, qp))
+}
+
+/// A publisher of `M` on `topic` with QoS `q`.
+pub fn publisher<M: RosType + serde::Serialize>(
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+) -> Result<Publisher<M>, DdsError> {
+    let (t, qp) = topic_of::<M>(node, topic, q)?;
     node.create_publisher(&t, Some(qp))
         .map_err(|e| DdsError::Create {
             what: format!("publisher {topic}"),
@@ -134,13 +144,7 @@ pub fn subscription<M: RosType>(
     topic: &str,
     q: &QosSetting,
 ) -> Result<Subscription<M>, DdsError> {
-    let qp = qos(q);
-    let t = node
-        .create_topic(&ros_name(topic)?, M::type_name(), &qp)
-        .map_err(|e| DdsError::Create {
-            what: format!("topic {topic}"),
-            reason: format!("{e:?}"),
-        })?;
+    let (t, qp) = topic_of::<M>(node, topic, q)?;
     node.create_subscription(&t, Some(qp))
         .map_err(|e| DdsError::Create {
             what: format!("subscription {topic}"),

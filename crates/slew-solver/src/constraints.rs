@@ -214,15 +214,7 @@ impl Equations {
     fn f(p: Complex64, m: usize, tau: f64) -> [Complex64; 3] {
         let e = (p * tau).exp();
         let mf = m as f64;
-        let pw = |k: i32| {
-            if k < 0 {
-                0.0
-            } else if k == 0 {
-                1.0
-            } else {
-                tau.powi(k)
-            }
-        };
+        let pw = |k: i32| pow0(tau, k);
         let mi = m as i32;
         let f0 = e * pw(mi);
         let f1 = e * (p * pw(mi) + mf * pw(mi - 1));
@@ -296,20 +288,22 @@ impl Equations {
     }
 }
 
+/// τ^k for k >= 0 (with 0^0 = 1), and 0 for k < 0: the powers in the derivatives
+/// of τ^m e^{pτ}.
+fn pow0(tau: f64, k: i32) -> f64 {
+    match k {
+        k if k < 0 => 0.0,
+        0 => 1.0,
+        k => tau.powi(k),
+    }
+}
+
 /// Value of the tail basis for parameter `t` at τ >= 0, and its τ-derivative.
 pub(crate) fn tail_basis(t: &TailParam, tau: f64) -> (f64, f64) {
     let l = t.power;
     let lf = factorial(l);
     let e = (t.zero * tau).exp();
-    let pw = |k: i32| {
-        if k < 0 {
-            0.0
-        } else if k == 0 {
-            1.0
-        } else {
-            tau.powi(k)
-        }
-    };
+    let pw = |k: i32| pow0(tau, k);
     let phi = e * (pw(l as i32) / lf);
     let dphi = e * (t.zero * pw(l as i32) / lf)
         + e * (if l > 0 {

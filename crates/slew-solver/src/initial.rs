@@ -11,7 +11,9 @@
 //! assumption on the switch count.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::SupportedConeT;
+
+use crate::lp;
 
 use crate::constraints::{tail_basis, Equations};
 use crate::design::DesignModel;
@@ -161,7 +163,6 @@ impl Lp<'_> {
         }
         let soc_rows = 3 * soc.len();
         let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
-        let p = CscMatrix::zeros((nv, nv));
         let mut q = vec![0.0; nv];
         q[kcol] = -1.0;
         let mut cones = vec![
@@ -170,22 +171,7 @@ impl Lp<'_> {
         ];
         cones.extend(soc);
         // A start needs switch positions to a fraction of a cell, not 1e-8.
-        let settings = DefaultSettings {
-            verbose: false,
-            max_iter: 100,
-            tol_gap_abs: 1e-7,
-            tol_gap_rel: 1e-7,
-            tol_feas: 1e-7,
-            ..Default::default()
-        };
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            _ => return None,
-        }
-        let x = &solver.solution.x;
-        let z = &solver.solution.z;
+        let (x, z) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Start)?;
         let zmax = tail_rows
             .iter()
             .map(|&(row, _, _)| z[row])

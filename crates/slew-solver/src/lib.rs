@@ -36,6 +36,7 @@ pub mod constraints;
 mod design;
 mod error;
 mod initial;
+mod lp;
 mod newton;
 pub mod pmp;
 mod problem;

@@ -20,12 +20,12 @@
 //! state the tail needs (end of 6.2.2).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
 use slew_model::{Model, StateSpace};
 
-use crate::Limits;
+use crate::{lp, Limits};
 
 /// Outcome of the PMP test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -352,23 +352,10 @@ fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>
         }
     }
     let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
-    let p = CscMatrix::zeros((nv, nv));
     let mut q = vec![0.0; nv];
     q[d] = -1.0;
     let cones = [SupportedConeT::NonnegativeConeT(row)];
-    let settings = DefaultSettings {
-        verbose: false,
-        ..Default::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-    solver.solve();
-    if !matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
-    }
-    let x = &solver.solution.x;
+    let (x, _) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Default)?;
     if x[d] > 1e-9 {
         Some(x[..d].to_vec())
     } else {

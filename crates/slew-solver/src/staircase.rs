@@ -16,11 +16,12 @@
 //! with unknown times *and* amplitudes; steps that shrink to zero are removed.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector};
 
 use crate::constraints::Equations;
 use crate::design::DesignModel;
+use crate::lp;
 use crate::SolveError;
 
 /// Steps of a staircase: times τ_j = t_n − t_j (τ_n = 0) and amplitudes a_j.
@@ -62,30 +63,16 @@ fn feasible(eq: &Equations, horizon: f64, cells: usize) -> Option<Vec<(f64, f64)
         b.push(0.0);
     }
     let a = CscMatrix::new_from_triplets(m + 1 + n, n, ri, ci, vv);
-    let p = CscMatrix::zeros((n, n));
     // A small pull towards early steps picks a vertex that uses few cells.
     let q: Vec<f64> = (0..n).map(|j| 1e-3 * j as f64 / n as f64).collect();
     let cones = [
         SupportedConeT::ZeroConeT(m + 1),
         SupportedConeT::NonnegativeConeT(n),
     ];
-    let settings = DefaultSettings {
-        verbose: false,
-        max_iter: 100,
-        ..Default::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-    solver.solve();
-    if !matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
-    }
-    let x = &solver.solution.x;
+    let (x, _) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Default)?;
     Some(
         taus.iter()
-            .zip(x)
+            .zip(&x)
             .filter(|(_, &v)| v > 1e-7)
             .map(|(&t, &v)| (t, v))
             .collect(),
