@@ -11,10 +11,14 @@
 #    `--user --map-root-user`), brings `lo` up with multicast on, and there runs:
 #    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, SLEW_BUS_TESTS=1), which start
 #      `slew serve|play|plant|record` as separate processes;
-#    - the replay round trip (crates/slew-replay/tests/bus_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
+#    - the replay round trip and the plant reproduction on the shipped recording
+#      (crates/slew-replay/tests/bus_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
-#    - the Python MCAP readers on every recording.
+#    - the Python MCAP readers on every recording;
+#    - plant reproduction: the demo's /gimbal/commands replayed by `slew replay` into a fresh
+#      `slew plant` process, its /joint_states recorded by `slew record` and compared with the
+#      demo's, bit for bit, by an independent reader (compare_joint_states.py).
 # Nothing leaves the namespace; nothing outside it can disturb the tests.
 set -euo pipefail
 
@@ -72,7 +76,7 @@ echo "== multi-process tests"
 cargo test --offline -p slew-bus --test bus -- --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus --test bus_roundtrip -- --nocapture
+SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus --test bus_roundtrip -- --nocapture --test-threads=1
 
 echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
 "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &
@@ -87,5 +91,18 @@ echo "== interop: MCAP readers (multi-process test and bench recordings)"
 echo "== slew demo"
 "$SLEW_BIN" demo --out "$OUT/demo.mcap"
 .venv/bin/python tests/bus/check_mcap.py "$OUT/demo.mcap"
+
+echo "== plant reproduction: the demo's /gimbal/commands replayed into a fresh slew plant"
+"$SLEW_BIN" record --out "$OUT/reproduced.mcap" &
+pids+=($!)
+rec_pid=$!
+"$SLEW_BIN" plant &
+pids+=($!)
+plant_pid=$!
+"$SLEW_BIN" replay "$OUT/demo.mcap" --topics /gimbal/commands --rate 2 --wait 3
+sleep 1
+kill -INT "$plant_pid" "$rec_pid"
+wait "$plant_pid" "$rec_pid"
+.venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo.mcap" "$OUT/reproduced.mcap"
 
 echo "== bus tests passed (recordings in $OUT)"

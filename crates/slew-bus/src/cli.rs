@@ -278,8 +278,8 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                     .map_err(|e| fail("plant", e))?
                     .map_err(|e| fail("plant", e))?;
                 eprintln!(
-                    "plant: {} setpoints, {} hold ticks, {} states published, {} rejected",
-                    rep.setpoints, rep.hold_ticks, rep.published, rep.rejected
+                    "plant: {} setpoints, {} own-clock steps, {} gaps, {} states published, {} rejected",
+                    rep.setpoints, rep.hold_ticks, rep.gaps, rep.published, rep.rejected
                 );
                 Ok(())
             })

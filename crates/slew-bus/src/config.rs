@@ -244,6 +244,34 @@ pub enum BusyPolicy {
     Reject,
 }
 
+/// What the playback node sends between commands.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum IdleMode {
+    /// Keep the 500 Hz stream going with the held setpoint (a servo command stream never stops;
+    /// a plant on `clock = "setpoints"` keeps moving in simulated time between commands).
+    #[default]
+    Stream,
+    /// Send nothing between commands.
+    Silent,
+}
+
+/// What advances the simulated plant's time.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantClock {
+    /// Exactly one period per setpoint received, nothing else: simulated time is the setpoint
+    /// count, so `/joint_states` is a pure function of the `/gimbal/commands` sequence (and the
+    /// noise seed). A recording's setpoints replayed into a fresh plant reproduce its joint
+    /// states bit for bit. With no setpoint the plant waits (and publishes nothing).
+    #[default]
+    Setpoints,
+    /// One period per setpoint, and with no setpoint for `hold_timeout_periods` periods the
+    /// plant steps on its own 500 Hz clock holding the last setpoint (a free-running servo;
+    /// how many such steps happen depends on wall-clock timing, so runs do not repeat exactly).
+    Own,
+}
+
 /// How the continuous command is turned into 2 ms setpoints.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -280,6 +308,13 @@ pub struct PlaybackConfig {
     pub tail_tolerance: f64,
     /// ... but at most this many seconds after arrival.
     pub tail_cap_s: f64,
+    /// Between commands: keep streaming the held setpoint, or send nothing.
+    pub idle: IdleMode,
+    /// Before the first setpoint, wait until this many subscribers (the plant, the recorder)
+    /// have matched `/gimbal/commands`, so that every setpoint the plant gets is recorded ...
+    pub wait_subscribers: usize,
+    /// ... but at most this many seconds (then stream anyway, with a warning).
+    pub wait_subscribers_s: f64,
 }
 
 impl Default for PlaybackConfig {
@@ -296,6 +331,9 @@ impl Default for PlaybackConfig {
             status_every_ticks: 25,
             tail_tolerance: 1e-5,
             tail_cap_s: 30.0,
+            idle: IdleMode::Stream,
+            wait_subscribers: 0,
+            wait_subscribers_s: 10.0,
         }
     }
 }
@@ -314,8 +352,12 @@ pub struct PlantConfig {
     pub noise_std: f64,
     #[serde(default = "default_seed")]
     pub noise_seed: u64,
-    /// With no setpoint for this many periods the plant steps on its own clock (holding the
-    /// last setpoint).
+    /// What advances simulated time: setpoints only (deterministic), or also the plant's own
+    /// clock when setpoints stop.
+    #[serde(default)]
+    pub clock: PlantClock,
+    /// With `clock = "own"`: with no setpoint for this many periods the plant steps on its own
+    /// clock (holding the last setpoint). With `clock = "setpoints"`: a gap this long is logged.
     #[serde(default = "default_hold_timeout")]
     pub hold_timeout_periods: f64,
     #[serde(default)]
@@ -427,6 +469,12 @@ impl BusConfig {
         if self.plant.hold_timeout_periods.is_nan() || self.plant.hold_timeout_periods < 1.0 {
             return bad("plant.hold_timeout_periods must be >= 1".into());
         }
+        let w = self.playback.wait_subscribers_s;
+        if !(w.is_finite() && (0.0..=600.0).contains(&w)) {
+            return bad(format!(
+                "playback.wait_subscribers_s = {w} (expected 0 to 600 s)"
+            ));
+        }
         if self.dds.interfaces.is_empty() {
             return bad("dds.interfaces is empty (use [\"127.0.0.1\"] for loopback)".into());
         }
@@ -515,6 +563,35 @@ dy = 0.5
         assert_eq!(c.dds.interfaces, vec![IpAddr::from([127, 0, 0, 1])]);
         assert_eq!(c.qos.solutions.durability, Durability::TransientLocal);
         assert_eq!(c.playback.rate_hz, 500.0);
+        assert_eq!(c.plant.clock, PlantClock::Setpoints);
+        assert_eq!(c.playback.idle, IdleMode::Stream);
+        assert_eq!(c.playback.wait_subscribers, 0);
+    }
+
+    #[test]
+    fn clock_and_idle_modes() {
+        let s = MIN.replace("[plant.truth]", "[plant]\nclock = \"own\"\n[plant.truth]")
+            + "[playback]\nidle = \"silent\"\nwait_subscribers = 2\n";
+        let c = BusConfig::from_toml_str(&s).unwrap();
+        assert_eq!(c.plant.clock, PlantClock::Own);
+        assert_eq!(c.playback.idle, IdleMode::Silent);
+        assert_eq!(c.playback.wait_subscribers, 2);
+        // a misspelt mode names the accepted ones
+        let bad = MIN.replace("[plant.truth]", "[plant]\nclock = \"wall\"\n[plant.truth]");
+        match BusConfig::from_toml_str(&bad) {
+            Err(ConfigError::Parse { message, .. }) => {
+                assert!(
+                    message.contains("setpoints") && message.contains("own"),
+                    "{message}"
+                )
+            }
+            r => panic!("{r:?}"),
+        }
+        let neg = format!("{MIN}[playback]\nwait_subscribers_s = -1.0\n");
+        assert!(matches!(
+            BusConfig::from_toml_str(&neg),
+            Err(ConfigError::Invalid(_))
+        ));
     }
 
     #[test]

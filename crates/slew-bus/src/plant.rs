@@ -7,10 +7,19 @@
 //!
 //! Timing convention (causal): when setpoint `k` arrives the plant first advances one period
 //! with the previously held input, publishes the state reached (the position at `t_k`, which
-//! does not depend on setpoint `k`), then holds setpoint `k`. With no setpoint for
-//! `hold_timeout_periods` periods it advances on its own 500 Hz clock holding the last setpoint,
-//! so `/joint_states` keeps flowing at the servo rate when the stream stops. Joints other than
-//! the driven one follow their setpoints exactly.
+//! does not depend on setpoint `k`), then holds setpoint `k`. Joints other than the driven one
+//! follow their setpoints exactly.
+//!
+//! What happens without setpoints is the `[plant] clock` setting ([`PlantClock`]):
+//! - `setpoints` (default): nothing. Simulated time is the setpoint count, so the published
+//!   sequence is a pure function of the received one and the noise seed: replaying a
+//!   recording's `/gimbal/commands` into a fresh plant reproduces its `/joint_states` bit for
+//!   bit (positions, velocities, noise; only the header stamps are wall-clock). The playback
+//!   node streams the held setpoint between commands (`[playback] idle = "stream"`), so the
+//!   structure keeps moving between moves and `/joint_states` keeps flowing at 500 Hz.
+//! - `own`: with no setpoint for `hold_timeout_periods` periods it advances on its own 500 Hz
+//!   clock holding the last setpoint (a free-running servo; how many such steps happen depends
+//!   on wall-clock timing, so such runs do not repeat exactly).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -22,7 +31,7 @@ use ros2_client::{Context, Publisher};
 use slew_model::{StateSpace, Zoh};
 
 use crate::command::CommandProfile;
-use crate::config::{BusConfig, Sampling};
+use crate::config::{BusConfig, PlantClock, Sampling};
 use crate::dds::{self, DdsError};
 use crate::msgs::{Float64MultiArray, Header, JointState, Time};
 use crate::rt;
@@ -171,7 +180,10 @@ pub enum PlantError {
 pub struct PlantReport {
     pub setpoints: u64,
     pub rejected: u64,
+    /// Steps on the plant's own clock (`clock = "own"` only).
     pub hold_ticks: u64,
+    /// Gaps of more than `hold_timeout_periods` between setpoints (`clock = "setpoints"`).
+    pub gaps: u64,
     pub published: u64,
     pub publish_failed: u64,
 }
@@ -180,6 +192,7 @@ struct PlantLoop {
     sim: PlantSim,
     dt_ns: u64,
     timeout_ns: u64,
+    clock: PlantClock,
     driven: usize,
     joints: usize,
     noise: Noise,
@@ -216,16 +229,33 @@ impl PlantLoop {
         let mut rep = PlantReport::default();
         let mut others = vec![0.0; self.joints];
         let mut next = rt::monotonic_now_ns() + self.dt_ns;
+        // before the first setpoint a plant on `clock = "setpoints"` just waits
+        let mut waiting = true;
         while !stop.load(Ordering::Relaxed) {
             let now = rt::monotonic_now_ns();
             let wait = next.saturating_sub(now);
             match rx.recv_timeout(Duration::from_nanos(wait)) {
                 Ok(sp) => {
+                    waiting = false;
                     rep.setpoints += 1;
                     self.sim.advance();
                     self.publish(&out, &others, &mut rep);
                     self.sim.set_input(sp[self.driven]);
                     others.copy_from_slice(&sp);
+                    next = rt::monotonic_now_ns() + self.timeout_ns;
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) if self.clock == PlantClock::Setpoints => {
+                    // simulated time stands still until the next setpoint
+                    if !waiting && rep.setpoints > 0 {
+                        rep.gaps += 1;
+                        if rep.gaps <= 10 {
+                            tracing::info!(
+                                "no setpoint for {:.0} ms: the plant waits (clock = \"setpoints\")",
+                                self.timeout_ns as f64 / 1e6
+                            );
+                        }
+                    }
+                    waiting = true;
                     next = rt::monotonic_now_ns() + self.timeout_ns;
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
@@ -265,6 +295,7 @@ pub async fn run(
         sim: PlantSim::new(ss, dt, dc, cfg.joints.initial),
         dt_ns: (dt * 1e9).round() as u64,
         timeout_ns: (dt * cfg.plant.hold_timeout_periods * 1e9).round() as u64,
+        clock: cfg.plant.clock,
         driven,
         joints,
         noise: Noise::new(cfg.plant.noise_seed, cfg.plant.noise_std),

@@ -11,7 +11,9 @@
 //! Commands are relative moves: setpoint = position before the move + the sampled command
 //! ([`CommandProfile::setpoint`]). After the move's arrival time the stream goes on for `hold_s`,
 //! or until the tail has decayed below `tail_tolerance` if that is later (capped at
-//! `tail_cap_s`), then the node is idle (the plant holds the last setpoint). A Play that arrives
+//! `tail_cap_s`), then the node is idle. Idle, it keeps streaming the held setpoint on the same
+//! 500 Hz grid (`idle = "stream"`, [`IdleMode`]; a command starts on the next tick of that grid,
+//! or at its requested start time) or sends nothing (`idle = "silent"`). A Play that arrives
 //! while playing is queued or rejected ([`BusyPolicy`]), never interleaved.
 
 use std::collections::{HashMap, VecDeque};
@@ -24,13 +26,16 @@ use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 
 use crate::command::CommandProfile;
-use crate::config::{BusConfig, BusyPolicy, PlaybackConfig, Sampling};
+use crate::config::{BusConfig, BusyPolicy, IdleMode, PlaybackConfig, Sampling};
 use crate::dds::{self, DdsError};
 use crate::msgs::{Float64MultiArray, Play, PlaybackStatus, Solution, Time};
 use crate::rt;
 
 /// A Play whose start time is further ahead than this is rejected (it would block the queue).
 pub const MAX_START_AHEAD_NS: u64 = 60_000_000_000;
+
+/// Extra distance (beyond half a period) between the last idle setpoint and a command's first.
+const SEPARATION_MARGIN_NS: u64 = 50_000;
 
 /// A command ready to play.
 #[derive(Clone, Debug)]
@@ -62,7 +67,13 @@ pub struct LoopReport {
     pub ticks_late: u64,
     pub ticks_skipped: u64,
     pub ticks_failed: u64,
-    /// Wake-up lateness of every sent tick (us), up to the preallocated capacity.
+    /// Held setpoints streamed between commands (`idle = "stream"`) ...
+    pub idle_ticks: u64,
+    /// ... of which refused by the publisher ...
+    pub idle_failed: u64,
+    /// ... and idle ticks skipped because the loop woke more than `skip_after_periods` late.
+    pub idle_skipped: u64,
+    /// Wake-up lateness of every sent command tick (us), up to the preallocated capacity.
     pub lateness_us: Vec<f32>,
     /// Wake-to-wake period error of consecutive ticks (us), same capacity.
     pub period_error_us: Vec<f32>,
@@ -112,6 +123,7 @@ pub struct LoopSettings {
     /// ... or this many seconds after arrival at most.
     pub tail_cap_s: f64,
     pub fifo_priority: Option<i32>,
+    pub idle: IdleMode,
     pub joints: usize,
     pub driven: usize,
     pub initial: f64,
@@ -134,6 +146,7 @@ impl LoopSettings {
             tail_tolerance: p.tail_tolerance,
             tail_cap_s: p.tail_cap_s,
             fifo_priority: (p.sched_fifo_priority > 0).then_some(p.sched_fifo_priority),
+            idle: p.idle,
             joints: cfg.joints.names.len(),
             driven: cfg.joints.driven_index()?,
             initial: cfg.joints.initial,
@@ -175,6 +188,13 @@ pub fn run_loop(
     let mut values = vec![s.initial; s.joints.max(1)];
     let mut held = s.initial;
     let mut playing: Option<Playing> = None;
+    let idle_stream = s.idle == IdleMode::Stream;
+    // the deadline of the next idle tick (the grid the stream is on)
+    let mut idle_next: Option<u64> = None;
+    // when the last idle publish() returned: a command's first tick comes more than half a
+    // period after it, so the command's setpoints are told apart from the idle stream by
+    // their source timestamps alone (the analysis counts setpoints from start_time - dt/2)
+    let mut idle_last_end: Option<u64> = None;
     let mut msg = Float64MultiArray {
         data: values.clone(),
         ..Default::default()
@@ -242,46 +262,87 @@ pub fn run_loop(
             break;
         }
         let Some(p) = playing.as_mut() else {
-            // idle: wait for work (not a real-time phase)
-            if let Some(job) = queue.pop_front() {
+            // idle: start the next job when its tick is due, else stream the held setpoint
+            // (idle = "stream") or wait for work (idle = "silent", not a real-time phase)
+            if let Some(job) = queue.front() {
                 let now_mono = rt::monotonic_now_ns();
                 let now_sys = rt::system_now_ns();
                 if job
                     .start_system_ns
                     .is_some_and(|st| st > now_sys + MAX_START_AHEAD_NS)
                 {
+                    let id = job.command_id.clone();
+                    queue.pop_front();
                     reject(
                         &status,
-                        &job.command_id,
+                        &id,
                         "start_time is more than 60 s ahead",
                         queue.len(),
                     );
                     continue;
                 }
                 let lead = 2 * dt_ns; // time to get the first tick out on schedule
-                let t0 = match job.start_system_ns {
-                    Some(st) if st > now_sys + lead => now_mono + (st - now_sys),
+                let earliest = match idle_next {
+                    Some(n) if idle_stream => n,
                     _ => now_mono + lead,
                 };
-                // play the tail until it has decayed (stopping earlier truncates the command)
-                let tail_s = job.profile.tail_settle_time(s.tail_tolerance, s.tail_cap_s);
-                let after = job.hold_s.max(0.0).max(tail_s);
-                let n_ticks = ((job.profile.arrival_time + after) / s.dt).ceil() as u64 + 1;
-                let start_time = Time::from_nanos(now_sys + (t0 - now_mono));
-                let pl = Playing {
-                    job,
-                    t0_mono: t0,
-                    start_time,
-                    k: 0,
-                    n_ticks,
-                    base: held,
-                    last_value: held,
-                    last_wake: None,
-                    c: Counters::default(),
+                let t0 = match job.start_system_ns {
+                    Some(st) if st > now_sys + lead => (now_mono + (st - now_sys)).max(earliest),
+                    _ => earliest,
                 };
-                report.commands += 1;
-                send_status(&status, &pl, PlaybackStatus::STATE_PLAYING, queue.len(), "");
-                playing = Some(pl);
+                // streaming: a start time between two idle ticks snaps to the nearer one
+                let due = !idle_stream || t0 <= earliest + dt_ns / 2;
+                if let (true, Some(job)) = (due, queue.pop_front()) {
+                    let mut t0 = if idle_stream { earliest } else { t0 };
+                    if let Some(end) = idle_last_end {
+                        while t0 <= end + dt_ns / 2 + SEPARATION_MARGIN_NS {
+                            t0 += dt_ns; // the idle tick went out late: leave one grid slot out
+                        }
+                    }
+                    // play the tail until it has decayed (stopping earlier truncates the command)
+                    let tail_s = job.profile.tail_settle_time(s.tail_tolerance, s.tail_cap_s);
+                    let after = job.hold_s.max(0.0).max(tail_s);
+                    let n_ticks = ((job.profile.arrival_time + after) / s.dt).ceil() as u64 + 1;
+                    let start_time = Time::from_nanos((now_sys + t0).saturating_sub(now_mono));
+                    let pl = Playing {
+                        job,
+                        t0_mono: t0,
+                        start_time,
+                        k: 0,
+                        n_ticks,
+                        base: held,
+                        last_value: held,
+                        last_wake: None,
+                        c: Counters::default(),
+                    };
+                    report.commands += 1;
+                    send_status(&status, &pl, PlaybackStatus::STATE_PLAYING, queue.len(), "");
+                    playing = Some(pl);
+                    continue;
+                }
+            }
+            if idle_stream {
+                let deadline = *idle_next.get_or_insert_with(|| rt::monotonic_now_ns() + dt_ns);
+                rt::sleep_until_ns(deadline);
+                values[s.driven] = held;
+                msg.data.clear();
+                msg.data.extend_from_slice(&values);
+                report.idle_ticks += 1;
+                if commands.publish(msg.clone()).is_err() {
+                    report.idle_failed += 1;
+                }
+                idle_last_end = Some(rt::monotonic_now_ns());
+                while let Ok(m) = rx.try_recv() {
+                    on_msg(m, false, &mut queue);
+                }
+                let mut next = deadline + dt_ns;
+                let now = rt::monotonic_now_ns();
+                if now >= next + s.skip_after_ns {
+                    let behind = (now - next) / dt_ns;
+                    next += behind * dt_ns;
+                    report.idle_skipped += behind;
+                }
+                idle_next = Some(next);
                 continue;
             }
             match rx.recv_timeout(Duration::from_millis(50)) {
@@ -350,6 +411,8 @@ pub fn run_loop(
         p.k += 1;
         if p.k >= p.n_ticks {
             held = p.last_value;
+            // the idle stream goes on on the command's grid
+            idle_next = Some(p.t0_mono + p.k * dt_ns);
             send_status(&status, p, PlaybackStatus::STATE_DONE, queue.len(), "");
             tracing::info!(
                 "played {}: {} sent, {} late, {} skipped, {} failed, max lateness {:.0} us",
@@ -386,6 +449,44 @@ pub enum PlaybackError {
     Thread,
 }
 
+/// Wait until `playback.wait_subscribers` readers have matched the setpoint topic (so that the
+/// recorder gets every setpoint the plant gets), at most `playback.wait_subscribers_s`.
+async fn wait_for_subscribers(
+    commands: &Publisher<Float64MultiArray>,
+    node: &ros2_client::Node,
+    cfg: &BusConfig,
+    stop: &tokio::sync::watch::Receiver<bool>,
+) {
+    let want = cfg.playback.wait_subscribers;
+    if want == 0 {
+        return;
+    }
+    let secs = cfg.playback.wait_subscribers_s;
+    let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    let mut stopped = stop.clone();
+    // the first match first: the node knows the writer (and can count its readers) only then
+    let first = tokio::select! {
+        r = tokio::time::timeout_at(until, commands.wait_for_subscription(node)) => r.is_ok(),
+        _ = stopped.wait_for(|s| *s) => return,
+    };
+    let mut have = usize::from(first);
+    while first && !*stop.borrow() {
+        have = commands.get_subscription_count(node);
+        if have >= want {
+            tracing::info!("{} has {have} subscribers: streaming", cfg.topics.commands);
+            return;
+        }
+        if tokio::time::Instant::now() >= until {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tracing::warn!(
+        "{} has {have} of {want} subscribers after {secs} s: streaming anyway",
+        cfg.topics.commands
+    );
+}
+
 /// Run the playback node until `stop` changes to `true`.
 pub async fn run(
     cfg: Arc<BusConfig>,
@@ -402,6 +503,7 @@ pub async fn run(
     dds::spawn_spinner(&mut node)?;
 
     let settings = LoopSettings::from_config(&cfg)?;
+    wait_for_subscribers(&commands, &node, &cfg, &stop).await;
     let (tx, rx) = mpsc::channel();
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();

@@ -4,11 +4,15 @@
 //! source timestamp, sequence = DDS sequence number) and re-encodes them as CDR (the message
 //! types mirror the .msg files field for field, so the bytes are those on the wire); a writer
 //! thread appends them to the file. The recorder's readers use a deep keep-last history so a
-//! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) the tasks end,
-//! the queue drains and the file is finished (summary and statistics).
+//! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) at time T each
+//! task goes on taking what was published before T and is still in flight (a recorder that
+//! lags under load would otherwise drop it): it ends at the first sample published after T, or
+//! when its topic has been quiet for [`DRAIN_QUIET`], at most [`DRAIN_CAP`] after T. Then the
+//! queue drains and the file is finished (summary and statistics).
 
 use std::path::PathBuf;
 use std::sync::{mpsc, Arc};
+use std::time::Duration;
 
 use futures::StreamExt;
 use ros2_client::{Context, Node};
@@ -29,6 +33,11 @@ pub enum RecordError {
     #[error("the writer thread failed")]
     Thread,
 }
+
+/// After the stop: a topic with no sample for this long has nothing more in flight.
+pub const DRAIN_QUIET: Duration = Duration::from_millis(200);
+/// After the stop: the longest a topic goes on draining.
+pub const DRAIN_CAP: Duration = Duration::from_secs(3);
 
 struct Entry {
     channel: u16,
@@ -53,9 +62,14 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     Ok(tokio::spawn(async move {
         let mut n = 0u64;
         let mut stream = std::pin::pin!(sub.async_stream());
+        // (system time of the stop, when draining ends at the latest)
+        let mut stopped: Option<(u64, tokio::time::Instant)> = None;
         loop {
             tokio::select! {
-                _ = stop.changed() => break,
+                _ = stop.changed(), if stopped.is_none() => {
+                    stopped = Some((rt::system_now_ns(), tokio::time::Instant::now() + DRAIN_CAP));
+                }
+                _ = tokio::time::sleep(DRAIN_QUIET), if stopped.is_some() => break,
                 r = stream.next() => match r {
                     Some(Ok((m, info))) => {
                         let log_time = rt::system_now_ns();
@@ -63,6 +77,11 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                             .source_timestamp()
                             .map(|t| t.to_nanos().max(0) as u64)
                             .unwrap_or(log_time);
+                        if let Some((at, cap)) = stopped {
+                            if publish_time > at || tokio::time::Instant::now() > cap {
+                                break;
+                            }
+                        }
                         match msgs::to_cdr_payload(&m) {
                             Ok(payload) => {
                                 n += 1;

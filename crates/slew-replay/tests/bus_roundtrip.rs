@@ -1,15 +1,22 @@
-//! Round trip over the real bus (feature `bus`): the shipped demo recording is republished at
-//! 2x by [`slew_replay::bus::republish`] and recorded again by slew-bus's recorder node in the
-//! same process; the second file holds the same messages, byte for byte, in the same order per
-//! topic, with timing within [`TIMING_TOLERANCE_MS`].
+//! Over the real bus (feature `bus`), two tests, run one at a time (they share the topics):
 //!
-//! It uses DDS, so it runs only when `SLEW_REPLAY_BUS_TEST=1`, and only inside a private
-//! network namespace:
+//! 1. Round trip: the shipped demo recording is republished at 2x by
+//!    [`slew_replay::bus::republish`] and recorded again by slew-bus's recorder node in the same
+//!    process; the second file holds the same messages, byte for byte, in the same order per
+//!    topic, with timing within [`TIMING_TOLERANCE_MS`].
+//! 2. Plant reproduction: only `/gimbal/commands` of the recording is replayed into a fresh
+//!    plant node (same config, same seed); the joint states it publishes equal the recorded
+//!    ones bit for bit (positions, velocities, names; header stamps are wall-clock). This holds
+//!    because the plant's simulated time is the setpoint count (`[plant] clock = "setpoints"`).
+//!
+//! They use DDS, so they run only when `SLEW_REPLAY_BUS_TEST=1`, and only inside a private
+//! network namespace (tests/bus/run.sh does this):
 //!
 //! ```sh
 //! cargo test -p slew-replay --features bus --test bus_roundtrip --no-run
 //! unshare --net sh -c 'ip link set lo up; ip link set lo multicast on; \
-//!   SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus --test bus_roundtrip'
+//!   SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus \
+//!   --test bus_roundtrip -- --test-threads=1'
 //! ```
 #![cfg(feature = "bus")]
 
@@ -17,6 +24,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
+use slew_replay::msgs::{self, JointState};
 use slew_replay::pacing::Pacing;
 use slew_replay::read::Recording;
 
@@ -24,18 +32,28 @@ use slew_replay::read::Recording;
 /// re-recorded messages vs the original: p99 of the absolute difference.
 const TIMING_TOLERANCE_MS: f64 = 20.0;
 
-#[test]
-fn republished_demo_is_recorded_again_byte_for_byte() {
+/// What both tests share: the shipped recording, the scenario config, a runtime and a recorder
+/// node (started, subscriptions created) writing to `out`.
+struct Bench {
+    rec: Recording,
+    cfg: Arc<slew_bus::config::BusConfig>,
+    rt: tokio::runtime::Runtime,
+    stop_tx: tokio::sync::watch::Sender<bool>,
+    stop_rx: tokio::sync::watch::Receiver<bool>,
+    recorder: tokio::task::JoinHandle<
+        Result<slew_bus::recorder::RecordSummary, slew_bus::record::RecordError>,
+    >,
+}
+
+/// `None` (skipped) unless `SLEW_REPLAY_BUS_TEST=1`.
+fn bench(out: &Path) -> Option<Bench> {
     if std::env::var("SLEW_REPLAY_BUS_TEST").as_deref() != Ok("1") {
         eprintln!("skipped: set SLEW_REPLAY_BUS_TEST=1 inside `unshare --net` to run");
-        return;
+        return None;
     }
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let src = root.join("recordings/mace-demo.mcap");
+    let rec = Recording::read(&root.join("recordings/mace-demo.mcap")).unwrap();
     let cfg = Arc::new(slew_bus::config::BusConfig::load(&root.join("config/mace.toml")).unwrap());
-    let rec = Recording::read(&src).unwrap();
-    let out = std::env::temp_dir().join(format!("slew-replay-rt-{}.mcap", std::process::id()));
-
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -43,14 +61,36 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         .unwrap();
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
-    let task = {
-        let (cfg, out) = (cfg.clone(), out.clone());
+    let recorder = {
+        let (cfg, out, stop) = (cfg.clone(), out.to_path_buf(), stop_rx.clone());
         let ctx = slew_bus::dds::context(&cfg).unwrap();
-        rt.spawn(
-            async move { slew_bus::record::run(cfg, &ctx, out, stop_rx, Some(ready_tx)).await },
-        )
+        rt.spawn(async move { slew_bus::record::run(cfg, &ctx, out, stop, Some(ready_tx)).await })
     };
     rt.block_on(ready_rx).unwrap();
+    Some(Bench {
+        rec,
+        cfg,
+        rt,
+        stop_tx,
+        stop_rx,
+        recorder,
+    })
+}
+
+#[test]
+fn republished_demo_is_recorded_again_byte_for_byte() {
+    let out = std::env::temp_dir().join(format!("slew-replay-rt-{}.mcap", std::process::id()));
+    let Some(Bench {
+        rec,
+        cfg,
+        rt,
+        stop_tx,
+        recorder: task,
+        ..
+    }) = bench(&out)
+    else {
+        return;
+    };
     let rate = 2.0;
     let pacing = Pacing {
         rate,
@@ -99,5 +139,123 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         rep.lateness_us.p99
     );
     assert!(p99 < TIMING_TOLERANCE_MS, "timing p99 {p99} ms");
+    let _ = std::fs::remove_file(&out);
+}
+
+/// The joint states of a recording in publish order (DDS sequence number).
+fn joint_states(r: &Recording, topic: &str) -> Vec<JointState> {
+    let mut m: Vec<_> = r.topic_messages(topic).collect();
+    m.sort_by_key(|m| m.sequence);
+    m.iter()
+        .map(|m| msgs::decode::<JointState>(&m.data).expect("JointState"))
+        .collect()
+}
+
+/// Bitwise equality of what the plant computed (not the wall-clock header stamp).
+fn same_state(a: &JointState, b: &JointState) -> bool {
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    a.name == b.name
+        && bits(&a.position) == bits(&b.position)
+        && bits(&a.velocity) == bits(&b.velocity)
+        && a.effort.is_empty() == b.effort.is_empty()
+}
+
+#[test]
+fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
+    let out = std::env::temp_dir().join(format!("slew-replay-plant-{}.mcap", std::process::id()));
+    let Some(Bench {
+        rec,
+        cfg,
+        rt,
+        stop_tx,
+        stop_rx,
+        recorder: rec_task,
+    }) = bench(&out)
+    else {
+        return;
+    };
+    assert_eq!(
+        cfg.plant.clock,
+        slew_bus::config::PlantClock::Setpoints,
+        "reproduction needs the setpoint-clocked plant"
+    );
+    let topics = &cfg.topics;
+    let commands = rec.topic_messages(&topics.commands).count();
+    let recorded = joint_states(&rec, &topics.joint_states);
+    assert!(
+        commands > 1000 && recorded.len() > 1000,
+        "{commands} / {}",
+        recorded.len()
+    );
+    let plant_task = {
+        let cfg = cfg.clone();
+        let ctx = slew_bus::dds::context(&cfg).unwrap();
+        rt.spawn(async move { slew_bus::plant::run(cfg, &ctx, stop_rx).await })
+    };
+    // the fresh plant and the recorder discover each other while the replayer waits 3 s
+    let pacing = Pacing {
+        rate: 2.0,
+        ..Default::default()
+    };
+    let rep = slew_replay::bus::republish(
+        &rec,
+        std::slice::from_ref(&topics.commands),
+        &pacing,
+        &cfg,
+        false,
+        3.0,
+    )
+    .unwrap();
+    assert_eq!(rep.publish_failures, 0);
+    assert_eq!(rep.messages, commands as u64);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    stop_tx.send(true).unwrap();
+    let plant = rt.block_on(plant_task).unwrap().unwrap();
+    rt.block_on(rec_task).unwrap().unwrap();
+    drop(rt);
+
+    // the fresh plant got every replayed setpoint and answered each with one state
+    assert_eq!(
+        plant.setpoints, commands as u64,
+        "setpoints lost on the way to the plant"
+    );
+    assert_eq!(plant.rejected, 0);
+    assert_eq!(plant.hold_ticks, 0);
+    let fresh = joint_states(&Recording::read(&out).unwrap(), &topics.joint_states);
+    assert_eq!(
+        fresh.len(),
+        commands,
+        "joint states lost on the way to the recorder"
+    );
+    // the live run's recorder may have stopped before the plant's last few states
+    assert!(
+        recorded.len() <= fresh.len() && recorded.len() + 5 >= fresh.len(),
+        "recorded {} joint states for {commands} setpoints",
+        recorded.len()
+    );
+    let differing: Vec<usize> = (0..recorded.len())
+        .filter(|&i| !same_state(&recorded[i], &fresh[i]))
+        .collect();
+    if let Some(&i) = differing.first() {
+        panic!(
+            "{} of {} joint states differ; first at {i}: recorded {:?} / {:?}, reproduced {:?} / {:?}",
+            differing.len(),
+            recorded.len(),
+            recorded[i].position,
+            recorded[i].velocity,
+            fresh[i].position,
+            fresh[i].velocity
+        );
+    }
+    let moving = recorded
+        .windows(2)
+        .filter(|w| w[0].position != w[1].position)
+        .count();
+    eprintln!(
+        "plant reproduction: {} of {} joint states bit-identical ({moving} changes of position), replay lateness p99 {:?} us",
+        recorded.len(),
+        fresh.len(),
+        rep.lateness_us.p99
+    );
     let _ = std::fs::remove_file(&out);
 }
