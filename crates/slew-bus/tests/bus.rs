@@ -346,3 +346,116 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
         row.target
     );
 }
+
+/// The statuses a `slew play` process (`busy = policy`) reports for two Plays sent back to
+/// back (inline problems: ids `play-<pid>-1` and `-2` in order of arrival), until both are
+/// final: `(first, second)` status lists.
+fn two_plays(policy: &str) -> (Vec<PlaybackStatus>, Vec<PlaybackStatus>) {
+    let text = std::fs::read_to_string(config_path()).unwrap();
+    let variant = text
+        .replace("busy = \"queue\"", &format!("busy = \"{policy}\""))
+        .replace("wait_subscribers = 2", "wait_subscribers = 0");
+    assert!(variant.contains(&format!("busy = \"{policy}\"")));
+    let path = out_dir().join(format!("busy-{policy}.toml"));
+    std::fs::write(&path, variant).unwrap();
+    let cp = path.display().to_string();
+    let mut nodes = Nodes::start(&[&["play", "--config", &cp]]);
+    let c = cfg();
+    let statuses = rt().block_on(async move {
+        let ctx = dds::context(&c).unwrap();
+        let mut node = dds::node(&ctx, "test_busy").unwrap();
+        let play = dds::publisher::<Play>(&mut node, &c.topics.play, &c.qos.play).unwrap();
+        let status =
+            dds::subscription::<PlaybackStatus>(&mut node, &c.topics.status, &c.qos.status)
+                .unwrap();
+        dds::spawn_spinner(&mut node).unwrap();
+        tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
+            .await
+            .expect("playback");
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        let mut st = std::pin::pin!(status.async_stream());
+        for _ in 0..2 {
+            play.publish(Play {
+                problem_toml: no_zeros_problem(&c),
+                hold_s: 0.5,
+                ..Default::default()
+            })
+            .expect("publish");
+        }
+        let mut all: Vec<PlaybackStatus> = Vec::new();
+        let finals = |all: &[PlaybackStatus]| {
+            all.iter()
+                .filter(|s| s.state >= PlaybackStatus::STATE_DONE)
+                .count()
+        };
+        tokio::time::timeout(Duration::from_secs(60), async {
+            while finals(&all) < 2 {
+                match st.next().await {
+                    Some(Ok((s, _))) => all.push(s),
+                    Some(Err(_)) => {}
+                    None => panic!("status stream ended"),
+                }
+            }
+        })
+        .await
+        .expect("two final statuses");
+        drop(node);
+        all
+    });
+    let codes = nodes.stop();
+    assert_eq!(codes[0].1, Some(0), "play exited with {:?}", codes[0].1);
+    let id = |n: u32| move |s: &&PlaybackStatus| s.command_id.ends_with(&format!("-{n}"));
+    let first: Vec<_> = statuses.iter().filter(id(1)).cloned().collect();
+    let second: Vec<_> = statuses.iter().filter(id(2)).cloned().collect();
+    assert!(!first.is_empty() && !second.is_empty(), "{statuses:?}");
+    (first, second)
+}
+
+#[test]
+fn a_play_while_playing_is_queued_or_rejected() {
+    if !enabled() {
+        return;
+    }
+    // queue: both are played completely, the second after the first, on the same 500 Hz grid
+    let (a, b) = two_plays("queue");
+    let (a_done, b_done) = (a.last().unwrap(), b.last().unwrap());
+    assert_eq!(
+        a_done.state,
+        PlaybackStatus::STATE_DONE,
+        "{}",
+        a_done.message
+    );
+    assert_eq!(
+        b_done.state,
+        PlaybackStatus::STATE_DONE,
+        "{}",
+        b_done.message
+    );
+    assert!(
+        a.iter().any(|s| s.queued >= 1),
+        "the second was never queued"
+    );
+    assert_eq!(
+        a_done.ticks_sent, b_done.ticks_sent,
+        "same command, same length"
+    );
+    let (a0, b0) = (a_done.start_time.to_nanos(), b_done.start_time.to_nanos());
+    let a_end = a0 + (a_done.ticks_sent - 1) * 2_000_000;
+    assert!(
+        b0 > a_end && b0 <= a_end + 4_000_000,
+        "second starts {} us after the first's last tick",
+        (b0 as i64 - a_end as i64) / 1000
+    );
+    // reject: the first plays, the second is refused at once with the reason
+    let (a, b) = two_plays("reject");
+    assert_eq!(a.last().unwrap().state, PlaybackStatus::STATE_DONE);
+    assert_eq!(b.len(), 1, "{b:?}");
+    assert_eq!(b[0].state, PlaybackStatus::STATE_ABORTED);
+    assert!(b[0].message.contains("busy"), "{}", b[0].message);
+    assert!(b[0].start_time.is_zero());
+    eprintln!(
+        "busy = queue: second started {} us after the first's last tick; busy = reject: {:?}",
+        (b0 as i64 - a_end as i64) / 1000,
+        b[0].message
+    );
+}
