@@ -15,7 +15,7 @@
 #      (crates/slew-replay/tests/bus_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
-#    - the Python MCAP readers on every recording;
+#    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
 #    - plant reproduction: the demo's /gimbal/commands replayed by `slew replay` into a fresh
 #      `slew plant` process, its /joint_states recorded by `slew record` and compared with the
 #      demo's, bit for bit, by an independent reader (compare_joint_states.py).
@@ -91,6 +91,14 @@ echo "== interop: MCAP readers (multi-process test and bench recordings)"
 echo "== slew demo"
 "$SLEW_BIN" demo --out "$OUT/demo.mcap"
 .venv/bin/python tests/bus/check_mcap.py "$OUT/demo.mcap"
+
+echo "== info, analyze, plot on the fresh demo recording"
+"$SLEW_BIN" info "$OUT/demo.mcap"
+"$SLEW_BIN" analyze "$OUT/demo.mcap" --json > "$OUT/demo-analyze.json"
+.venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
+    "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
+"$SLEW_BIN" plot "$OUT/demo.mcap" --out "$OUT/demo-plot.svg"
+test -s "$OUT/demo-plot.svg"
 
 echo "== plant reproduction: the demo's /gimbal/commands replayed into a fresh slew plant"
 "$SLEW_BIN" record --out "$OUT/reproduced.mcap" &
