@@ -16,9 +16,10 @@
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
-#    - plant reproduction: the demo's /gimbal/commands replayed by `slew replay` into a fresh
-#      `slew plant` process, its /joint_states recorded by `slew record` and compared with the
-#      demo's, bit for bit, by an independent reader (compare_joint_states.py).
+#    - plant reproduction: a demo of the perturbed, noisy scenario; its /gimbal/commands replayed
+#      by `slew replay` into a fresh `slew plant` process, the /joint_states recorded by
+#      `slew record` and compared with the demo's, bit for bit, by an independent reader
+#      (compare_joint_states.py); and a control with another noise seed, which must differ.
 # Nothing leaves the namespace; nothing outside it can disturb the tests.
 set -euo pipefail
 
@@ -100,17 +101,30 @@ echo "== info, analyze, plot on the fresh demo recording"
 "$SLEW_BIN" plot "$OUT/demo.mcap" --out "$OUT/demo-plot.svg"
 test -s "$OUT/demo-plot.svg"
 
-echo "== plant reproduction: the demo's /gimbal/commands replayed into a fresh slew plant"
-"$SLEW_BIN" record --out "$OUT/reproduced.mcap" &
-pids+=($!)
-rec_pid=$!
-"$SLEW_BIN" plant &
-pids+=($!)
-plant_pid=$!
-"$SLEW_BIN" replay "$OUT/demo.mcap" --topics /gimbal/commands --rate 2 --wait 3
-sleep 1
-kill -INT "$plant_pid" "$rec_pid"
-wait "$plant_pid" "$rec_pid"
-.venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo.mcap" "$OUT/reproduced.mcap"
+echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
+PERT=config/mace-perturbed.toml
+"$SLEW_BIN" demo --config "$PERT" --out "$OUT/demo-perturbed.mcap"
+reproduce() { # reproduce OUT.mcap RATE [plant options]: replay the setpoints into a fresh plant
+    local out="$1" rate="$2"
+    shift 2
+    "$SLEW_BIN" record --config "$PERT" --out "$out" &
+    local rec=$!
+    "$SLEW_BIN" plant --config "$PERT" "$@" &
+    local plant=$!
+    pids+=("$rec" "$plant")
+    "$SLEW_BIN" replay "$OUT/demo-perturbed.mcap" --config "$PERT" --topics /gimbal/commands \
+        --rate "$rate" --wait 3
+    sleep 1
+    kill -INT "$plant" "$rec"
+    wait "$plant" "$rec"
+}
+reproduce "$OUT/reproduced.mcap" 2
+.venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced.mcap"
+echo "-- control: with another noise seed the joint states must differ"
+reproduce "$OUT/reproduced-seed8.mcap" 4 --seed 8
+if .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced-seed8.mcap"; then
+    echo "FAIL: a plant with another seed reproduced the recording: the comparison cannot fail"
+    exit 1
+fi
 
 echo "== bus tests passed (recordings in $OUT)"

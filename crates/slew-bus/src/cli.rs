@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use clap::{Args, Subcommand};
 
-use crate::config::BusConfig;
+use crate::config::{BusConfig, PlantClock};
 use crate::{bench, dds, demo, plant, playback, record, serve};
 
 /// Options every node takes.
@@ -32,6 +32,21 @@ pub struct RtArgs {
     /// SCHED_FIFO priority of the loop thread (0 = normal scheduler); overrides the config.
     #[arg(long)]
     pub fifo_priority: Option<i32>,
+}
+
+/// Options of `slew plant`.
+#[derive(Args, Debug, Clone)]
+pub struct PlantArgs {
+    #[command(flatten)]
+    pub rt: RtArgs,
+    /// Seed of the sensor noise; overrides `plant.noise_seed` (a replay into a fresh plant
+    /// reproduces a recording only with the seed it was made with).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// What advances simulated time: `setpoints` (one period per setpoint, deterministic) or
+    /// `own` (also the plant's own 500 Hz clock when setpoints stop); overrides `plant.clock`.
+    #[arg(long, value_enum)]
+    pub clock: Option<PlantClock>,
 }
 
 /// Options of `slew record`.
@@ -88,7 +103,7 @@ pub enum BusCommand {
     /// Run the playback node: /slew/play -> 500 Hz setpoints on /gimbal/commands.
     Play(RtArgs),
     /// Run the simulated gimbal plant: /gimbal/commands -> /joint_states.
-    Plant(RtArgs),
+    Plant(PlantArgs),
     /// Record every slew topic to an MCAP file (finished on SIGINT/SIGTERM).
     Record(RecordArgs),
     /// Run all four nodes, play every command kind of the scenario, print the table.
@@ -255,16 +270,19 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                 Ok(())
             })
         }
-        BusCommand::Plant(a) => {
-            let cfg = load(&a.node.config)?;
-            let cfg = match a.fifo_priority {
-                Some(p) => {
-                    let mut c = (*cfg).clone();
-                    c.plant.sched_fifo_priority = p;
-                    Arc::new(c)
-                }
-                None => cfg,
-            };
+        BusCommand::Plant(pa) => {
+            let a = &pa.rt;
+            let mut c = (*load(&a.node.config)?).clone();
+            if let Some(p) = a.fifo_priority {
+                c.plant.sched_fifo_priority = p;
+            }
+            if let Some(seed) = pa.seed {
+                c.plant.noise_seed = seed;
+            }
+            if let Some(clock) = pa.clock {
+                c.plant.clock = clock;
+            }
+            let cfg = Arc::new(c);
             process_fifo(Some(cfg.plant.sched_fifo_priority));
             runtime()?.block_on(async move {
                 let ctx = dds::context(&cfg).map_err(|e| fail("plant", e))?;

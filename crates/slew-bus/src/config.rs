@@ -257,7 +257,7 @@ pub enum IdleMode {
 }
 
 /// What advances the simulated plant's time.
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantClock {
     /// Exactly one period per setpoint received, nothing else: simulated time is the setpoint
