@@ -333,9 +333,12 @@ impl State<'_> {
                     && (a.tau - b.tau).abs() < w
                 {
                     self.active[i].tau = a.tau.min(b.tau);
-                    self.nu[i] += self.nu[j];
                     self.active.remove(j);
-                    self.nu.remove(j);
+                    // (before the multipliers exist, only the set is merged)
+                    if self.nu.len() > j {
+                        self.nu[i] += self.nu[j];
+                        self.nu.remove(j);
+                    }
                 } else {
                     j += 1;
                 }
@@ -434,6 +437,8 @@ pub(crate) fn refine(
             nu: Vec::new(),
         };
         s.retrack();
+        // two entries of the set may have tracked onto one extremum (a duplicate row)
+        s.merge_coincident_extrema();
         s.init_multipliers();
         let Some(s) = newton_fixed(s) else { continue };
         if eq.tail.is_empty() {
@@ -570,10 +575,19 @@ fn same_set(a: &[Active], b: &[Active], span: f64) -> bool {
         })
 }
 
+/// Iterations over which [`newton_fixed`] must reduce the KKT residual norm ...
+const STALL_WINDOW: usize = 8;
+/// ... by at least this fraction, or it gives up.
+const STALL_GAIN: f64 = 0.01;
+
 /// Newton on the KKT system for a fixed active set.
 fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
     let eq = s.eq;
     let amp_scale = s.a().iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    // KKT residual norms of the iterations: a start from which the damped steps make no
+    // headway (less than STALL_GAIN in STALL_WINDOW iterations) is abandoned at once, so
+    // that the caller moves on to a finer start instead of spending all iterations here.
+    let mut norms: Vec<f64> = Vec::with_capacity(100);
     for iter in 0..100 {
         let (f, k) = s.system();
         let n = s.n();
@@ -609,6 +623,11 @@ fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
         }
         // Backtracking on the KKT residual norm.
         let base = f.norm();
+        if iter >= STALL_WINDOW && base > (1.0 - STALL_GAIN) * norms[iter - STALL_WINDOW] {
+            tracing::trace!(iter, base, "Newton stalled");
+            return None;
+        }
+        norms.push(base);
         let mut accepted = false;
         let mut t = alpha.max(1e-12);
         for _ in 0..30 {
