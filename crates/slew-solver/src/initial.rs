@@ -53,7 +53,7 @@ struct Lp<'a> {
 }
 
 impl Lp<'_> {
-    fn solve(&self, horizon: f64) -> Option<LpResult> {
+    fn solve(&self, horizon: f64, accuracy: lp::Accuracy) -> Option<LpResult> {
         let n = self.cells;
         let r = self.eq.tail.len();
         let groups = envelope_groups(self.eq);
@@ -171,7 +171,7 @@ impl Lp<'_> {
         ];
         cones.extend(soc);
         // A start needs switch positions to a fraction of a cell, not 1e-8.
-        let (x, z) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Start)?;
+        let (x, z) = lp::solve(&q, &a, &b, &cones, accuracy)?;
         let zmax = tail_rows
             .iter()
             .map(|&(row, _, _)| z[row])
@@ -223,9 +223,17 @@ pub(crate) fn guess(
     let mut last: Option<(f64, f64)> = None;
     let mut t = hint.unwrap_or((slow * 0.5).max(fast));
     let rel_tol = 1.0 / cells as f64;
+    // Without tail rows the bracket's LPs skip iterative refinement (20-35 % fewer
+    // instructions, same start). With them, refinement stays: the tail multipliers seed the
+    // Newton solve's active set, and cruder ones cost more there and more IPM iterations here.
+    let accuracy = if lp.tail_samples.is_empty() {
+        lp::Accuracy::Bracket
+    } else {
+        lp::Accuracy::Start
+    };
     for round in 0..60 {
         solves += 1;
-        let res = lp.solve(t);
+        let res = lp.solve(t, accuracy);
         let k = res.as_ref().map_or(0.0, |r| r.k.max(0.0));
         tracing::trace!(round, horizon = t, k, target, "LP horizon");
         if k >= target {
@@ -277,15 +285,15 @@ pub(crate) fn guess(
             ));
         }
     }
+    let (t_hi, sol) = hi.ok_or_else(|| {
+        SolveError::NoSolution("the discretised problem has no feasible horizon".into())
+    })?;
     tracing::debug!(
         cells,
         lp_solves = solves,
         samples = lp.tail_samples.len(),
         "LP bracket"
     );
-    let (t_hi, sol) = hi.ok_or_else(|| {
-        SolveError::NoSolution("the discretised problem has no feasible horizon".into())
-    })?;
     Ok(extract(&sol, t_hi, limits, cells))
 }
 

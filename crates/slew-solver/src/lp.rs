@@ -11,6 +11,9 @@ pub(crate) enum Accuracy {
     Default,
     /// Gap and feasibility to 1e-7: enough for a start located to a fraction of a cell.
     Start,
+    /// As `Start`, without iterative refinement of the KKT solves (for the horizon bracket
+    /// of problems without a tail).
+    Bracket,
 }
 
 /// Solves the LP; `Some((x, z))` (primal, dual) when solved or almost solved.
@@ -28,10 +31,13 @@ pub(crate) fn solve(
         max_iter: 100,
         ..Default::default()
     };
-    if let Accuracy::Start = accuracy {
+    if let Accuracy::Start | Accuracy::Bracket = accuracy {
         settings.tol_gap_abs = 1e-7;
         settings.tol_gap_rel = 1e-7;
         settings.tol_feas = 1e-7;
+    }
+    if let Accuracy::Bracket = accuracy {
+        settings.iterative_refinement_enable = false;
     }
     let mut solver = DefaultSolver::new(&p, q, a, b, cones, settings).ok()?;
     solver.solve();
