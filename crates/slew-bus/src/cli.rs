@@ -253,13 +253,16 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                     .map_err(|e| fail("play", e))?
                     .map_err(|e| fail("play", e))?;
                 eprintln!(
-                    "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed (fifo: {})",
+                    "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed (fifo: {}); idle stream: {} sent, {} failed, {} skipped",
                     rep.commands,
                     rep.ticks_sent,
                     rep.ticks_late,
                     rep.ticks_skipped,
                     rep.ticks_failed,
-                    rep.rt.fifo
+                    rep.rt.fifo,
+                    rep.idle_ticks,
+                    rep.idle_failed,
+                    rep.idle_skipped
                 );
                 let (l50, l99, lmax) = playback::LoopReport::stats(&rep.lateness_us);
                 let (p50, p99, pmax) = playback::LoopReport::stats(&rep.period_error_us);
