@@ -3,8 +3,10 @@
 //! 1. Round trip: the shipped demo recording is republished at 2x by
 //!    [`slew_replay::bus::republish`] and recorded again by slew-bus's recorder node in the same
 //!    process; the second file holds the same messages, byte for byte, in the same order per
-//!    topic, with timing within [`TIMING_TOLERANCE_MS`]; across topics, any two messages more
-//!    than [`ORDER_GAP_MS`] apart keep their order (nearer ones may swap: DDS orders per writer).
+//!    topic, with timing within [`TIMING_TOLERANCE_MS`]; across topics, the replayer emits
+//!    them in the recorded order (the second file's publish times, the replayer's DDS source
+//!    timestamps, follow the first file's log times). What the second recorder receives across
+//!    topics may be reordered by its own delays: DDS orders samples per writer only.
 //! 2. Plant reproduction: only `/gimbal/commands` of the recording is replayed into a fresh
 //!    plant node (same config, same seed); the joint states it publishes equal the recorded
 //!    ones bit for bit (positions, velocities, names; header stamps are wall-clock). This holds
@@ -32,9 +34,6 @@ use slew_replay::read::Recording;
 /// Relative timing (log time since the first message of the topic, scaled by the rate) of the
 /// re-recorded messages vs the original: p99 of the absolute difference.
 const TIMING_TOLERANCE_MS: f64 = 20.0;
-
-/// Messages of any topics this far apart (replay time) must come back in the same order.
-const ORDER_GAP_MS: f64 = 10.0;
 
 /// What both tests share: the shipped recording, the scenario config, a runtime and a recorder
 /// node (started, subscriptions created) writing to `out`.
@@ -110,28 +109,28 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
 
     let again = Recording::read(&out).unwrap();
     let by_topic = |r: &Recording| {
-        let mut m: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+        let mut m: BTreeMap<String, Vec<(u64, u64, Vec<u8>)>> = BTreeMap::new();
         let mut msgs: Vec<_> = r.messages.iter().collect();
         msgs.sort_by_key(|m| m.log_time);
         for x in msgs {
             let topic = r.channels[&x.channel_id].topic.clone();
             m.entry(topic)
                 .or_default()
-                .push((x.log_time, x.data.clone()));
+                .push((x.log_time, x.publish_time, x.data.clone()));
         }
         m
     };
     let (a, b) = (by_topic(&rec), by_topic(&again));
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
     let mut diffs = Vec::new();
-    // (original log time, new log time) of every message, for the order across topics
+    // (original log time, new publish time) of every message, for the order across topics
     let mut pairs: Vec<(u64, u64)> = Vec::new();
     for (topic, xs) in &a {
         let ys = &b[topic];
         assert_eq!(xs.len(), ys.len(), "{topic}");
         for (i, (x, y)) in xs.iter().zip(ys).enumerate() {
-            assert_eq!(x.1, y.1, "{topic} message {i} differs");
-            pairs.push((x.0, y.0));
+            assert_eq!(x.2, y.2, "{topic} message {i} differs");
+            pairs.push((x.0, y.1));
             let dx = (x.0 - xs[0].0) as f64 / rate;
             let dy = (y.0 - ys[0].0) as f64;
             diffs.push((dx - dy).abs() / 1e6);
@@ -146,26 +145,24 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         rep.lateness_us.p99
     );
     assert!(p99 < TIMING_TOLERANCE_MS, "timing p99 {p99} ms");
-    // Across topics: DDS orders samples per writer only, so messages of different topics that
-    // were nearly simultaneous may swap; any two more than ORDER_GAP_MS apart (replay time)
-    // must keep their order.
+    // Across topics: in the original's log-time order, the replayer's source timestamps never
+    // go back (messages with the same original log time may go out in either order).
     pairs.sort_unstable();
-    let gap_ns = (ORDER_GAP_MS * 1e6 * rate) as u64;
-    let (mut lag, mut latest_new, mut checked, mut swapped) = (0usize, 0u64, 0usize, 0usize);
-    for j in 0..pairs.len() {
-        while pairs[lag].0 + gap_ns < pairs[j].0 {
-            latest_new = latest_new.max(pairs[lag].1);
-            lag += 1;
+    let (mut latest_before, mut group_max, mut group_t) = (0u64, 0u64, None);
+    let mut inversions = 0usize;
+    for &(t_orig, t_new) in &pairs {
+        if group_t != Some(t_orig) {
+            latest_before = latest_before.max(group_max);
+            group_t = Some(t_orig);
         }
-        if lag > 0 {
-            checked += 1;
-            swapped += usize::from(pairs[j].1 <= latest_new);
-        }
+        group_max = group_max.max(t_new);
+        inversions += usize::from(t_new < latest_before);
     }
     eprintln!(
-        "order across topics: {checked} messages each after everything more than {ORDER_GAP_MS} ms before it: {swapped} out of order"
+        "order across topics: {} messages, {inversions} published before a message recorded earlier",
+        pairs.len()
     );
-    assert_eq!(swapped, 0);
+    assert_eq!(inversions, 0);
     let _ = std::fs::remove_file(&out);
 }
 
