@@ -118,7 +118,8 @@ reproduce() { # reproduce OUT.mcap RATE [plant options]: replay the setpoints in
     kill -INT "$plant" "$rec"
     wait "$plant" "$rec"
 }
-reproduce "$OUT/reproduced.mcap" 2
+# at the recorded rate: keep-last 8 leaves a lagging plant the 16 ms it has on the live bus
+reproduce "$OUT/reproduced.mcap" 1
 .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced.mcap"
 echo "-- control: with another noise seed the joint states must differ"
 reproduce "$OUT/reproduced-seed8.mcap" 4 --seed 8

@@ -216,9 +216,11 @@ fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
         let ctx = slew_bus::dds::context(&cfg).unwrap();
         rt.spawn(async move { slew_bus::plant::run(cfg, &ctx, stop_rx).await })
     };
-    // the fresh plant and the recorder discover each other while the replayer waits 3 s
+    // the fresh plant and the recorder discover each other while the replayer waits 3 s; at
+    // the recorded rate, the setpoint QoS (reliable, keep-last 8) leaves a lagging plant the
+    // 16 ms it has on the live bus
     let pacing = Pacing {
-        rate: 2.0,
+        rate: 1.0,
         ..Default::default()
     };
     let rep = slew_replay::bus::republish(
