@@ -34,6 +34,59 @@ pub enum DemoError {
     Model(#[from] solve::ModelConfigError),
 }
 
+/// How long the demo's client waits for the solver service ...
+const SERVICE_WAIT: Duration = Duration::from_secs(20);
+/// ... on each of this many fresh participants.
+const SERVICE_ATTEMPTS: u32 = 3;
+
+/// The demo's own node: solver client, Play publisher, status subscription.
+struct DemoClient {
+    node: ros2_client::Node,
+    client: ros2_client::Client<SolveCommandRequest, SolveCommandResponse>,
+    play_pub: ros2_client::Publisher<Play>,
+    status_sub: ros2_client::Subscription<PlaybackStatus>,
+    /// The participant (dropped after the node).
+    _ctx: ros2_client::Context,
+}
+
+impl DemoClient {
+    /// A new participant and node; ready once the service and the playback node are matched.
+    async fn connect(cfg: &BusConfig, wait: Duration) -> Result<DemoClient, DemoError> {
+        let ctx = dds::context(cfg)?;
+        let mut node = dds::node(&ctx, "demo")?;
+        let q = dds::qos(&cfg.qos.service);
+        let client = node
+            .create_client::<SolveCommandRequest, SolveCommandResponse>(
+                dds::service_mapping(cfg.dds.service_mapping),
+                &dds::ros_name(&cfg.topics.solve_service)?,
+                &serve::service_type(),
+                q.clone(),
+                q,
+            )
+            .map_err(|e| DemoError::Client(format!("{e:?}")))?;
+        let play_pub = dds::publisher::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
+        let status_sub =
+            dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
+        dds::spawn_spinner(&mut node)?;
+        tokio::time::timeout(wait, client.wait_for_service(&node))
+            .await
+            .map_err(|_| DemoError::NoService(wait.as_secs()))?;
+        tokio::time::timeout(
+            Duration::from_secs(5),
+            play_pub.wait_for_subscription(&node),
+        )
+        .await
+        .map_err(|_| DemoError::NoService(5))?;
+        Ok(DemoClient {
+            node,
+            client,
+            play_pub,
+            status_sub,
+            _ctx: ctx,
+        })
+    }
+}
+
 /// What the demo produced.
 #[derive(Debug)]
 pub struct DemoReport {
@@ -74,7 +127,6 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
     // One DDS participant per node, as if they were separate processes (ros2-client only
     // reports matches with remote endpoints, so nodes sharing a participant cannot wait for
     // each other).
-    let ctx = dds::context(&cfg)?;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
 
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
@@ -101,31 +153,28 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
     };
     let _ = ready_rx.await;
 
-    // the demo's own client node
-    let mut node = dds::node(&ctx, "demo")?;
-    let q = dds::qos(&cfg.qos.service);
-    let client = node
-        .create_client::<SolveCommandRequest, SolveCommandResponse>(
-            dds::service_mapping(cfg.dds.service_mapping),
-            &dds::ros_name(&cfg.topics.solve_service)?,
-            &serve::service_type(),
-            q.clone(),
-            q,
-        )
-        .map_err(|e| DemoError::Client(format!("{e:?}")))?;
-    let play_pub = dds::publisher::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
-    let status_sub =
-        dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
-    dds::spawn_spinner(&mut node)?;
-    tokio::time::timeout(Duration::from_secs(60), client.wait_for_service(&node))
-        .await
-        .map_err(|_| DemoError::NoService(60))?;
-    tokio::time::timeout(
-        Duration::from_secs(5),
-        play_pub.wait_for_subscription(&node),
-    )
-    .await
-    .map_err(|_| DemoError::NoService(5))?;
+    // the demo's own client node; a participant whose discovery of the solver service is
+    // stuck (seen about once in twenty runs) is replaced by a fresh one
+    let mut attempt = 0;
+    let DemoClient {
+        _ctx,
+        node,
+        client,
+        play_pub,
+        status_sub,
+    } = loop {
+        attempt += 1;
+        match DemoClient::connect(&cfg, SERVICE_WAIT).await {
+            Ok(c) => break c,
+            Err(DemoError::NoService(s)) if attempt < SERVICE_ATTEMPTS => {
+                tracing::warn!(
+                    "the solver service did not appear within {s} s: new client participant ({}/{SERVICE_ATTEMPTS})",
+                    attempt + 1
+                );
+            }
+            Err(e) => return Err(e),
+        }
+    };
     let mut statuses = std::pin::pin!(status_sub.async_stream());
 
     let mut played: Vec<(String, String)> = Vec::new(); // (name, command id)
