@@ -7,6 +7,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use crate::config::BusConfig;
 use crate::msgs::{self, Float64MultiArray, JointState, PlaybackStatus, Solution};
 use crate::rt::percentile;
 
@@ -27,6 +28,8 @@ pub enum AnalysisError {
     },
     #[error("cannot write the plot: {0}")]
     Plot(String),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
 }
 
 /// One recorded setpoint (driven joint).
@@ -57,15 +60,12 @@ pub struct Recording {
     pub messages: u64,
 }
 
-/// Read a recording; `driven` is the index of the driven joint.
-pub fn load(
-    path: &Path,
-    commands_topic: &str,
-    states_topic: &str,
-    status_topic: &str,
-    solutions_topic: &str,
-    driven: usize,
-) -> Result<Recording, AnalysisError> {
+/// Read a recording made with the topics and joints of `cfg`.
+pub fn load(path: &Path, cfg: &BusConfig) -> Result<Recording, AnalysisError> {
+    let driven = cfg.joints.driven_index()?;
+    let t = &cfg.topics;
+    let (commands_topic, states_topic, status_topic, solutions_topic) =
+        (&t.commands, &t.joint_states, &t.status, &t.solutions);
     let bytes = std::fs::read(path).map_err(|source| AnalysisError::Read {
         path: path.display().to_string(),
         source,

@@ -280,16 +280,7 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
             cpu.push((n.clone(), pc));
         }
     }
-    let driven = cfg.joints.driven_index()?;
-    let t = &cfg.topics;
-    let rec = analysis::load(
-        &out,
-        &t.commands,
-        &t.joint_states,
-        &t.status,
-        &t.solutions,
-        driven,
-    )?;
+    let rec = analysis::load(&out, &cfg)?;
     let (_, dc) = solve::realize_table(&cfg.plant.truth)?;
     let rows = analysis::command_rows(&rec, dc, 1.0 / cfg.playback.rate_hz);
     let row = rows

@@ -9,10 +9,11 @@ use std::time::Duration;
 use futures::StreamExt;
 
 use crate::analysis::{self, CommandRow};
+use crate::client::SolveClient;
 use crate::command::CommandProfile;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::msgs::{Play, PlaybackStatus, SolveCommandRequest, SolveCommandResponse};
+use crate::msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use crate::{plant, playback, record, serve, solve};
 
 /// Errors of the demo.
@@ -22,69 +23,16 @@ pub enum DemoError {
     Config(#[from] crate::config::ConfigError),
     #[error(transparent)]
     Dds(#[from] DdsError),
-    #[error("cannot create the service client: {0}")]
-    Client(String),
-    #[error("the solver service did not appear within {0} s")]
-    NoService(u64),
+    #[error(transparent)]
+    Client(#[from] crate::client::ClientError),
+    #[error("the playback node did not appear within {0} s")]
+    NoPlayback(u64),
     #[error("node {node} failed: {message}")]
     Node { node: &'static str, message: String },
     #[error(transparent)]
     Analysis(#[from] analysis::AnalysisError),
     #[error(transparent)]
     Model(#[from] solve::ModelConfigError),
-}
-
-/// How long the demo's client waits for the solver service ...
-const SERVICE_WAIT: Duration = Duration::from_secs(20);
-/// ... on each of this many fresh participants.
-const SERVICE_ATTEMPTS: u32 = 3;
-
-/// The demo's own node: solver client, Play publisher, status subscription.
-struct DemoClient {
-    node: ros2_client::Node,
-    client: ros2_client::Client<SolveCommandRequest, SolveCommandResponse>,
-    play_pub: ros2_client::Publisher<Play>,
-    status_sub: ros2_client::Subscription<PlaybackStatus>,
-    /// The participant (dropped after the node).
-    _ctx: ros2_client::Context,
-}
-
-impl DemoClient {
-    /// A new participant and node; ready once the service and the playback node are matched.
-    async fn connect(cfg: &BusConfig, wait: Duration) -> Result<DemoClient, DemoError> {
-        let ctx = dds::context(cfg)?;
-        let mut node = dds::node(&ctx, "demo")?;
-        let q = dds::qos(&cfg.qos.service);
-        let client = node
-            .create_client::<SolveCommandRequest, SolveCommandResponse>(
-                dds::service_mapping(cfg.dds.service_mapping),
-                &dds::ros_name(&cfg.topics.solve_service)?,
-                &serve::service_type(),
-                q.clone(),
-                q,
-            )
-            .map_err(|e| DemoError::Client(format!("{e:?}")))?;
-        let play_pub = dds::publisher::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
-        let status_sub =
-            dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
-        dds::spawn_spinner(&mut node)?;
-        tokio::time::timeout(wait, client.wait_for_service(&node))
-            .await
-            .map_err(|_| DemoError::NoService(wait.as_secs()))?;
-        tokio::time::timeout(
-            Duration::from_secs(5),
-            play_pub.wait_for_subscription(&node),
-        )
-        .await
-        .map_err(|_| DemoError::NoService(5))?;
-        Ok(DemoClient {
-            node,
-            client,
-            play_pub,
-            status_sub,
-            _ctx: ctx,
-        })
-    }
 }
 
 /// What the demo produced.
@@ -153,28 +101,24 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
     };
     let _ = ready_rx.await;
 
-    // the demo's own client node; a participant whose discovery of the solver service is
-    // stuck (seen about once in twenty runs) is replaced by a fresh one
-    let mut attempt = 0;
-    let DemoClient {
-        _ctx,
+    // the demo's own node: solver client, Play publisher, status subscription
+    let SolveClient {
         node,
         client,
-        play_pub,
-        status_sub,
-    } = loop {
-        attempt += 1;
-        match DemoClient::connect(&cfg, SERVICE_WAIT).await {
-            Ok(c) => break c,
-            Err(DemoError::NoService(s)) if attempt < SERVICE_ATTEMPTS => {
-                tracing::warn!(
-                    "the solver service did not appear within {s} s: new client participant ({}/{SERVICE_ATTEMPTS})",
-                    attempt + 1
-                );
-            }
-            Err(e) => return Err(e),
-        }
-    };
+        extra: (play_pub, status_sub),
+    } = SolveClient::connect(&cfg, "demo", |node| {
+        Ok((
+            dds::publisher::<Play>(node, &cfg.topics.play, &cfg.qos.play)?,
+            dds::subscription::<PlaybackStatus>(node, &cfg.topics.status, &cfg.qos.status)?,
+        ))
+    })
+    .await?;
+    tokio::time::timeout(
+        Duration::from_secs(5),
+        play_pub.wait_for_subscription(&node),
+    )
+    .await
+    .map_err(|_| DemoError::NoPlayback(5))?;
     let mut statuses = std::pin::pin!(status_sub.async_stream());
 
     let mut played: Vec<(String, String)> = Vec::new(); // (name, command id)
@@ -287,16 +231,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
     drop(node);
 
     // figures from the recording
-    let driven = cfg.joints.driven_index()?;
-    let t = &cfg.topics;
-    let rec = analysis::load(
-        &summary.path,
-        &t.commands,
-        &t.joint_states,
-        &t.status,
-        &t.solutions,
-        driven,
-    )?;
+    let rec = analysis::load(&summary.path, &cfg)?;
     let (ss, dc) = solve::realize_table(&cfg.plant.truth)?;
     let dt = 1.0 / cfg.playback.rate_hz;
     let all_rows = analysis::command_rows(&rec, dc, dt);

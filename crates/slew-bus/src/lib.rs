@@ -15,6 +15,7 @@
 pub mod analysis;
 pub mod bench;
 pub mod cli;
+pub mod client;
 pub mod command;
 pub mod config;
 pub mod dds;

@@ -356,6 +356,14 @@ mod tests {
     use super::*;
     use crate::config::BusConfig;
 
+    fn mace() -> BusConfig {
+        BusConfig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/mace.toml"
+        )))
+        .unwrap()
+    }
+
     #[test]
     fn noise_is_seeded_and_scaled() {
         let mut a = Noise::new(7, 0.5);
@@ -370,11 +378,7 @@ mod tests {
 
     #[test]
     fn plant_reaches_dc_gain_times_input() {
-        let cfg = BusConfig::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../config/mace.toml"
-        )))
-        .unwrap();
+        let cfg = mace();
         let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
         let mut p = PlantSim::new(ss.clone(), 0.002, dc, 0.0);
         p.set_input(0.01);
@@ -390,11 +394,7 @@ mod tests {
     /// The figure of the sampling choice: residual after the move, design model = truth model.
     #[test]
     fn sampling_residual_on_mace() {
-        let cfg = BusConfig::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../config/mace.toml"
-        )))
-        .unwrap();
+        let cfg = mace();
         let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
         let dy = 0.017453292519943295;
         for cmd in cfg.demo.commands.iter().filter(|c| c.method.is_none()) {
@@ -425,38 +425,6 @@ mod tests {
                 cmd.name,
                 r[0],
                 r[2]
-            );
-        }
-    }
-}
-
-#[cfg(test)]
-mod convergence_probe {
-    use super::*;
-    use crate::config::BusConfig;
-
-    #[test]
-    #[ignore]
-    fn probe() {
-        let cfg = BusConfig::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../config/mace.toml"
-        )))
-        .unwrap();
-        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
-        let dy = 0.017453292519943295;
-        let cmd = &cfg.demo.commands[1];
-        let sol = solve::solve_text(&cfg.problem_toml(cmd), "", "x").unwrap();
-        eprintln!("{:?} {:?}", sol.switch_times, sol.amplitudes);
-        let prof = CommandProfile::from_msg(&sol).unwrap();
-        for dt in [0.004, 0.002, 0.001, 0.0005, 0.0001] {
-            let r: Vec<f64> = [Sampling::Area, Sampling::Midpoint, Sampling::Start]
-                .iter()
-                .map(|s| sampling_residual(&ss, dc, &prof, sol.final_value, dt, *s, 1.5) / dy)
-                .collect();
-            eprintln!(
-                "dt {dt}: area {:.2e} mid {:.2e} start {:.2e}",
-                r[0], r[1], r[2]
             );
         }
     }

@@ -7,15 +7,20 @@
 
 use std::io;
 
-/// Nanoseconds on `CLOCK_MONOTONIC`.
-pub fn monotonic_now_ns() -> u64 {
+/// Nanoseconds on `clock` (`clock_gettime`).
+fn clock_ns(clock: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    // SAFETY: `ts` is a valid, writable timespec; the clocks used here always exist on Linux.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Nanoseconds on `CLOCK_MONOTONIC`.
+pub fn monotonic_now_ns() -> u64 {
+    clock_ns(libc::CLOCK_MONOTONIC)
 }
 
 /// Nanoseconds since the Unix epoch (system clock, the clock of DDS source timestamps).
@@ -110,13 +115,7 @@ pub fn setup_thread(fifo_priority: Option<i32>) -> RtSetup {
 
 /// CPU time (user + system) consumed by this process so far, in nanoseconds.
 pub fn process_cpu_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid timespec pointer.
-    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    clock_ns(libc::CLOCK_PROCESS_CPUTIME_ID)
 }
 
 /// Percentiles of a sample (nearest rank on a sorted copy); `NaN` when empty.

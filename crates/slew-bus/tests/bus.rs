@@ -12,9 +12,10 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
+use slew_bus::client::SolveClient;
 use slew_bus::config::BusConfig;
-use slew_bus::msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest, SolveCommandResponse};
-use slew_bus::{analysis, dds, serve, solve};
+use slew_bus::msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
+use slew_bus::{analysis, dds, solve};
 
 fn enabled() -> bool {
     if std::env::var("SLEW_BUS_TESTS").as_deref() == Ok("1") {
@@ -146,23 +147,15 @@ fn service_round_trip_good_and_bad_requests() {
     let _nodes = Nodes::start(&[&["serve", "--config", &cp]]);
     let c = cfg();
     rt().block_on(async move {
-        let ctx = dds::context(&c).unwrap();
-        let mut node = dds::node(&ctx, "test_client").unwrap();
-        let q = dds::qos(&c.qos.service);
-        let client = node
-            .create_client::<SolveCommandRequest, SolveCommandResponse>(
-                dds::service_mapping(c.dds.service_mapping),
-                &dds::ros_name(&c.topics.solve_service).unwrap(),
-                &serve::service_type(),
-                q.clone(),
-                q,
-            )
-            .unwrap();
-        let sols = dds::subscription::<Solution>(&mut node, &c.topics.solutions, &c.qos.solutions).unwrap();
-        dds::spawn_spinner(&mut node).unwrap();
-        tokio::time::timeout(Duration::from_secs(30), client.wait_for_service(&node))
-            .await
-            .expect("service did not appear");
+        let SolveClient {
+            node,
+            client,
+            extra: sols,
+        } = SolveClient::connect(&c, "test_client", |node| {
+            dds::subscription::<Solution>(node, &c.topics.solutions, &c.qos.solutions)
+        })
+        .await
+        .expect("service did not appear");
         let call = |problem: String, method: &str| {
             let req = SolveCommandRequest { problem_toml: problem, method: method.into() };
             let f = client.async_call_service(req);
@@ -225,26 +218,18 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     let c2 = c.clone();
     let (id, done) = rt().block_on(async move {
         let c = c2;
-        let ctx = dds::context(&c).unwrap();
-        let mut node = dds::node(&ctx, "test_player").unwrap();
-        let q = dds::qos(&c.qos.service);
-        let client = node
-            .create_client::<SolveCommandRequest, SolveCommandResponse>(
-                dds::service_mapping(c.dds.service_mapping),
-                &dds::ros_name(&c.topics.solve_service).unwrap(),
-                &serve::service_type(),
-                q.clone(),
-                q,
-            )
-            .unwrap();
-        let play = dds::publisher::<Play>(&mut node, &c.topics.play, &c.qos.play).unwrap();
-        let status =
-            dds::subscription::<PlaybackStatus>(&mut node, &c.topics.status, &c.qos.status)
-                .unwrap();
-        dds::spawn_spinner(&mut node).unwrap();
-        tokio::time::timeout(Duration::from_secs(30), client.wait_for_service(&node))
-            .await
-            .expect("service");
+        let SolveClient {
+            node,
+            client,
+            extra: (play, status),
+        } = SolveClient::connect(&c, "test_player", |node| {
+            Ok((
+                dds::publisher::<Play>(node, &c.topics.play, &c.qos.play)?,
+                dds::subscription::<PlaybackStatus>(node, &c.topics.status, &c.qos.status)?,
+            ))
+        })
+        .await
+        .expect("service");
         tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
             .await
             .expect("playback");
@@ -287,16 +272,7 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     assert_eq!(done.ticks_skipped, 0);
     assert_eq!(done.ticks_failed, 0);
 
-    let t = &c.topics;
-    let rec = analysis::load(
-        &out,
-        &t.commands,
-        &t.joint_states,
-        &t.status,
-        &t.solutions,
-        c.joints.driven_index().unwrap(),
-    )
-    .unwrap();
+    let rec = analysis::load(&out, &c).unwrap();
     let (ss, dc) = solve::realize_table(&c.plant.truth).unwrap();
     let rows = analysis::command_rows(&rec, dc, 1.0 / c.playback.rate_hz);
     let row = rows

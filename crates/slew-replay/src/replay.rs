@@ -9,7 +9,7 @@
 //! the module `bus` (feature `bus`).
 
 use std::path::Path;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
@@ -51,13 +51,6 @@ pub fn select<'a>(rec: &'a Recording, topics: &[String]) -> Vec<&'a MessageRec> 
     v
 }
 
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
-
 /// Run the schedule in real time, calling `emit(message, wall-clock ns)` at each deadline.
 /// Returns (emissions, passes, lateness of each emission in us, wall time in s).
 pub fn run_paced<'a>(
@@ -78,7 +71,7 @@ pub fn run_paced<'a>(
         }
         let at = Instant::now();
         late.push(at.saturating_duration_since(deadline).as_secs_f64() * 1e6);
-        emit(msgs[due.message], now_ns())?;
+        emit(msgs[due.message], slew_bus::rt::system_now_ns())?;
         n += 1;
         passes = due.pass + 1;
     }

@@ -1,0 +1,90 @@
+//! A client of the solver service (`/slew/solve`) on its own participant, for `slew demo` and
+//! the multi-process tests.
+//!
+//! About once in twenty runs a fresh participant never matches the service, although pub/sub
+//! discovery in the same run works (ros2-client 0.12.1 / RustDDS 0.15.1, not root-caused);
+//! [`SolveClient::connect`] therefore gives each participant [`SolveClient::WAIT`] and builds a
+//! new one, up to [`SolveClient::ATTEMPTS`] times.
+
+use std::time::Duration;
+
+use ros2_client::{Client, Node};
+
+use crate::config::BusConfig;
+use crate::dds::{self, DdsError};
+use crate::msgs::{SolveCommandRequest, SolveCommandResponse};
+use crate::serve;
+
+/// Errors of [`SolveClient::connect`].
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error("cannot create the service client: {0}")]
+    Client(String),
+    #[error("the solver service did not appear within {attempts} x {secs} s")]
+    NoService { attempts: u32, secs: u64 },
+}
+
+/// A node with a solver-service client, matched with the service.
+pub struct SolveClient<T> {
+    pub node: Node,
+    pub client: Client<SolveCommandRequest, SolveCommandResponse>,
+    /// What the caller added to the node before its spinner started.
+    pub extra: T,
+}
+
+impl<T> SolveClient<T> {
+    /// How long one participant waits for the service ...
+    pub const WAIT: Duration = Duration::from_secs(20);
+    /// ... and how many participants are tried.
+    pub const ATTEMPTS: u32 = 3;
+
+    /// A participant with node `name`, the client, and whatever `extra` adds to the node
+    /// (publishers, subscriptions); returns once the service is matched.
+    pub async fn connect(
+        cfg: &BusConfig,
+        name: &str,
+        extra: impl Fn(&mut Node) -> Result<T, DdsError>,
+    ) -> Result<SolveClient<T>, ClientError> {
+        for attempt in 1..=Self::ATTEMPTS {
+            let ctx = dds::context(cfg)?;
+            let mut node = dds::node(&ctx, name)?;
+            let q = dds::qos(&cfg.qos.service);
+            let client = node
+                .create_client::<SolveCommandRequest, SolveCommandResponse>(
+                    dds::service_mapping(cfg.dds.service_mapping),
+                    &dds::ros_name(&cfg.topics.solve_service)?,
+                    &serve::service_type(),
+                    q.clone(),
+                    q,
+                )
+                .map_err(|e| ClientError::Client(format!("{e:?}")))?;
+            let extra = extra(&mut node)?;
+            dds::spawn_spinner(&mut node)?;
+            if tokio::time::timeout(Self::WAIT, client.wait_for_service(&node))
+                .await
+                .is_ok()
+            {
+                // (the node holds the participant's context)
+                return Ok(SolveClient {
+                    node,
+                    client,
+                    extra,
+                });
+            }
+            if attempt < Self::ATTEMPTS {
+                tracing::warn!(
+                    "the solver service did not appear within {} s: new client participant ({}/{})",
+                    Self::WAIT.as_secs(),
+                    attempt + 1,
+                    Self::ATTEMPTS
+                );
+            }
+        }
+        Err(ClientError::NoService {
+            attempts: Self::ATTEMPTS,
+            secs: Self::WAIT.as_secs(),
+        })
+    }
+}
