@@ -26,8 +26,6 @@ pub enum AnalysisError {
         topic: String,
         source: msgs::cdr_error::CdrError,
     },
-    #[error("cannot write the plot: {0}")]
-    Plot(String),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
 }
@@ -255,85 +253,4 @@ pub fn command_rows(r: &Recording, dc_gain: f64, dt: f64) -> Vec<CommandRow> {
         rows.push(row);
     }
     rows
-}
-
-/// Write an SVG with one panel per command: setpoint and plant position (deg) against time since
-/// tick 0. `names` label the panels (falls back to the command id).
-pub fn plot_svg(
-    path: &Path,
-    r: &Recording,
-    rows: &[CommandRow],
-    names: &[String],
-) -> Result<(), AnalysisError> {
-    use plotters::prelude::*;
-    let perr = |e: &dyn std::fmt::Display| AnalysisError::Plot(e.to_string());
-    let n = rows.len().max(1);
-    let root = SVGBackend::new(path, (1000, 280 * n as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| perr(&e))?;
-    let panels = root.split_evenly((n, 1));
-    for (i, (row, area)) in rows.iter().zip(panels.iter()).enumerate() {
-        let t = |ns: u64| (ns as f64 - row.start_ns as f64) / 1e9;
-        let sp: Vec<(f64, f64)> = r
-            .setpoints
-            .iter()
-            .filter(|s| s.publish_ns + 1_000_000 >= row.start_ns && s.publish_ns <= row.end_ns)
-            .map(|s| (t(s.publish_ns), s.value.to_degrees()))
-            .collect();
-        let ys: Vec<(f64, f64)> = r
-            .states
-            .iter()
-            .filter(|s| s.publish_ns + 100_000_000 >= row.start_ns && s.publish_ns <= row.end_ns)
-            .map(|s| (t(s.publish_ns), s.position.to_degrees()))
-            .collect();
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v) in sp.iter().chain(&ys) {
-            lo = lo.min(*v);
-            hi = hi.max(*v);
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (-1.0, 1.0);
-        }
-        let pad = (hi - lo).max(1e-3) * 0.08;
-        let t_end = t(row.end_ns).max(0.1);
-        let name = names
-            .get(i)
-            .cloned()
-            .unwrap_or_else(|| row.command_id.clone());
-        let caption = format!(
-            "{name}: t_n = {:.3} s, peak residual after t_n = {:.4} deg",
-            row.move_time,
-            row.peak_residual.to_degrees()
-        );
-        let mut chart = ChartBuilder::on(area)
-            .caption(caption, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(56)
-            .build_cartesian_2d(-0.1..t_end, (lo - pad)..(hi + pad))
-            .map_err(|e| perr(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("time since tick 0 (s)")
-            .y_desc("deg")
-            .draw()
-            .map_err(|e| perr(&e))?;
-        chart
-            .draw_series(LineSeries::new(sp, &BLUE))
-            .map_err(|e| perr(&e))?
-            .label("setpoint /gimbal/commands")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE));
-        chart
-            .draw_series(LineSeries::new(ys, &RED))
-            .map_err(|e| perr(&e))?
-            .label("plant /joint_states")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED));
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.8))
-            .draw()
-            .map_err(|e| perr(&e))?;
-    }
-    root.present().map_err(|e| perr(&e))?;
-    Ok(())
 }

@@ -3,7 +3,7 @@
 //! Exit codes: 0 success, 1 a runtime failure (DDS, file, node), 2 a bad configuration or
 //! argument.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
@@ -202,10 +202,18 @@ fn with_fifo(cfg: Arc<BusConfig>, p: Option<i32>, plant_too: bool) -> Arc<BusCon
     }
 }
 
-/// Run one bus subcommand.
+/// Draws the SVG of a recording (`recording`, `svg`); `slew` passes slew-replay's plot.
+pub type Plotter = fn(&Path, &Path) -> Result<(), String>;
+
+/// Run one bus subcommand (`slew demo` draws no plot: see [`run_with`]).
 pub fn run(cmd: BusCommand) -> ExitCode {
+    run_with(cmd, None)
+}
+
+/// Run one bus subcommand; `slew demo` draws its plot with `plot`.
+pub fn run_with(cmd: BusCommand, plot: Option<Plotter>) -> ExitCode {
     init_logging();
-    match run_inner(cmd) {
+    match run_inner(cmd, plot) {
         Ok(()) => ExitCode::SUCCESS,
         Err(code) => code,
     }
@@ -216,7 +224,7 @@ fn fail(what: &str, e: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(1)
 }
 
-fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
+fn run_inner(cmd: BusCommand, plot: Option<Plotter>) -> Result<(), ExitCode> {
     match cmd {
         BusCommand::Serve(a) => {
             let cfg = load(&a.config)?;
@@ -333,14 +341,21 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
         BusCommand::Demo(a) => {
             let cfg = load(&a.config)?;
             let out = a.out.clone().unwrap_or_else(demo::default_out);
-            let svg = demo::svg_for(&out);
             let t0 = std::time::Instant::now();
             let rep = runtime()?
-                .block_on(demo::run(cfg, out, svg))
+                .block_on(demo::run(cfg, out))
                 .map_err(|e| fail("demo", e))?;
             print!("{}", demo::format_table(&rep));
             println!("recording: {}", rep.recording.display());
-            println!("plot:      {}", rep.svg.display());
+            let svg = demo::svg_for(&rep.recording);
+            match plot.map(|p| p(&rep.recording, &svg)) {
+                Some(Ok(())) => println!("plot:      {}", svg.display()),
+                Some(Err(e)) => println!("plot:      not drawn: {e}"),
+                None => println!(
+                    "plot:      `slew plot {} --out F.svg` draws it",
+                    rep.recording.display()
+                ),
+            }
             println!("demo took {:.1} s", t0.elapsed().as_secs_f64());
             if rep.failures.is_empty() {
                 Ok(())

@@ -39,7 +39,6 @@ pub enum DemoError {
 #[derive(Debug)]
 pub struct DemoReport {
     pub recording: PathBuf,
-    pub svg: PathBuf,
     pub rows: Vec<(String, CommandRow, f64)>,
     pub failures: Vec<(String, String)>,
 }
@@ -70,8 +69,9 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
-/// Run the demo with `cfg`, recording to `out`, plot to `svg`.
-pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<DemoReport, DemoError> {
+/// Run the demo with `cfg`, recording to `out` (the plot is drawn from the recording by the
+/// caller: `slew` uses slew-replay's `slew plot`).
+pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoError> {
     // One DDS participant per node, as if they were separate processes (ros2-client only
     // reports matches with remote endpoints, so nodes sharing a participant cannot wait for
     // each other).
@@ -257,12 +257,8 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf, svg: PathBuf) -> Result<Demo
             rows.push((name.clone(), row.clone(), sim));
         }
     }
-    let names: Vec<String> = rows.iter().map(|r| r.0.clone()).collect();
-    let plot_rows: Vec<CommandRow> = rows.iter().map(|r| r.1.clone()).collect();
-    analysis::plot_svg(&svg, &rec, &plot_rows, &names)?;
     Ok(DemoReport {
         recording: summary.path,
-        svg,
         rows,
         failures,
     })

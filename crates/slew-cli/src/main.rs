@@ -65,7 +65,14 @@ fn main() -> ExitCode {
                 },
             ))
         }
-        Command::Bus(cmd) => slew_bus::cli::run(cmd),
+        Command::Bus(cmd) => slew_bus::cli::run_with(cmd, Some(plot_recording)),
         Command::Replay(cmd) => slew_replay::cli::run(cmd),
     }
+}
+
+/// `slew demo`'s plot: the same SVG as `slew plot RECORDING.mcap` (one panel per move).
+fn plot_recording(recording: &std::path::Path, svg: &std::path::Path) -> Result<(), String> {
+    slew_replay::plot::plot_recording(recording, svg, &[])
+        .map(|_| ())
+        .map_err(|e| e.to_string())
 }
