@@ -12,7 +12,7 @@
 #    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, SLEW_BUS_TESTS=1), which start
 #      `slew serve|play|plant|record` as separate processes;
 #    - the replay round trip and the plant reproduction on the shipped recording
-#      (crates/slew-replay/tests/bus_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
+#      (crates/slew-bus/tests/replay_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
@@ -32,7 +32,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     cargo build -p slew-bus --bins
     cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
     cargo test -p slew-bus --test bus --no-run
-    cargo test -p slew-replay --features bus --test bus_roundtrip --no-run
+    cargo test -p slew-bus --test replay_roundtrip --no-run
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
         python3 -m venv .venv
@@ -77,7 +77,7 @@ echo "== multi-process tests"
 cargo test --offline -p slew-bus --test bus -- --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-replay --features bus --test bus_roundtrip -- --nocapture --test-threads=1
+SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-bus --test replay_roundtrip -- --nocapture --test-threads=1
 
 echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
 "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &

@@ -8,8 +8,8 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::config::BusConfig;
-use crate::msgs::{self, Float64MultiArray, JointState, PlaybackStatus, Solution};
 use crate::rt::percentile;
+use slew_msgs::{cdr, Float64MultiArray, JointState, PlaybackStatus, Solution};
 
 /// Errors reading a recording.
 #[derive(Debug, thiserror::Error)]
@@ -24,7 +24,7 @@ pub enum AnalysisError {
     #[error("{topic}: {source}")]
     Decode {
         topic: String,
-        source: msgs::cdr_error::CdrError,
+        source: slew_msgs::CdrError,
     },
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
@@ -78,8 +78,7 @@ pub fn load(path: &Path, cfg: &BusConfig) -> Result<Recording, AnalysisError> {
         r.messages += 1;
         let topic = m.channel.topic.as_str();
         if topic == commands_topic {
-            let v: Float64MultiArray =
-                msgs::from_cdr_payload(&m.data).map_err(|e| dec(topic, e))?;
+            let v: Float64MultiArray = cdr::decode(&m.data).map_err(|e| dec(topic, e))?;
             r.setpoints.push(SetpointSample {
                 sequence: m.sequence,
                 log_ns: m.log_time,
@@ -87,17 +86,17 @@ pub fn load(path: &Path, cfg: &BusConfig) -> Result<Recording, AnalysisError> {
                 value: v.data.get(driven).copied().unwrap_or(f64::NAN),
             });
         } else if topic == states_topic {
-            let v: JointState = msgs::from_cdr_payload(&m.data).map_err(|e| dec(topic, e))?;
+            let v: JointState = cdr::decode(&m.data).map_err(|e| dec(topic, e))?;
             r.states.push(StateSample {
                 log_ns: m.log_time,
                 publish_ns: m.publish_time,
                 position: v.position.get(driven).copied().unwrap_or(f64::NAN),
             });
         } else if topic == status_topic {
-            let v: PlaybackStatus = msgs::from_cdr_payload(&m.data).map_err(|e| dec(topic, e))?;
+            let v: PlaybackStatus = cdr::decode(&m.data).map_err(|e| dec(topic, e))?;
             r.statuses.push((m.publish_time, v));
         } else if topic == solutions_topic {
-            let v: Solution = msgs::from_cdr_payload(&m.data).map_err(|e| dec(topic, e))?;
+            let v: Solution = cdr::decode(&m.data).map_err(|e| dec(topic, e))?;
             r.solutions.insert(v.command_id.clone(), v);
         }
     }

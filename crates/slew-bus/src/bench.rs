@@ -18,8 +18,8 @@ use crate::analysis::{self, CommandRow};
 use crate::cli::BenchArgs;
 use crate::config::{BusConfig, DemoCommand};
 use crate::dds::{self, DdsError};
-use crate::msgs::{Play, PlaybackStatus};
 use crate::solve;
+use slew_msgs::{Play, PlaybackStatus};
 
 /// Errors of the benchmark.
 #[derive(Debug, thiserror::Error)]

@@ -11,7 +11,7 @@ use std::time::Duration;
 use clap::{Args, Subcommand};
 
 use crate::config::{BusConfig, PlantClock};
-use crate::{bench, dds, demo, plant, playback, record, serve};
+use crate::{bench, dds, demo, plant, playback, recorder, serve};
 
 /// Options every node takes.
 #[derive(Args, Debug, Clone)]
@@ -202,7 +202,7 @@ fn with_fifo(cfg: Arc<BusConfig>, p: Option<i32>, plant_too: bool) -> Arc<BusCon
     }
 }
 
-/// Draws the SVG of a recording (`recording`, `svg`); `slew` passes slew-replay's plot.
+/// Draws the SVG of a recording (`recording`, `svg`); `slew` passes slew-recording's plot.
 pub type Plotter = fn(&Path, &Path) -> Result<(), String>;
 
 /// Run one bus subcommand (`slew demo` draws no plot: see [`run_with`]).
@@ -324,7 +324,7 @@ fn run_inner(cmd: BusCommand, plot: Option<Plotter>) -> Result<(), ExitCode> {
                 let ctx = dds::context(&cfg).map_err(|e| fail("record", e))?;
                 let (tx, rx) = tokio::sync::watch::channel(false);
                 let c = cfg.clone();
-                let task = tokio::spawn(async move { record::run(c, &ctx, out, rx, None).await });
+                let task = tokio::spawn(async move { recorder::run(c, &ctx, out, rx, None).await });
                 shutdown_signal(a.node.duration).await;
                 let _ = tx.send(true);
                 let s = task

@@ -8,11 +8,12 @@
 
 use std::time::Duration;
 
+use ros2_client::service::CallServiceError;
 use ros2_client::{Client, Node};
+use slew_msgs::{SolveCommandRequest, SolveCommandResponse};
 
 use crate::config::BusConfig;
-use crate::dds::{self, DdsError};
-use crate::msgs::{SolveCommandRequest, SolveCommandResponse};
+use crate::dds::{self, DdsError, SolveRequest, SolveResponse};
 use crate::serve;
 
 /// Errors of [`SolveClient::connect`].
@@ -29,9 +30,25 @@ pub enum ClientError {
 /// A node with a solver-service client, matched with the service.
 pub struct SolveClient<T> {
     pub node: Node,
-    pub client: Client<SolveCommandRequest, SolveCommandResponse>,
+    pub client: SolveCaller,
     /// What the caller added to the node before its spinner started.
     pub extra: T,
+}
+
+/// The `/slew/solve` client of a [`SolveClient`].
+pub struct SolveCaller(Client<SolveRequest, SolveResponse>);
+
+impl SolveCaller {
+    /// One call of `/slew/solve`.
+    pub async fn call(
+        &self,
+        request: SolveCommandRequest,
+    ) -> Result<SolveCommandResponse, CallServiceError<()>> {
+        self.0
+            .async_call_service(SolveRequest(request))
+            .await
+            .map(|r| r.0)
+    }
 }
 
 impl<T> SolveClient<T> {
@@ -52,7 +69,7 @@ impl<T> SolveClient<T> {
             let mut node = dds::node(&ctx, name)?;
             let q = dds::qos(&cfg.qos.service);
             let client = node
-                .create_client::<SolveCommandRequest, SolveCommandResponse>(
+                .create_client::<SolveRequest, SolveResponse>(
                     dds::service_mapping(cfg.dds.service_mapping),
                     &dds::ros_name(&cfg.topics.solve_service)?,
                     &serve::service_type(),
@@ -69,7 +86,7 @@ impl<T> SolveClient<T> {
                 // (the node holds the participant's context)
                 return Ok(SolveClient {
                     node,
-                    client,
+                    client: SolveCaller(client),
                     extra,
                 });
             }

@@ -13,7 +13,7 @@
 use num_complex::Complex64;
 
 use crate::config::Sampling;
-use crate::msgs::Solution;
+use slew_msgs::Solution;
 
 /// A tail term `c tau^p / p! exp(z tau)`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,6 +7,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+pub use slew_msgs::qos::{Durability, QosSetting, Reliability, WhenFull};
+
 /// Errors reading or validating a bus configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -152,43 +154,6 @@ impl Default for QosConfig {
             },
         }
     }
-}
-
-/// One QoS profile.
-#[derive(Clone, Debug, Deserialize, PartialEq, Eq)]
-#[serde(deny_unknown_fields)]
-pub struct QosSetting {
-    pub reliability: Reliability,
-    pub durability: Durability,
-    /// Keep-last depth.
-    pub depth: usize,
-    /// What a reliable publish does when its send window is full: `fail` (default; the
-    /// 500 Hz loops count the failure and never wait) or `wait_100ms`.
-    #[serde(default)]
-    pub when_full: WhenFull,
-}
-
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum Reliability {
-    Reliable,
-    BestEffort,
-}
-
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum Durability {
-    Volatile,
-    TransientLocal,
-}
-
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum WhenFull {
-    #[default]
-    Fail,
-    #[serde(rename = "wait_100ms")]
-    Wait100ms,
 }
 
 /// The joints on `/gimbal/commands` and `/joint_states`.

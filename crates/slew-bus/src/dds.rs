@@ -9,12 +9,15 @@
 use std::time::Duration;
 
 use ros2_client::{
-    Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping, Subscription,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    ServiceMapping, Subscription,
 };
 use rustdds::DomainParticipantBuilder;
 
+use serde::{Deserialize, Serialize};
+use slew_msgs::{RosType, SolveCommandRequest, SolveCommandResponse};
+
 use crate::config::{self, BusConfig, QosSetting, ServiceMappingSetting};
-use crate::msgs::RosType;
 
 /// Errors creating DDS entities.
 #[derive(Debug, thiserror::Error)]
@@ -108,6 +111,24 @@ pub fn spawn_spinner(node: &mut Node) -> Result<(), DdsError> {
     Ok(())
 }
 
+/// A `/slew/solve` request as ros2-client's services take it: [`SolveCommandRequest`] with
+/// ros2-client's `Message` marker (serialised as the inner message, byte for byte).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct SolveRequest(pub SolveCommandRequest);
+impl ros2_client::Message for SolveRequest {}
+
+/// A `/slew/solve` response as ros2-client's services take it (see [`SolveRequest`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct SolveResponse(pub SolveCommandResponse);
+impl ros2_client::Message for SolveResponse {}
+
+/// The ros2-client type name of `M` (DDS `pkg::msg::dds_::Type_`).
+pub fn type_name<M: RosType>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
 /// The DDS topic of `M` named `topic`, and the QoS policies of `q`.
 fn topic_of<M: RosType>(
     node: &mut Node,
@@ -116,7 +137,7 @@ fn topic_of<M: RosType>(
 ) -> Result<(rustdds::Topic, QosProfile), DdsError> {
     let qp = qos(q);
     let t = node
-        .create_topic(&ros_name(topic)?, M::type_name(), &qp)
+        .create_topic(&ros_name(topic)?, type_name::<M>(), &qp)
         .map_err(|e| DdsError::Create {
             what: format!("topic {topic}"),
             reason: format!("{e:?}"),

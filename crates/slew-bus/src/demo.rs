@@ -13,8 +13,8 @@ use crate::client::SolveClient;
 use crate::command::CommandProfile;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::msgs::{Play, PlaybackStatus, SolveCommandRequest};
-use crate::{plant, playback, record, serve, solve};
+use crate::{plant, playback, recorder, serve, solve};
+use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 
 /// Errors of the demo.
 #[derive(Debug, thiserror::Error)]
@@ -70,7 +70,7 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 }
 
 /// Run the demo with `cfg`, recording to `out` (the plot is drawn from the recording by the
-/// caller: `slew` uses slew-replay's `slew plot`).
+/// caller: `slew` uses slew-recording's `slew plot`).
 pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoError> {
     // One DDS participant per node, as if they were separate processes (ros2-client only
     // reports matches with remote endpoints, so nodes sharing a participant cannot wait for
@@ -85,7 +85,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             stop_rx.clone(),
             out.clone(),
         );
-        tokio::spawn(async move { record::run(cfg, &ctx, out, stop, Some(ready_tx)).await })
+        tokio::spawn(async move { recorder::run(cfg, &ctx, out, stop, Some(ready_tx)).await })
     };
     let serve_task = {
         let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
@@ -129,20 +129,17 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             problem_toml: cfg.problem_toml(cmd),
             method: cmd.method.clone().unwrap_or_default(),
         };
-        let resp =
-            match tokio::time::timeout(Duration::from_secs(120), client.async_call_service(req))
-                .await
-            {
-                Ok(Ok(r)) => r,
-                Ok(Err(e)) => {
-                    failures.push((cmd.name.clone(), format!("service call failed: {e:?}")));
-                    continue;
-                }
-                Err(_) => {
-                    failures.push((cmd.name.clone(), "service call timed out".into()));
-                    continue;
-                }
-            };
+        let resp = match tokio::time::timeout(Duration::from_secs(120), client.call(req)).await {
+            Ok(Ok(r)) => r,
+            Ok(Err(e)) => {
+                failures.push((cmd.name.clone(), format!("service call failed: {e:?}")));
+                continue;
+            }
+            Err(_) => {
+                failures.push((cmd.name.clone(), "service call timed out".into()));
+                continue;
+            }
+        };
         if !resp.error_kind.is_empty() {
             eprintln!("{}: {} ({})", cmd.name, resp.error_message, resp.error_kind);
             failures.push((

@@ -10,7 +10,12 @@
 //!   `/slew/status`;
 //! - [`plant`]: the simulated gimbal (exact zero-order-hold integration of the truth model),
 //!   `sensor_msgs/msg/JointState` on `/joint_states` at 500 Hz;
-//! - [`recorder`]: every topic into one MCAP file (ros2 profile, cdr, ros2msg schemas).
+//! - [`recorder`]: every topic into one MCAP file (ros2 profile, cdr, ros2msg schemas), written
+//!   by `slew_recording::writer`;
+//! - [`republish`]: a recording onto the bus again (`slew replay FILE`).
+//!
+//! The messages, their schemas and the CDR codec are `slew_msgs`; everything about recordings
+//! that needs no bus (reading, analysis, plots) is `slew_recording`.
 
 pub mod analysis;
 pub mod bench;
@@ -20,12 +25,10 @@ pub mod command;
 pub mod config;
 pub mod dds;
 pub mod demo;
-pub mod msgs;
 pub mod plant;
 pub mod playback;
-pub mod record;
 pub mod recorder;
+pub mod republish;
 pub mod rt;
-pub mod schema;
 pub mod serve;
 pub mod solve;

@@ -33,9 +33,9 @@ use slew_model::{StateSpace, Zoh};
 use crate::command::CommandProfile;
 use crate::config::{BusConfig, PlantClock, Sampling};
 use crate::dds::{self, DdsError};
-use crate::msgs::{Float64MultiArray, Header, JointState, Time};
 use crate::rt;
 use crate::solve::{self, ModelConfigError};
+use slew_msgs::{Float64MultiArray, Header, JointState, Time};
 
 /// Seeded Gaussian noise (splitmix64 + Box-Muller): reproducible, no allocation.
 #[derive(Clone, Debug)]

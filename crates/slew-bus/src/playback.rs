@@ -28,8 +28,8 @@ use ros2_client::{Context, Publisher};
 use crate::command::CommandProfile;
 use crate::config::{BusConfig, BusyPolicy, IdleMode, PlaybackConfig, Sampling};
 use crate::dds::{self, DdsError};
-use crate::msgs::{Float64MultiArray, Play, PlaybackStatus, Solution, Time};
 use crate::rt;
+use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution, Time};
 
 /// A Play whose start time is further ahead than this is rejected (it would block the queue).
 pub const MAX_START_AHEAD_NS: u64 = 60_000_000_000;

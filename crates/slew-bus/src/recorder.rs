@@ -1,325 +1,182 @@
-//! MCAP recorder with the rosbag2 (`ros2` profile) conventions.
+//! The recorder node: every slew topic into one MCAP file (see [`crate::recorder`]).
 //!
-//! - channels: message encoding `cdr`; payload = 4-byte encapsulation header `00 01 00 00`, then
-//!   little-endian CDR (what rosbag2 stores);
-//! - schemas: encoding `ros2msg`, named `pkg/msg/Type`, text from [`crate::schema`];
-//! - channel metadata `offered_qos_profiles`: the publisher's QoS in rosbag2's YAML form;
-//! - message `log_time` = receive time, `publish_time` = the DDS source timestamp, `sequence` =
-//!   the DDS sequence number (both times in ns since the Unix epoch);
-//! - zstd chunks, message indexes, statistics and summary, written by [`Recorder::finish`]
-//!   (called on normal end and on SIGINT/SIGTERM by the `record` node), see
-//!   <https://mcap.dev/spec> and <https://mcap.dev/spec/registry>.
-//!
-//! ```no_run
-//! use slew_bus::recorder::RecorderOptions;
-//! let mut rec = RecorderOptions::new().zstd_level(3).create("out.mcap".as_ref())?;
-//! let ch = rec.add_channel("/gimbal/commands", "std_msgs/msg/Float64MultiArray", None)?;
-//! rec.write(ch, 1, 1_000, 900, &[0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])?;
-//! let summary = rec.finish()?;
-//! # Ok::<(), slew_bus::recorder::RecorderError>(())
-//! ```
+//! One task per topic takes samples as they arrive (log time = receive time, publish time = DDS
+//! source timestamp, sequence = DDS sequence number) and re-encodes them as CDR (the message
+//! types mirror the .msg files field for field, so the bytes are those on the wire); a writer
+//! thread appends them to the file. The recorder's readers use a deep keep-last history so a
+//! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) at time T each
+//! task goes on taking what was published before T and is still in flight (a recorder that
+//! lags under load would otherwise drop it): it ends at the first sample published after T, or
+//! when its topic has been quiet for [`DRAIN_QUIET`], at most [`DRAIN_CAP`] after T. Then the
+//! queue drains and the file is finished (summary and statistics).
 
-use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+use std::sync::{mpsc, Arc};
+use std::time::Duration;
 
-use crate::config::{self, QosSetting};
-use crate::schema::{self, SchemaError};
+use futures::StreamExt;
+use ros2_client::{Context, Node};
 
-/// Recorder errors.
+use crate::config::{BusConfig, QosSetting};
+use crate::dds::{self, DdsError};
+use crate::rt;
+use slew_msgs::{cdr, Float64MultiArray, JointState, Play, PlaybackStatus, RosType, Solution};
+use slew_recording::writer::{RecordSummary, RecorderError, RecorderOptions};
+
+/// Errors of the record node.
 #[derive(Debug, thiserror::Error)]
-pub enum RecorderError {
-    #[error("cannot create {path}: {source}")]
-    Create {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("MCAP: {0}")]
-    Mcap(#[from] mcap::McapError),
+pub enum RecordError {
     #[error(transparent)]
-    Schema(#[from] SchemaError),
-    #[error("unknown channel id {0}")]
-    UnknownChannel(u16),
-    #[error("the recorder was already finished")]
-    Finished,
+    Dds(#[from] DdsError),
+    #[error(transparent)]
+    Recorder(#[from] RecorderError),
+    #[error("the writer thread failed")]
+    Thread,
 }
 
-/// Options of a recording (a builder, like `mcap::WriteOptions`).
-#[derive(Clone, Debug)]
-pub struct RecorderOptions {
-    zstd_level: u32,
-    chunk_size: u64,
+/// After the stop: a topic with no sample for this long has nothing more in flight.
+pub const DRAIN_QUIET: Duration = Duration::from_millis(200);
+/// After the stop: the longest a topic goes on draining.
+pub const DRAIN_CAP: Duration = Duration::from_secs(3);
+
+struct Entry {
+    channel: u16,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    payload: Vec<u8>,
 }
 
-impl Default for RecorderOptions {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl RecorderOptions {
-    /// zstd level 3, 1 MiB chunks.
-    pub fn new() -> Self {
-        RecorderOptions {
-            zstd_level: 3,
-            chunk_size: 1 << 20,
+fn spawn_topic<M: RosType + serde::Serialize + Sync>(
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+    channel: u16,
+    tx: mpsc::Sender<Entry>,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<u64>, DdsError> {
+    let mut deep = q.clone();
+    deep.depth = deep.depth.max(1024);
+    let sub = dds::subscription::<M>(node, topic, &deep)?;
+    let topic = topic.to_string();
+    Ok(tokio::spawn(async move {
+        let mut n = 0u64;
+        let mut stream = std::pin::pin!(sub.async_stream());
+        // (system time of the stop, when draining ends at the latest)
+        let mut stopped: Option<(u64, tokio::time::Instant)> = None;
+        loop {
+            tokio::select! {
+                _ = stop.changed(), if stopped.is_none() => {
+                    stopped = Some((rt::system_now_ns(), tokio::time::Instant::now() + DRAIN_CAP));
+                }
+                _ = tokio::time::sleep(DRAIN_QUIET), if stopped.is_some() => break,
+                r = stream.next() => match r {
+                    Some(Ok((m, info))) => {
+                        let log_time = rt::system_now_ns();
+                        let publish_time = info
+                            .source_timestamp()
+                            .map(|t| t.to_nanos().max(0) as u64)
+                            .unwrap_or(log_time);
+                        if let Some((at, cap)) = stopped {
+                            if publish_time > at || tokio::time::Instant::now() > cap {
+                                break;
+                            }
+                        }
+                        match cdr::encode(&m) {
+                            Ok(payload) => {
+                                n += 1;
+                                let e = Entry {
+                                    channel,
+                                    sequence: info.sequence_number().clamp(0, i64::from(u32::MAX)) as u32,
+                                    log_time,
+                                    publish_time,
+                                    payload,
+                                };
+                                if tx.send(e).is_err() {
+                                    break;
+                                }
+                            }
+                            Err(e) => tracing::warn!("{topic}: {e}"),
+                        }
+                    }
+                    Some(Err(e)) => tracing::warn!("{topic}: bad sample: {e:?}"),
+                    None => break,
+                },
+            }
         }
-    }
+        n
+    }))
+}
 
-    /// zstd compression level of the chunks; 0 writes uncompressed chunks.
-    pub fn zstd_level(mut self, level: u32) -> Self {
-        self.zstd_level = level;
-        self
+/// Record every slew topic into `out` until `stop` changes to `true`; returns what was written.
+/// `ready` (if given) is sent once all subscriptions exist.
+pub async fn run(
+    cfg: Arc<BusConfig>,
+    ctx: &Context,
+    out: PathBuf,
+    stop: tokio::sync::watch::Receiver<bool>,
+    ready: Option<tokio::sync::oneshot::Sender<()>>,
+) -> Result<RecordSummary, RecordError> {
+    let mut rec = RecorderOptions::new()
+        .zstd_level(cfg.recorder.zstd_level)
+        .chunk_size(cfg.recorder.chunk_size)
+        .create(&out)?;
+    let mut node = dds::node(ctx, "recorder")?;
+    let (tx, rx) = mpsc::channel::<Entry>();
+    let t = &cfg.topics;
+    let q = &cfg.qos;
+    let mut tasks = Vec::new();
+    macro_rules! topic {
+        ($ty:ty, $name:expr, $qos:expr) => {{
+            let ch = rec.add_channel($name, <$ty as RosType>::FULL_NAME, Some($qos))?;
+            tasks.push(spawn_topic::<$ty>(
+                &mut node,
+                $name,
+                $qos,
+                ch,
+                tx.clone(),
+                stop.clone(),
+            )?);
+        }};
     }
-
-    /// Target uncompressed chunk size in bytes.
-    pub fn chunk_size(mut self, bytes: u64) -> Self {
-        self.chunk_size = bytes.max(1024);
-        self
-    }
-
-    /// From the `[recorder]` configuration.
-    pub fn from_config(c: &config::RecorderConfig) -> Self {
-        Self::new()
-            .zstd_level(c.zstd_level)
-            .chunk_size(c.chunk_size)
-    }
-
-    /// Create the file (and its parent directory) and write the MCAP header.
-    pub fn create(&self, path: &Path) -> Result<Recorder, RecorderError> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| RecorderError::Create {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        }
-        let f = File::create(path).map_err(|source| RecorderError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let compression = (self.zstd_level > 0).then_some(mcap::Compression::Zstd);
-        let writer = mcap::WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("slew-bus ", env!("CARGO_PKG_VERSION")))
-            .compression(compression)
-            .compression_level(self.zstd_level)
-            .chunk_size(Some(self.chunk_size))
-            .create(BufWriter::new(f))?;
-        Ok(Recorder {
-            writer: Some(writer),
-            path: path.to_path_buf(),
-            schemas: HashMap::new(),
-            counts: BTreeMap::new(),
-            topics: HashMap::new(),
+    topic!(Float64MultiArray, &t.commands, &q.commands);
+    topic!(JointState, &t.joint_states, &q.joint_states);
+    topic!(PlaybackStatus, &t.status, &q.status);
+    topic!(Play, &t.play, &q.play);
+    topic!(Solution, &t.solutions, &q.solutions);
+    drop(tx);
+    dds::spawn_spinner(&mut node)?;
+    tracing::info!("recording to {}", out.display());
+    let writer = std::thread::Builder::new()
+        .name("slew-recorder".into())
+        .spawn(move || -> Result<RecordSummary, RecorderError> {
+            for e in rx {
+                rec.write(
+                    e.channel,
+                    e.sequence,
+                    e.log_time,
+                    e.publish_time,
+                    &e.payload,
+                )?;
+            }
+            rec.finish()
         })
+        .map_err(|_| RecordError::Thread)?;
+    if let Some(r) = ready {
+        let _ = r.send(());
     }
-}
-
-/// An open recording.
-pub struct Recorder {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
-    path: PathBuf,
-    schemas: HashMap<String, u16>,
-    counts: BTreeMap<u16, u64>,
-    topics: HashMap<u16, String>,
-}
-
-/// What a finished recording holds.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RecordSummary {
-    pub path: PathBuf,
-    /// Messages per topic.
-    pub messages: BTreeMap<String, u64>,
-}
-
-impl RecordSummary {
-    /// All messages.
-    pub fn total(&self) -> u64 {
-        self.messages.values().sum()
+    for t in tasks {
+        let _ = t.await;
     }
-}
-
-/// rosbag2's YAML for one offered QoS profile (rmw enum values: reliability 1 reliable / 2 best
-/// effort, durability 1 transient local / 2 volatile, history 1 keep last, liveliness 1
-/// automatic; infinite durations as the maximum sec/nsec).
-pub fn offered_qos_yaml(q: &QosSetting) -> String {
-    let reliability = match q.reliability {
-        config::Reliability::Reliable => 1,
-        config::Reliability::BestEffort => 2,
-    };
-    let durability = match q.durability {
-        config::Durability::TransientLocal => 1,
-        config::Durability::Volatile => 2,
-    };
-    let inf = "\n    sec: 2147483647\n    nsec: 4294967295";
-    format!(
-        "- history: 1\n  depth: {}\n  reliability: {reliability}\n  durability: {durability}\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: 1\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false",
-        q.depth
-    )
-}
-
-impl Recorder {
-    /// Add a channel for `topic` of ROS type `type_name` (`pkg/msg/Type`), with its schema
-    /// (added once per type) and the publisher's QoS as `offered_qos_profiles`.
-    pub fn add_channel(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        offered_qos: Option<&QosSetting>,
-    ) -> Result<u16, RecorderError> {
-        let w = self.writer.as_mut().ok_or(RecorderError::Finished)?;
-        let schema_id = match self.schemas.get(type_name) {
-            Some(id) => *id,
-            None => {
-                let text = schema::ros2msg_schema(type_name)?;
-                let id = w.add_schema(type_name, "ros2msg", text.as_bytes())?;
-                self.schemas.insert(type_name.to_string(), id);
-                id
-            }
-        };
-        let mut md = BTreeMap::new();
-        md.insert(
-            "offered_qos_profiles".to_string(),
-            offered_qos.map(offered_qos_yaml).unwrap_or_default(),
-        );
-        let id = w.add_channel(schema_id, topic, "cdr", &md)?;
-        self.counts.entry(id).or_insert(0);
-        self.topics.insert(id, topic.to_string());
-        Ok(id)
-    }
-
-    /// Write one message (`payload` = encapsulation header + CDR).
-    pub fn write(
-        &mut self,
-        channel: u16,
-        sequence: u32,
-        log_time_ns: u64,
-        publish_time_ns: u64,
-        payload: &[u8],
-    ) -> Result<(), RecorderError> {
-        let w = self.writer.as_mut().ok_or(RecorderError::Finished)?;
-        let count = self
-            .counts
-            .get_mut(&channel)
-            .ok_or(RecorderError::UnknownChannel(channel))?;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence,
-                log_time: log_time_ns,
-                publish_time: publish_time_ns,
-            },
-            payload,
-        )?;
-        *count += 1;
-        Ok(())
-    }
-
-    /// The file being written.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Write the summary (statistics, indexes) and footer and flush the file. Idempotent in
-    /// effect: a second call returns [`RecorderError::Finished`].
-    pub fn finish(&mut self) -> Result<RecordSummary, RecorderError> {
-        let mut w = self.writer.take().ok_or(RecorderError::Finished)?;
-        w.finish()?;
-        let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).map_err(|source| RecorderError::Create {
-            path: self.path.clone(),
-            source,
-        })?;
-        Ok(RecordSummary {
-            path: self.path.clone(),
-            messages: self
-                .counts
-                .iter()
-                .map(|(id, n)| (self.topics.get(id).cloned().unwrap_or_default(), *n))
-                .collect(),
-        })
-    }
-}
-
-impl Drop for Recorder {
-    fn drop(&mut self) {
-        if self.writer.is_some() {
-            if let Err(e) = self.finish() {
-                tracing::error!("finishing {}: {e}", self.path.display());
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::msgs::{self, Float64MultiArray, JointState};
-
-    #[test]
-    fn writes_a_readable_ros2_mcap() {
-        let dir = std::env::temp_dir().join(format!("slew-rec-test-{}", std::process::id()));
-        let path = dir.join("t.mcap");
-        let mut rec = RecorderOptions::new().create(&path).unwrap();
-        let q = config::QosConfig::default();
-        let c1 = rec
-            .add_channel(
-                "/gimbal/commands",
-                "std_msgs/msg/Float64MultiArray",
-                Some(&q.commands),
-            )
-            .unwrap();
-        let c2 = rec
-            .add_channel(
-                "/joint_states",
-                "sensor_msgs/msg/JointState",
-                Some(&q.joint_states),
-            )
-            .unwrap();
-        for i in 0..100u32 {
-            let m = Float64MultiArray {
-                data: vec![f64::from(i)],
-                ..Default::default()
-            };
-            let p = msgs::to_cdr_payload(&m).unwrap();
-            rec.write(c1, i + 1, 1000 + u64::from(i), 999, &p).unwrap();
-        }
-        let js = JointState {
-            name: vec!["a".into()],
-            position: vec![0.5],
-            ..Default::default()
-        };
-        rec.write(c2, 1, 5000, 4000, &msgs::to_cdr_payload(&js).unwrap())
-            .unwrap();
-        assert!(matches!(
-            rec.write(77, 1, 1, 1, &[]),
-            Err(RecorderError::UnknownChannel(77))
-        ));
-        let s = rec.finish().unwrap();
-        assert_eq!(s.total(), 101);
-        assert!(matches!(rec.finish(), Err(RecorderError::Finished)));
-
-        let bytes = std::fs::read(&path).unwrap();
-        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        let stats = summary.stats.unwrap();
-        assert_eq!(stats.message_count, 101);
-        assert_eq!(stats.channel_count, 2);
-        let mut n = 0;
-        for m in mcap::MessageStream::new(&bytes).unwrap() {
-            let m = m.unwrap();
-            let schema = m.channel.schema.as_ref().unwrap();
-            assert_eq!(schema.encoding, "ros2msg");
-            assert_eq!(m.channel.message_encoding, "cdr");
-            assert!(m.channel.metadata["offered_qos_profiles"].contains("reliability: 1"));
-            if m.channel.topic == "/joint_states" {
-                let back: JointState = msgs::from_cdr_payload(&m.data).unwrap();
-                assert_eq!(back, js);
-                assert_eq!(m.publish_time, 4000);
-            }
-            n += 1;
-        }
-        assert_eq!(n, 101);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+    let summary = tokio::task::spawn_blocking(move || writer.join())
+        .await
+        .map_err(|_| RecordError::Thread)?
+        .map_err(|_| RecordError::Thread)??;
+    drop(node);
+    tracing::info!(
+        "recorded {} messages to {}",
+        summary.total(),
+        summary.path.display()
+    );
+    Ok(summary)
 }

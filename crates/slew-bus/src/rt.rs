@@ -23,13 +23,7 @@ pub fn monotonic_now_ns() -> u64 {
     clock_ns(libc::CLOCK_MONOTONIC)
 }
 
-/// Nanoseconds since the Unix epoch (system clock, the clock of DDS source timestamps).
-pub fn system_now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
+pub use slew_msgs::system_now_ns;
 
 /// Sleep until the absolute `CLOCK_MONOTONIC` time `deadline_ns` (returns at once if it has
 /// passed). Interrupted sleeps are resumed.

@@ -12,9 +12,9 @@ use std::sync::Arc;
 use ros2_client::{Context, ServiceTypeName};
 
 use crate::config::BusConfig;
-use crate::dds::{self, DdsError};
-use crate::msgs::{Solution, SolveCommandRequest, SolveCommandResponse};
+use crate::dds::{self, DdsError, SolveRequest, SolveResponse};
 use crate::solve;
+use slew_msgs::{Solution, SolveCommandResponse};
 
 /// The ROS 2 service type of `/slew/solve`.
 pub fn service_type() -> ServiceTypeName {
@@ -84,7 +84,7 @@ pub async fn run(
     let mut node = dds::node(ctx, "solver")?;
     let q = dds::qos(&cfg.qos.service);
     let server = node
-        .create_server::<SolveCommandRequest, SolveCommandResponse>(
+        .create_server::<SolveRequest, SolveResponse>(
             dds::service_mapping(cfg.dds.service_mapping),
             &dds::ros_name(&cfg.topics.solve_service)?,
             &service_type(),
@@ -104,7 +104,7 @@ pub async fn run(
         let (req_id, req) = tokio::select! {
             _ = stop.changed() => break,
             r = server.async_receive_request() => match r {
-                Ok(x) => x,
+                Ok((id, SolveRequest(req))) => (id, req),
                 Err(e) => {
                     tracing::warn!("bad request sample: {e:?}");
                     continue;
@@ -146,7 +146,10 @@ pub async fn run(
                 SolveCommandResponse::error("internal", "the solver task panicked")
             }
         };
-        if let Err(e) = server.async_send_response(req_id, resp).await {
+        if let Err(e) = server
+            .async_send_response(req_id, SolveResponse(resp))
+            .await
+        {
             tracing::warn!("sending the response failed: {e:?}");
         }
     }

@@ -7,7 +7,7 @@ use serde::Deserialize;
 use slew_model::{StateSpace, SystemSpec};
 use slew_solver::Problem;
 
-use crate::msgs;
+use slew_msgs as msgs;
 
 /// Largest problem text accepted from the bus (bytes).
 pub const MAX_PROBLEM_BYTES: usize = 256 * 1024;

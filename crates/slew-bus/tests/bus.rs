@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 use futures::StreamExt;
 use slew_bus::client::SolveClient;
 use slew_bus::config::BusConfig;
-use slew_bus::msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 use slew_bus::{analysis, dds, solve};
+use slew_msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 
 fn enabled() -> bool {
     if std::env::var("SLEW_BUS_TESTS").as_deref() == Ok("1") {
@@ -158,7 +158,7 @@ fn service_round_trip_good_and_bad_requests() {
         .expect("service did not appear");
         let call = |problem: String, method: &str| {
             let req = SolveCommandRequest { problem_toml: problem, method: method.into() };
-            let f = client.async_call_service(req);
+            let f = client.call(req);
             async move { tokio::time::timeout(Duration::from_secs(60), f).await.expect("timeout").expect("call") }
         };
         // good request
@@ -236,7 +236,7 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
         // the recorder and the plant discover each other meanwhile
         tokio::time::sleep(Duration::from_secs(3)).await;
         let r = client
-            .async_call_service(SolveCommandRequest {
+            .call(SolveCommandRequest {
                 problem_toml: no_zeros_problem(&c),
                 method: String::new(),
             })

@@ -26,11 +26,11 @@ enum Command {
     /// Solve a problem file and print the command (table, or JSON with --json).
     Solve(solve_cmd::SolveArgs),
     #[command(flatten)]
-    Analysis(slew_analysis::cli::AnalysisCommand),
+    Analysis(slew_design::cli::AnalysisCommand),
     #[command(flatten)]
     Bus(slew_bus::cli::BusCommand),
     #[command(flatten)]
-    Replay(slew_replay::cli::ReplayCommand),
+    Replay(slew_recording::cli::ReplayCommand),
 }
 
 fn main() -> ExitCode {
@@ -49,16 +49,16 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Solve(args) => solve_cmd::run(&args),
         // `slew plot` takes a problem file or a recording.
-        Command::Analysis(slew_analysis::cli::AnalysisCommand::Plot(args))
+        Command::Analysis(slew_design::cli::AnalysisCommand::Plot(args))
             if args.problem.extension().is_some_and(|e| e == "mcap") =>
         {
-            slew_replay::cli::plot_cmd(&args.problem, &args.out, &args.topics, args.json)
+            slew_recording::cli::plot_cmd(&args.problem, &args.out, &args.topics, args.json)
         }
-        Command::Analysis(cmd) => slew_analysis::cli::run(cmd),
+        Command::Analysis(cmd) => slew_design::cli::run(cmd),
         Command::Bus(slew_bus::cli::BusCommand::Record(args)) if args.recover.is_some() => {
             let paths = args.recover.unwrap_or_default();
-            slew_replay::cli::run(slew_replay::cli::ReplayCommand::Recover(
-                slew_replay::cli::RecoverArgs {
+            slew_recording::cli::run(slew_recording::cli::ReplayCommand::Recover(
+                slew_recording::cli::RecoverArgs {
                     input: paths[0].clone(),
                     output: paths[1].clone(),
                     json: false,
@@ -66,13 +66,17 @@ fn main() -> ExitCode {
             ))
         }
         Command::Bus(cmd) => slew_bus::cli::run_with(cmd, Some(plot_recording)),
-        Command::Replay(cmd) => slew_replay::cli::run(cmd),
+        // `slew replay FILE` without --out/--dry-run republishes onto the bus.
+        Command::Replay(slew_recording::cli::ReplayCommand::Replay(args)) => {
+            slew_recording::cli::run_replay(&args, &slew_bus::republish::Bus)
+        }
+        Command::Replay(cmd) => slew_recording::cli::run(cmd),
     }
 }
 
 /// `slew demo`'s plot: the same SVG as `slew plot RECORDING.mcap` (one panel per move).
 fn plot_recording(recording: &std::path::Path, svg: &std::path::Path) -> Result<(), String> {
-    slew_replay::plot::plot_recording(recording, svg, &[])
+    slew_recording::plot::plot_recording(recording, svg, &[])
         .map(|_| ())
         .map_err(|e| e.to_string())
 }

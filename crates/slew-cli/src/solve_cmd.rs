@@ -129,7 +129,7 @@ pub fn table(s: &Solution, label: &str) -> String {
     out
 }
 
-/// `--kind K` other than time-optimal: designed by slew-analysis.
+/// `--kind K` other than time-optimal: designed by slew-design.
 fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
     let fail = |kind: &str, message: String| {
         eprintln!("slew: {message}");
@@ -141,15 +141,15 @@ fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
         }
         ExitCode::from(2)
     };
-    let kind: slew_analysis::CommandKind = match kind.parse() {
+    let kind: slew_design::CommandKind = match kind.parse() {
         Ok(k) => k,
         Err(e) => return fail("kind", format!("{e}")),
     };
-    let problem = match slew_analysis::cli::load(&args.problem) {
+    let problem = match slew_design::cli::load(&args.problem) {
         Ok(p) => p,
         Err(e) => return fail("parse", e.to_string()),
     };
-    match slew_analysis::design(&problem, &kind) {
+    match slew_design::design(&problem, &kind) {
         Ok(d) => {
             if args.json {
                 match serde_json::to_string_pretty(&d) {

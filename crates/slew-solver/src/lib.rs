@@ -128,7 +128,7 @@ fn check_reachable(problem: &Problem) -> Result<(), SolveError> {
 fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError> {
     if problem.design.sample_period.is_some() {
         return Err(SolveError::Design(
-            "design.sample_period asks for a sampled command: it is designed by slew_analysis::design (`slew solve` does this), not by the continuous-time solver".into(),
+            "design.sample_period asks for a sampled command: it is designed by slew_design::design (`slew solve` does this), not by the continuous-time solver".into(),
         ));
     }
     check_reachable(problem)?;

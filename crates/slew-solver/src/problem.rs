@@ -62,7 +62,7 @@ pub struct Design {
     pub tail_settle: Option<TailSettle>,
     /// Design for a zero-order hold at this period (s): the shortest sample
     /// sequence that brings the sampled system exactly to rest. Designed by
-    /// `slew_analysis::design` (the `slew solve` CLI dispatches there).
+    /// `slew_design::design` (the `slew solve` CLI dispatches there).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample_period: Option<f64>,
     /// The positive-staircase command of 5.3: step amplitudes of the sign of

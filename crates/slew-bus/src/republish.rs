@@ -1,0 +1,211 @@
+//! Republishing a recording onto the ROS 2 bus (`slew replay FILE` without `--out`).
+//!
+//! The participant comes from [`crate::dds::context`]: RustDDS restricted to the configured
+//! interfaces (loopback by default). Every recorded channel gets a topic under its recorded
+//! type name (`pkg/msg/Type` -> DDS `pkg::msg::dds_::Type_`) with the QoS of its
+//! `offered_qos_profiles` (reliability, durability, keep-last depth; reliable writers fail
+//! fast when full), and the recorded CDR body is published verbatim as [`RawCdr`], so types
+//! slew does not know are republished too. `/clock` (`rosgraph_msgs/msg/Clock`) carries the
+//! recorded log time of each message when asked. Pacing: [`slew_recording::replay::run_paced`].
+
+use std::collections::BTreeMap;
+
+use ros2_client::{MessageTypeName, Publisher};
+use serde::{ser::SerializeTuple, Deserialize, Serialize};
+use slew_msgs::qos::{qos_from_offered, Durability, QosSetting, Reliability, WhenFull};
+use slew_recording::analyze::Quantiles;
+use slew_recording::cli::{BusTarget, ReplayArgs};
+use slew_recording::pacing::Pacing;
+use slew_recording::read::Recording;
+use slew_recording::replay::{self, ReplayReport};
+use slew_recording::ReplayError;
+
+use crate::config::BusConfig;
+use crate::dds;
+
+/// A CDR body copied verbatim: serialised as a fixed-length tuple of octets (CDR arrays carry
+/// no length and octets need no alignment), so the bytes on the wire are the recorded ones.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RawCdr(pub Vec<u8>);
+
+impl Serialize for RawCdr {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for RawCdr {
+    fn deserialize<D: serde::Deserializer<'de>>(_: D) -> Result<Self, D::Error> {
+        Err(serde::de::Error::custom("RawCdr is only published"))
+    }
+}
+
+impl ros2_client::Message for RawCdr {}
+
+/// `rosgraph_msgs/msg/Clock`.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: slew_msgs::Time,
+}
+
+/// `pkg/msg/Type` (or `pkg/Type`) as a ros2-client type name.
+pub fn type_name(full: &str) -> Option<MessageTypeName> {
+    let parts: Vec<&str> = full.split('/').collect();
+    match parts.as_slice() {
+        [pkg, "msg", name] | [pkg, name] if !pkg.is_empty() && !name.is_empty() => {
+            Some(MessageTypeName::new(pkg, name))
+        }
+        _ => None,
+    }
+}
+
+fn bus_err(e: impl std::fmt::Display) -> ReplayError {
+    ReplayError::Bus(e.to_string())
+}
+
+/// The bus as the target of `slew replay` (the configuration is read from `--config`).
+pub struct Bus;
+
+impl BusTarget for Bus {
+    fn republish(
+        &self,
+        rec: &Recording,
+        a: &ReplayArgs,
+        p: &Pacing,
+    ) -> Result<ReplayReport, ReplayError> {
+        let cfg = BusConfig::load(&a.config)
+            .map_err(|e| ReplayError::BadOption(format!("{}: {e}", a.config.display())))?;
+        republish(rec, &a.topics, p, &cfg, a.clock, a.wait)
+    }
+}
+
+/// Republish `rec` (the `topics`, or all) onto the bus of `cfg`, paced by `pacing`, after
+/// waiting `wait_s` for subscribers to match; with `clock`, also `/clock`.
+pub fn republish(
+    rec: &Recording,
+    topics: &[String],
+    pacing: &Pacing,
+    cfg: &BusConfig,
+    clock: bool,
+    wait_s: f64,
+) -> Result<ReplayReport, ReplayError> {
+    let msgs = replay::select(rec, topics);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .map_err(bus_err)?;
+    let _guard = rt.enter();
+    let ctx = dds::context(cfg).map_err(bus_err)?;
+    let mut node = dds::node(&ctx, "replay").map_err(bus_err)?;
+    let mut pubs: BTreeMap<u16, Publisher<RawCdr>> = BTreeMap::new();
+    for c in rec.channels.values() {
+        if !msgs.iter().any(|m| m.channel_id == c.id) {
+            continue;
+        }
+        let ty = rec.type_of(c.id);
+        let tn = type_name(ty).ok_or_else(|| {
+            ReplayError::BadOption(format!("{}: type {ty:?} is not pkg/msg/Type", c.topic))
+        })?;
+        let q = dds::qos(&qos_from_offered(
+            c.metadata.get("offered_qos_profiles").map(String::as_str),
+        ));
+        let name = dds::ros_name(&c.topic).map_err(bus_err)?;
+        let t = node
+            .create_topic(&name, tn, &q)
+            .map_err(|e| bus_err(format!("{e:?}")))?;
+        let p = node
+            .create_publisher::<RawCdr>(&t, Some(q))
+            .map_err(|e| bus_err(format!("{e:?}")))?;
+        pubs.insert(c.id, p);
+    }
+    let clock_pub: Option<Publisher<Clock>> = if clock {
+        let q = dds::qos(&QosSetting {
+            reliability: Reliability::BestEffort,
+            durability: Durability::Volatile,
+            depth: 1,
+            when_full: WhenFull::Fail,
+        });
+        let t = node
+            .create_topic(
+                &dds::ros_name("/clock").map_err(bus_err)?,
+                MessageTypeName::new("rosgraph_msgs", "Clock"),
+                &q,
+            )
+            .map_err(|e| bus_err(format!("{e:?}")))?;
+        Some(
+            node.create_publisher::<Clock>(&t, Some(q))
+                .map_err(|e| bus_err(format!("{e:?}")))?,
+        )
+    } else {
+        None
+    };
+    dds::spawn_spinner(&mut node).map_err(bus_err)?;
+    std::thread::sleep(std::time::Duration::from_secs_f64(wait_s.clamp(0.0, 60.0)));
+    let mut failed = 0u64;
+    let (n, passes, late, wall) = replay::run_paced(&msgs, pacing, |m, _| {
+        if let Some(c) = &clock_pub {
+            let _ = c.publish(Clock {
+                clock: slew_msgs::Time::from_nanos(m.log_time),
+            });
+        }
+        let Some(p) = pubs.get(&m.channel_id) else {
+            return Ok(());
+        };
+        // only little-endian plain CDR is copied verbatim (the writer adds its own header)
+        if m.data.len() < 4 || m.data[1] != 0x01 {
+            failed += 1;
+            return Ok(());
+        }
+        if p.publish(RawCdr(m.data[4..].to_vec())).is_err() {
+            failed += 1;
+        }
+        Ok(())
+    })?;
+    // let reliable writers deliver the tail before the participant goes away
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    drop(clock_pub);
+    drop(pubs);
+    drop(node);
+    drop(ctx);
+    Ok(ReplayReport {
+        messages: n,
+        passes,
+        topics: rec
+            .channels
+            .values()
+            .filter(|c| msgs.iter().any(|m| m.channel_id == c.id))
+            .map(|c| c.topic.clone())
+            .collect(),
+        rate: pacing.rate,
+        start_s: pacing.start_s,
+        wall_s: wall,
+        lateness_us: Quantiles::of(late),
+        output: None,
+        publish_failures: failed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn raw_cdr_is_copied_verbatim() {
+        let body = vec![3u8, 0, 0, 0, 1, 2, 3, 4, 5];
+        let enc =
+            rustdds::cdr_encoding::to_vec::<RawCdr, byteorder::LittleEndian>(&RawCdr(body.clone()))
+                .unwrap();
+        assert_eq!(enc, body);
+    }
+
+    #[test]
+    fn type_names_are_parsed() {
+        assert!(type_name("std_msgs/msg/Float64MultiArray").is_some());
+        assert!(type_name("nonsense").is_none());
+    }
+}

@@ -1,0 +1,87 @@
+//! The analysis subcommands through `slew_design::cli::run`: outputs, files and exit codes.
+
+use clap::Parser;
+use slew_design::cli::{run, AnalysisCommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: AnalysisCommand,
+}
+
+fn cmd(args: &[&str]) -> AnalysisCommand {
+    let mut v = vec!["slew"];
+    v.extend_from_slice(args);
+    Cli::try_parse_from(v).unwrap().cmd
+}
+
+fn config(name: &str) -> String {
+    format!("{}/../../config/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn bad_input_exits_2() {
+    assert_eq!(
+        run(cmd(&["compare", "/nonexistent/problem.toml"])),
+        ExitCode::from(2)
+    );
+    assert_eq!(
+        run(cmd(&["compare", "/nonexistent/problem.toml", "--json"])),
+        ExitCode::from(2)
+    );
+    let sm = config("spring_mass.toml");
+    assert_eq!(
+        run(cmd(&["insensitivity", &sm, "--kind", "nonsense"])),
+        ExitCode::from(2)
+    );
+    assert_eq!(
+        run(cmd(&["insensitivity", &sm, "--from", "1.2"])),
+        ExitCode::from(2)
+    );
+    assert_eq!(
+        run(cmd(&["plot", &sm, "--kind", "step", "--out", "/tmp/x.svg"])),
+        ExitCode::from(2)
+    );
+}
+
+#[test]
+fn insensitivity_and_plot_write_svg() {
+    let dir = std::env::temp_dir().join(format!("slew-design-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let curves = dir.join("curves.svg");
+    let sm = config("spring_mass.toml");
+    let code = run(cmd(&[
+        "insensitivity",
+        &sm,
+        "--kind",
+        "time-optimal",
+        "--kind",
+        "no-tail",
+        "--points",
+        "21",
+        "--json",
+        "--out",
+        curves.to_str().unwrap(),
+    ]));
+    assert_eq!(code, ExitCode::SUCCESS);
+    let svg = std::fs::read_to_string(&curves).unwrap();
+    assert!(
+        svg.contains("<svg") && svg.contains("residual [% of move]") && svg.contains("no-tail")
+    );
+    let plot = dir.join("plot.svg");
+    let code = run(cmd(&[
+        "plot",
+        &sm,
+        "--kind",
+        "time-optimal",
+        "--kind",
+        "pulse",
+        "--out",
+        plot.to_str().unwrap(),
+    ]));
+    assert_eq!(code, ExitCode::SUCCESS);
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.contains("time [s]") && svg.contains("pulse"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,291 @@
+//! The ROS 2 messages slew puts on the bus, as serde structs.
+//!
+//! CDR is positional: every struct lists its fields in exactly the order of its `.msg` file
+//! (`interfaces/slew_interfaces/` for slew's own types, `ros_msgs/` for the standard ones), and
+//! every field has the CDR type of the `.msg` type (`float64` = `f64`, `uint32` = `u32`,
+//! `string` = `String`, `T[]` = `Vec<T>`). Constants of a `.msg` are not serialized; they are
+//! associated constants here. [`RosType::FULL_NAME`] is the `pkg/msg/Type` name used for the
+//! DDS type name and the MCAP schema.
+
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+/// A ROS 2 message type: its package and name, as in `pkg/msg/Type`. (The DDS glue, e.g.
+/// ros2-client's `MessageTypeName`, is built from these by the bus crate.)
+pub trait RosType: Serialize + DeserializeOwned + Clone + Send + 'static {
+    /// The package, e.g. `std_msgs`.
+    const PACKAGE: &'static str;
+    /// The type name, e.g. `Float64MultiArray`.
+    const NAME: &'static str;
+    /// `pkg/msg/Type`.
+    const FULL_NAME: &'static str;
+}
+
+macro_rules! ros_type {
+    ($t:ty, $pkg:literal, $name:literal) => {
+        impl RosType for $t {
+            const PACKAGE: &'static str = $pkg;
+            const NAME: &'static str = $name;
+            const FULL_NAME: &'static str = concat!($pkg, "/msg/", $name);
+        }
+    };
+}
+
+/// The system (wall-clock) time in ns since the Unix epoch: what DDS source timestamps, MCAP
+/// log times and ROS header stamps are measured in (0 before 1970).
+pub fn system_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+ros_type!(Time, "builtin_interfaces", "Time");
+
+impl Time {
+    /// From nanoseconds since the Unix epoch (saturating at the `i32` seconds range).
+    pub fn from_nanos(ns: u64) -> Time {
+        let sec = (ns / 1_000_000_000).min(i32::MAX as u64) as i32;
+        Time {
+            sec,
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
+    }
+
+    /// Nanoseconds since the Unix epoch; negative times clamp to 0.
+    pub fn to_nanos(self) -> u64 {
+        if self.sec < 0 {
+            return 0;
+        }
+        self.sec as u64 * 1_000_000_000 + u64::from(self.nanosec.min(999_999_999))
+    }
+
+    /// `true` for the all-zero time, which slew's messages use for "not set".
+    pub fn is_zero(self) -> bool {
+        self.sec == 0 && self.nanosec == 0
+    }
+
+    /// The current system time.
+    pub fn now() -> Time {
+        Time::from_nanos(system_now_ns())
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+ros_type!(Header, "std_msgs", "Header");
+
+/// `std_msgs/msg/MultiArrayDimension`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiArrayDimension {
+    pub label: String,
+    pub size: u32,
+    pub stride: u32,
+}
+ros_type!(MultiArrayDimension, "std_msgs", "MultiArrayDimension");
+
+/// `std_msgs/msg/MultiArrayLayout`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiArrayLayout {
+    pub dim: Vec<MultiArrayDimension>,
+    pub data_offset: u32,
+}
+ros_type!(MultiArrayLayout, "std_msgs", "MultiArrayLayout");
+
+/// `std_msgs/msg/Float64MultiArray`: the setpoints on `/gimbal/commands`, one value per
+/// configured joint in the joints' order (the ros2_control ForwardCommandController convention:
+/// empty layout, flat data).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64MultiArray {
+    pub layout: MultiArrayLayout,
+    pub data: Vec<f64>,
+}
+ros_type!(Float64MultiArray, "std_msgs", "Float64MultiArray");
+
+/// `sensor_msgs/msg/JointState`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+ros_type!(JointState, "sensor_msgs", "JointState");
+
+/// `slew_interfaces/msg/Play`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Play {
+    pub command_id: String,
+    pub problem_toml: String,
+    pub method: String,
+    pub start_time: Time,
+    pub hold_s: f64,
+}
+ros_type!(Play, "slew_interfaces", "Play");
+
+/// `slew_interfaces/msg/PlaybackStatus`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlaybackStatus {
+    pub stamp: Time,
+    pub command_id: String,
+    pub state: u8,
+    pub progress: f64,
+    pub ticks_sent: u64,
+    pub ticks_late: u64,
+    pub ticks_skipped: u64,
+    pub ticks_failed: u64,
+    pub max_lateness_us: f64,
+    pub start_time: Time,
+    pub queued: u32,
+    pub message: String,
+}
+ros_type!(PlaybackStatus, "slew_interfaces", "PlaybackStatus");
+
+impl PlaybackStatus {
+    pub const STATE_IDLE: u8 = 0;
+    pub const STATE_PLAYING: u8 = 1;
+    pub const STATE_DONE: u8 = 2;
+    pub const STATE_ABORTED: u8 = 3;
+
+    /// The state constant's name, for logs and tables.
+    pub fn state_name(state: u8) -> &'static str {
+        match state {
+            Self::STATE_IDLE => "idle",
+            Self::STATE_PLAYING => "playing",
+            Self::STATE_DONE => "done",
+            Self::STATE_ABORTED => "aborted",
+            _ => "unknown",
+        }
+    }
+}
+
+/// `slew_interfaces/msg/Solution`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    pub command_id: String,
+    pub method: String,
+    pub switch_times: Vec<f64>,
+    pub amplitudes: Vec<f64>,
+    pub tail_zeros_re: Vec<f64>,
+    pub tail_zeros_im: Vec<f64>,
+    pub tail_coefficients_re: Vec<f64>,
+    pub tail_coefficients_im: Vec<f64>,
+    pub tail_powers: Vec<u32>,
+    pub final_value: f64,
+    pub arrival_time: f64,
+    pub pmp: String,
+    pub max_residual: f64,
+    pub peak_command: f64,
+    pub solve_time_us: f64,
+    pub notes: Vec<String>,
+}
+ros_type!(Solution, "slew_interfaces", "Solution");
+
+/// `slew_interfaces/srv/SolveCommand` request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SolveCommandRequest {
+    pub problem_toml: String,
+    pub method: String,
+}
+
+/// `slew_interfaces/srv/SolveCommand` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SolveCommandResponse {
+    pub command_id: String,
+    pub switch_times: Vec<f64>,
+    pub amplitudes: Vec<f64>,
+    pub tail_zeros_re: Vec<f64>,
+    pub tail_zeros_im: Vec<f64>,
+    pub tail_coefficients_re: Vec<f64>,
+    pub tail_coefficients_im: Vec<f64>,
+    pub tail_powers: Vec<u32>,
+    pub final_value: f64,
+    pub arrival_time: f64,
+    pub pmp: String,
+    pub max_residual: f64,
+    pub peak_command: f64,
+    pub solve_time_us: f64,
+    pub error_kind: String,
+    pub error_message: String,
+}
+
+impl SolveCommandResponse {
+    /// An error response (no command).
+    pub fn error(kind: &str, message: impl Into<String>) -> Self {
+        SolveCommandResponse {
+            error_kind: kind.to_string(),
+            error_message: message.into(),
+            ..Default::default()
+        }
+    }
+
+    /// The solution carried by a successful response (`None` when `error_kind` is set).
+    pub fn solution(&self, method: &str) -> Option<Solution> {
+        if !self.error_kind.is_empty() {
+            return None;
+        }
+        Some(Solution {
+            command_id: self.command_id.clone(),
+            method: method.to_string(),
+            switch_times: self.switch_times.clone(),
+            amplitudes: self.amplitudes.clone(),
+            tail_zeros_re: self.tail_zeros_re.clone(),
+            tail_zeros_im: self.tail_zeros_im.clone(),
+            tail_coefficients_re: self.tail_coefficients_re.clone(),
+            tail_coefficients_im: self.tail_coefficients_im.clone(),
+            tail_powers: self.tail_powers.clone(),
+            final_value: self.final_value,
+            arrival_time: self.arrival_time,
+            pmp: self.pmp.clone(),
+            max_residual: self.max_residual,
+            peak_command: self.peak_command,
+            solve_time_us: self.solve_time_us,
+            notes: Vec::new(),
+        })
+    }
+
+    /// A successful response carrying `s`.
+    pub fn from_solution(s: &Solution) -> Self {
+        SolveCommandResponse {
+            command_id: s.command_id.clone(),
+            switch_times: s.switch_times.clone(),
+            amplitudes: s.amplitudes.clone(),
+            tail_zeros_re: s.tail_zeros_re.clone(),
+            tail_zeros_im: s.tail_zeros_im.clone(),
+            tail_coefficients_re: s.tail_coefficients_re.clone(),
+            tail_coefficients_im: s.tail_coefficients_im.clone(),
+            tail_powers: s.tail_powers.clone(),
+            final_value: s.final_value,
+            arrival_time: s.arrival_time,
+            pmp: s.pmp.clone(),
+            max_residual: s.max_residual,
+            peak_command: s.peak_command,
+            solve_time_us: s.solve_time_us,
+            error_kind: String::new(),
+            error_message: String::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_conversions() {
+        let t = Time::from_nanos(1_700_000_000_123_456_789);
+        assert_eq!(t.sec, 1_700_000_000);
+        assert_eq!(t.nanosec, 123_456_789);
+        assert_eq!(t.to_nanos(), 1_700_000_000_123_456_789);
+        assert!(Time::default().is_zero());
+    }
+}

@@ -1,0 +1,70 @@
+//! The sample recordings in `recordings/` (made by the real `slew demo`; see its README).
+
+use std::path::{Path, PathBuf};
+
+use slew_recording::analyze::{analyze, AnalyzeOptions};
+use slew_recording::read::Recording;
+
+fn sample(name: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../recordings")
+        .join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: {} is missing", p.display());
+        None
+    }
+}
+
+#[test]
+fn the_demo_recording_analyses_like_the_demo_table() {
+    let Some(p) = sample("mace-demo.mcap") else {
+        return;
+    };
+    let rec = Recording::read(&p).unwrap();
+    assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());
+    assert_eq!(rec.messages.len(), 17625);
+    let a = analyze(&rec, "demo", &AnalyzeOptions::default());
+    let kinds: Vec<_> = a.moves.iter().map(|m| m.kind.as_deref()).collect();
+    assert_eq!(
+        kinds,
+        [
+            Some("time_optimal"),
+            Some("time_optimal"),
+            Some("time_optimal"),
+            Some("step")
+        ]
+    );
+    let m0 = &a.moves[0];
+    let one_deg = 1f64.to_radians();
+    assert!((m0.move_size.unwrap() - one_deg).abs() < 1e-6);
+    // the demo table: 0.1512 mdeg residual after t_n on the plant = design model
+    assert!(m0.peak_residual.unwrap().to_degrees() * 1e3 < 0.2);
+    assert!((m0.command_end_s.unwrap() - m0.arrival_time_s.unwrap()).abs() <= 0.002);
+    assert!(a.moves.iter().all(|m| m.setpoints_lost == Some(0)));
+    assert!(a.moves[3].overshoot_pct.unwrap() > 10.0);
+}
+
+#[test]
+fn the_killed_recording_is_read_and_recovered() {
+    let Some(p) = sample("mace-demo-killed.mcap") else {
+        return;
+    };
+    let rec = Recording::read(&p).unwrap();
+    let g = &rec.integrity;
+    assert!(!g.finished && g.truncated_at.is_some());
+    assert_eq!(g.lost_chunks.len(), 1);
+    assert_eq!(rec.messages.len(), 8861);
+    let a = analyze(&rec, "killed", &AnalyzeOptions::default());
+    assert_eq!(a.moves.len(), 2);
+    assert_eq!(a.moves[1].state.as_deref(), Some("playing"));
+    let out =
+        std::env::temp_dir().join(format!("slew-recording-killed-{}.mcap", std::process::id()));
+    let r = slew_recording::recover(&p, &out).unwrap();
+    assert_eq!(r.messages_written, 8861);
+    let bytes = std::fs::read(&out).unwrap();
+    let s = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!(s.stats.unwrap().message_count, 8861);
+    let _ = std::fs::remove_file(&out);
+}
