@@ -36,7 +36,8 @@ def main():
     # the first demo command: time-optimal without zeros (no tail), so the setpoints stop
     # changing at the solver's arrival time
     first = moves[0] if moves else None
-    if first is None or first["kind"] != "time_optimal":
+    # (the service answers with the canonical kind name; recordings before it say time_optimal)
+    if first is None or first["kind"] not in ("time-optimal", "time_optimal"):
         problems.append("the first move is not the time-optimal command")
     else:
         if abs(first["command_end_s"] - first["arrival_time_s"]) > 0.002:

@@ -5,7 +5,9 @@
 //! and reports: setpoint period error p50/p99/max (from the recorded DDS source timestamps),
 //! late/skipped ticks (playback status), lost messages (ticks sent - setpoints recorded),
 //! end-to-end latency playback -> plant -> recorder p50/p99, and the CPU of all node processes
-//! together (from /proc, % of one core).
+//! together (from /proc, % of one core). Every figure but the CPU is the command's move in the
+//! one recording analysis ([`slew_recording::analysis`], per-move stream figures), with its
+//! nearest-rank percentiles.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -14,12 +16,12 @@ use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 
-use crate::analysis::{self, CommandRow};
 use crate::cli::BenchArgs;
 use crate::config::{BusConfig, DemoCommand};
 use crate::dds::{self, DdsError};
-use crate::solve;
+use crate::demo::{analyze_recording, AnalysisError};
 use slew_msgs::{Play, PlaybackStatus};
+use slew_recording::analysis::MoveReport;
 
 /// Errors of the benchmark.
 #[derive(Debug, thiserror::Error)]
@@ -31,11 +33,9 @@ pub enum BenchError {
     #[error("{0}")]
     Run(String),
     #[error(transparent)]
-    Analysis(#[from] analysis::AnalysisError),
+    Analysis(#[from] AnalysisError),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
-    #[error(transparent)]
-    Model(#[from] solve::ModelConfigError),
 }
 
 /// The figures.
@@ -43,7 +43,8 @@ pub enum BenchError {
 pub struct BenchReport {
     pub duration_s: f64,
     pub fifo_priority: i32,
-    pub row: CommandRow,
+    /// The command's move in the recording's analysis.
+    pub row: MoveReport,
     pub cpu_percent_total: f64,
     pub cpu_percent: Vec<(String, f64)>,
     pub recording: PathBuf,
@@ -51,29 +52,34 @@ pub struct BenchReport {
 
 impl BenchReport {
     pub fn format(&self) -> String {
-        let r = &self.row;
+        let r = &self.row.stream;
+        let (p50, p99, pmax) = r.period_error_us.triple();
+        let (l50, l99, lmax) = r.end_to_end_latency_us.triple();
         let mut s = format!(
             "bench-bus: {:.0} s stream at 500 Hz, SCHED_FIFO priority {} (0 = off)\n",
             self.duration_s, self.fifo_priority
         );
         s += &format!(
-            "  period error |dt_k - 2 ms|: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n",
-            r.period_err_p50_us, r.period_err_p99_us, r.period_err_max_us
+            "  period error |dt_k - 2 ms|: p50 {p50:.1} us, p99 {p99:.1} us, max {pmax:.1} us\n"
         );
         s += &format!(
             "  ticks: {} sent, {} late (> threshold), {} skipped, {} failed, max wake lateness {:.0} us\n",
-            r.ticks_sent, r.ticks_late, r.ticks_skipped, r.ticks_failed, r.max_lateness_us
+            r.ticks_sent.unwrap_or(0),
+            r.ticks_late_reported.unwrap_or(0),
+            r.ticks_skipped_reported.unwrap_or(0),
+            r.ticks_failed_reported.unwrap_or(0),
+            r.max_lateness_us_reported.unwrap_or(f64::NAN)
         );
         s += &format!(
-            "  lost between playback and recorder: {} (recorded {}), out of order: {}\n",
-            r.lost, r.recorded, r.out_of_order
+            "  lost between playback and recorder: {} (recorded {}), sequence numbers missing: {}, out of order: {}\n",
+            r.setpoints_lost.unwrap_or(0),
+            r.setpoints_recorded,
+            r.sequence_missing,
+            r.sequence_out_of_order
         );
         s += &format!(
-            "  latency playback -> plant -> recorder: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples)\n",
-            r.latency_p50_us,
-            r.latency_p99_us,
-            r.latency_max_us,
-            r.latencies_us.len()
+            "  latency playback -> plant -> recorder: p50 {l50:.0} us, p99 {l99:.0} us, max {lmax:.0} us ({} samples)\n",
+            r.end_to_end_latency_us.n
         );
         s += &format!(
             "  CPU of all nodes: {:.1} % of one core (",
@@ -90,14 +96,15 @@ impl BenchReport {
     }
 
     pub fn json(&self) -> String {
-        let r = &self.row;
+        let r = &self.row.stream;
+        let (p, l) = (&r.period_error_us, &r.end_to_end_latency_us);
         serde_json::json!({
             "duration_s": self.duration_s,
             "fifo_priority": self.fifo_priority,
-            "period_error_us": { "p50": r.period_err_p50_us, "p99": r.period_err_p99_us, "max": r.period_err_max_us },
-            "ticks": { "sent": r.ticks_sent, "late": r.ticks_late, "skipped": r.ticks_skipped, "failed": r.ticks_failed, "max_lateness_us": r.max_lateness_us },
-            "lost": r.lost, "recorded": r.recorded, "out_of_order": r.out_of_order,
-            "latency_us": { "p50": r.latency_p50_us, "p99": r.latency_p99_us, "max": r.latency_max_us },
+            "period_error_us": { "p50": p.p50, "p99": p.p99, "max": p.max },
+            "ticks": { "sent": r.ticks_sent, "late": r.ticks_late_reported, "skipped": r.ticks_skipped_reported, "failed": r.ticks_failed_reported, "max_lateness_us": r.max_lateness_us_reported },
+            "lost": r.setpoints_lost, "recorded": r.setpoints_recorded, "out_of_order": r.sequence_out_of_order, "sequence_missing": r.sequence_missing,
+            "latency_us": { "p50": l.p50, "p99": l.p99, "max": l.max },
             "cpu_percent_total": self.cpu_percent_total,
             "recording": self.recording.display().to_string(),
         })
@@ -280,12 +287,10 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
             cpu.push((n.clone(), pc));
         }
     }
-    let rec = analysis::load(&out, &cfg)?;
-    let (_, dc) = solve::realize_table(&cfg.plant.truth)?;
-    let rows = analysis::command_rows(&rec, dc, 1.0 / cfg.playback.rate_hz);
-    let row = rows
-        .into_iter()
-        .find(|r| r.command_id == done.command_id)
+    let analysis = analyze_recording(&out, &cfg)?;
+    let row = analysis
+        .finished_move(&done.command_id)
+        .cloned()
         .ok_or_else(|| BenchError::Run("the command is not in the recording".into()))?;
     Ok(BenchReport {
         duration_s: a.duration,

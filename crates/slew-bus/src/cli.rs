@@ -3,12 +3,15 @@
 //! Exit codes: 0 success, 1 a runtime failure (DDS, file, node), 2 a bad configuration or
 //! argument.
 
+use std::future::Future;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
+use ros2_client::Context;
+use tokio::sync::watch;
 
 use crate::config::{BusConfig, PlantClock};
 use crate::{bench, dds, demo, plant, playback, recorder, serve};
@@ -112,22 +115,210 @@ pub enum BusCommand {
     BenchBus(BenchArgs),
 }
 
-/// Install a stderr tracing subscriber unless the binary already did (RUST_LOG overrides).
+/// Install the stderr tracing subscriber, unless one is installed already. `SLEW_LOG` (or
+/// else `RUST_LOG`) filters it; by default the nodes report progress and RustDDS's harmless
+/// shutdown noise is silenced.
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error")
-    });
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SLEW_LOG")
+        .or_else(|_| tracing_subscriber::EnvFilter::try_from_default_env())
+        .unwrap_or_else(|_| {
+            tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error")
+        });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .try_init();
 }
 
-fn load(path: &std::path::Path) -> Result<Arc<BusConfig>, ExitCode> {
-    BusConfig::load(path).map(Arc::new).map_err(|e| {
+/// Run one bus subcommand: exit code 0, 1 (runtime failure) or 2 (bad configuration).
+pub fn run(cmd: BusCommand) -> ExitCode {
+    init_logging();
+    match run_inner(cmd) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(code) => code,
+    }
+}
+
+fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
+    match cmd {
+        BusCommand::Serve(a) => run_node(
+            "serve",
+            load(&a.config, |_| ())?,
+            None,
+            a.duration,
+            |cfg, ctx, stop| async move { serve::run(cfg, &ctx, stop).await },
+            |r| {
+                eprintln!(
+                    "serve: {} requests, {} solved, {} failed",
+                    r.requests, r.solved, r.failed
+                )
+            },
+        ),
+        BusCommand::Play(a) => {
+            let cfg = load(&a.node.config, |c| {
+                if let Some(p) = a.fifo_priority {
+                    c.playback.sched_fifo_priority = p;
+                }
+            })?;
+            let fifo = Some(cfg.playback.sched_fifo_priority);
+            run_node(
+                "play",
+                cfg,
+                fifo,
+                a.node.duration,
+                |cfg, ctx, stop| async move { playback::run(cfg, &ctx, stop).await },
+                print_play,
+            )
+        }
+        BusCommand::Plant(a) => {
+            let cfg = load(&a.rt.node.config, |c| {
+                if let Some(p) = a.rt.fifo_priority {
+                    c.plant.sched_fifo_priority = p;
+                }
+                if let Some(seed) = a.seed {
+                    c.plant.noise_seed = seed;
+                }
+                if let Some(clock) = a.clock {
+                    c.plant.clock = clock;
+                }
+            })?;
+            let fifo = Some(cfg.plant.sched_fifo_priority);
+            run_node(
+                "plant",
+                cfg,
+                fifo,
+                a.rt.node.duration,
+                |cfg, ctx, stop| async move { plant::run(cfg, &ctx, stop).await },
+                |r| {
+                    eprintln!(
+                        "plant: {} setpoints, {} own-clock steps, {} gaps, {} states published, {} rejected",
+                        r.setpoints, r.hold_ticks, r.gaps, r.published, r.rejected
+                    )
+                },
+            )
+        }
+        BusCommand::Record(a) => {
+            let out = a.out.clone().unwrap_or_else(|| {
+                let p = demo::default_out();
+                PathBuf::from(p.to_string_lossy().replace("demo-", "record-"))
+            });
+            run_node(
+                "record",
+                load(&a.node.config, |_| ())?,
+                a.fifo_priority,
+                a.node.duration,
+                |cfg, ctx, stop| async move { recorder::run(cfg, &ctx, out, stop, None).await },
+                |s| {
+                    eprintln!("record: {} messages in {}", s.total(), s.path.display());
+                    for (t, n) in &s.messages {
+                        eprintln!("  {t}: {n}");
+                    }
+                },
+            )
+        }
+        BusCommand::Demo(a) => {
+            let cfg = load(&a.config, |_| ())?;
+            let out = a.out.clone().unwrap_or_else(demo::default_out);
+            let t0 = std::time::Instant::now();
+            let rep = runtime()?
+                .block_on(demo::run(cfg, out))
+                .map_err(|e| fail("demo", e))?;
+            print!("{}", demo::format_table(&rep));
+            println!("recording: {}", rep.recording.display());
+            match &rep.plot {
+                Ok(svg) => println!("plot:      {}", svg.display()),
+                Err(e) => println!("plot:      not drawn: {e}"),
+            }
+            println!("demo took {:.1} s", t0.elapsed().as_secs_f64());
+            if rep.failures.is_empty() {
+                Ok(())
+            } else {
+                Err(ExitCode::from(1))
+            }
+        }
+        BusCommand::BenchBus(a) => {
+            let cfg = load(&a.config, |_| ())?;
+            let rep = runtime()?
+                .block_on(bench::run(cfg, a.clone()))
+                .map_err(|e| fail("bench-bus", e))?;
+            print!("{}", rep.format());
+            if a.json {
+                println!("{}", rep.json());
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Run one node until SIGINT/SIGTERM or `duration` seconds, then print its report: the four
+/// node subcommands (`serve`, `play`, `plant`, `record`). The process goes under SCHED_FIFO
+/// first if `fifo` asks for it (see [`process_fifo`]), then the runtime and the DDS context
+/// are made; `node` gets the configuration, the context and the stop signal. A failure to
+/// start or of the node is exit code 1.
+fn run_node<R, E, F>(
+    what: &'static str,
+    cfg: Arc<BusConfig>,
+    fifo: Option<i32>,
+    duration: Option<f64>,
+    node: impl FnOnce(Arc<BusConfig>, Context, watch::Receiver<bool>) -> F,
+    report: impl FnOnce(R),
+) -> Result<(), ExitCode>
+where
+    F: Future<Output = Result<R, E>> + Send + 'static,
+    R: Send + 'static,
+    E: std::fmt::Display + Send + 'static,
+{
+    process_fifo(fifo);
+    runtime()?.block_on(async move {
+        let ctx = dds::context(&cfg).map_err(|e| fail(what, e))?;
+        let (tx, rx) = watch::channel(false);
+        let task = tokio::spawn(node(cfg, ctx, rx));
+        shutdown_signal(duration).await;
+        let _ = tx.send(true);
+        let r = task
+            .await
+            .map_err(|e| fail(what, e))?
+            .map_err(|e| fail(what, e))?;
+        report(r);
+        Ok(())
+    })
+}
+
+fn print_play(r: playback::LoopReport) {
+    eprintln!(
+        "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed (fifo: {}); idle stream: {} sent, {} failed, {} skipped",
+        r.commands,
+        r.ticks_sent,
+        r.ticks_late,
+        r.ticks_skipped,
+        r.ticks_failed,
+        r.rt.fifo,
+        r.idle_ticks,
+        r.idle_failed,
+        r.idle_skipped
+    );
+    let (l50, l99, lmax) = playback::LoopReport::stats(&r.lateness_us);
+    let (p50, p99, pmax) = playback::LoopReport::stats(&r.period_error_us);
+    let (u50, u99, umax) = playback::LoopReport::stats(&r.publish_us);
+    eprintln!(
+        "play: loop wake lateness p50/p99/max {l50:.1}/{l99:.1}/{lmax:.1} us, wake period error {p50:.1}/{p99:.1}/{pmax:.1} us, publish() {u50:.1}/{u99:.1}/{umax:.1} us"
+    );
+}
+
+/// The configuration at `path` with the command line's overrides applied by `edit`; a bad
+/// file is exit code 2.
+fn load(path: &Path, edit: impl FnOnce(&mut BusConfig)) -> Result<Arc<BusConfig>, ExitCode> {
+    let mut cfg = BusConfig::load(path).map_err(|e| {
         eprintln!("slew: {e}");
         ExitCode::from(2)
-    })
+    })?;
+    edit(&mut cfg);
+    Ok(Arc::new(cfg))
+}
+
+fn fail(what: &str, e: impl std::fmt::Display) -> ExitCode {
+    eprintln!("slew {what}: {e}");
+    ExitCode::from(1)
 }
 
 /// Put the calling (main) thread under SCHED_FIFO at `priority` before the runtime and the DDS
@@ -185,194 +376,5 @@ pub async fn shutdown_signal(duration: Option<f64>) {
         _ = tokio::signal::ctrl_c() => {},
         _ = term_fut => {},
         _ = dur => {},
-    }
-}
-
-fn with_fifo(cfg: Arc<BusConfig>, p: Option<i32>, plant_too: bool) -> Arc<BusConfig> {
-    match p {
-        None => cfg,
-        Some(p) => {
-            let mut c = (*cfg).clone();
-            c.playback.sched_fifo_priority = p;
-            if plant_too {
-                c.plant.sched_fifo_priority = p;
-            }
-            Arc::new(c)
-        }
-    }
-}
-
-/// Draws the SVG of a recording (`recording`, `svg`); `slew` passes slew-recording's plot.
-pub type Plotter = fn(&Path, &Path) -> Result<(), String>;
-
-/// Run one bus subcommand (`slew demo` draws no plot: see [`run_with`]).
-pub fn run(cmd: BusCommand) -> ExitCode {
-    run_with(cmd, None)
-}
-
-/// Run one bus subcommand; `slew demo` draws its plot with `plot`.
-pub fn run_with(cmd: BusCommand, plot: Option<Plotter>) -> ExitCode {
-    init_logging();
-    match run_inner(cmd, plot) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(code) => code,
-    }
-}
-
-fn fail(what: &str, e: impl std::fmt::Display) -> ExitCode {
-    eprintln!("slew {what}: {e}");
-    ExitCode::from(1)
-}
-
-fn run_inner(cmd: BusCommand, plot: Option<Plotter>) -> Result<(), ExitCode> {
-    match cmd {
-        BusCommand::Serve(a) => {
-            let cfg = load(&a.config)?;
-            runtime()?.block_on(async move {
-                let ctx = dds::context(&cfg).map_err(|e| fail("serve", e))?;
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                let c = cfg.clone();
-                let task = tokio::spawn(async move { serve::run(c, &ctx, rx).await });
-                shutdown_signal(a.duration).await;
-                let _ = tx.send(true);
-                let rep = task
-                    .await
-                    .map_err(|e| fail("serve", e))?
-                    .map_err(|e| fail("serve", e))?;
-                eprintln!(
-                    "serve: {} requests, {} solved, {} failed",
-                    rep.requests, rep.solved, rep.failed
-                );
-                Ok(())
-            })
-        }
-        BusCommand::Play(a) => {
-            let cfg = with_fifo(load(&a.node.config)?, a.fifo_priority, false);
-            process_fifo(Some(cfg.playback.sched_fifo_priority));
-            runtime()?.block_on(async move {
-                let ctx = dds::context(&cfg).map_err(|e| fail("play", e))?;
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                let c = cfg.clone();
-                let task = tokio::spawn(async move { playback::run(c, &ctx, rx).await });
-                shutdown_signal(a.node.duration).await;
-                let _ = tx.send(true);
-                let rep = task
-                    .await
-                    .map_err(|e| fail("play", e))?
-                    .map_err(|e| fail("play", e))?;
-                eprintln!(
-                    "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed (fifo: {}); idle stream: {} sent, {} failed, {} skipped",
-                    rep.commands,
-                    rep.ticks_sent,
-                    rep.ticks_late,
-                    rep.ticks_skipped,
-                    rep.ticks_failed,
-                    rep.rt.fifo,
-                    rep.idle_ticks,
-                    rep.idle_failed,
-                    rep.idle_skipped
-                );
-                let (l50, l99, lmax) = playback::LoopReport::stats(&rep.lateness_us);
-                let (p50, p99, pmax) = playback::LoopReport::stats(&rep.period_error_us);
-                let (u50, u99, umax) = playback::LoopReport::stats(&rep.publish_us);
-                eprintln!(
-                    "play: loop wake lateness p50/p99/max {l50:.1}/{l99:.1}/{lmax:.1} us, wake period error {p50:.1}/{p99:.1}/{pmax:.1} us, publish() {u50:.1}/{u99:.1}/{umax:.1} us"
-                );
-                Ok(())
-            })
-        }
-        BusCommand::Plant(pa) => {
-            let a = &pa.rt;
-            let mut c = (*load(&a.node.config)?).clone();
-            if let Some(p) = a.fifo_priority {
-                c.plant.sched_fifo_priority = p;
-            }
-            if let Some(seed) = pa.seed {
-                c.plant.noise_seed = seed;
-            }
-            if let Some(clock) = pa.clock {
-                c.plant.clock = clock;
-            }
-            let cfg = Arc::new(c);
-            process_fifo(Some(cfg.plant.sched_fifo_priority));
-            runtime()?.block_on(async move {
-                let ctx = dds::context(&cfg).map_err(|e| fail("plant", e))?;
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                let c = cfg.clone();
-                let task = tokio::spawn(async move { plant::run(c, &ctx, rx).await });
-                shutdown_signal(a.node.duration).await;
-                let _ = tx.send(true);
-                let rep = task
-                    .await
-                    .map_err(|e| fail("plant", e))?
-                    .map_err(|e| fail("plant", e))?;
-                eprintln!(
-                    "plant: {} setpoints, {} own-clock steps, {} gaps, {} states published, {} rejected",
-                    rep.setpoints, rep.hold_ticks, rep.gaps, rep.published, rep.rejected
-                );
-                Ok(())
-            })
-        }
-        BusCommand::Record(a) => {
-            let cfg = load(&a.node.config)?;
-            let out = a.out.clone().unwrap_or_else(|| {
-                let p = demo::default_out();
-                PathBuf::from(p.to_string_lossy().replace("demo-", "record-"))
-            });
-            process_fifo(a.fifo_priority);
-            runtime()?.block_on(async move {
-                let ctx = dds::context(&cfg).map_err(|e| fail("record", e))?;
-                let (tx, rx) = tokio::sync::watch::channel(false);
-                let c = cfg.clone();
-                let task = tokio::spawn(async move { recorder::run(c, &ctx, out, rx, None).await });
-                shutdown_signal(a.node.duration).await;
-                let _ = tx.send(true);
-                let s = task
-                    .await
-                    .map_err(|e| fail("record", e))?
-                    .map_err(|e| fail("record", e))?;
-                eprintln!("record: {} messages in {}", s.total(), s.path.display());
-                for (t, n) in &s.messages {
-                    eprintln!("  {t}: {n}");
-                }
-                Ok(())
-            })
-        }
-        BusCommand::Demo(a) => {
-            let cfg = load(&a.config)?;
-            let out = a.out.clone().unwrap_or_else(demo::default_out);
-            let t0 = std::time::Instant::now();
-            let rep = runtime()?
-                .block_on(demo::run(cfg, out))
-                .map_err(|e| fail("demo", e))?;
-            print!("{}", demo::format_table(&rep));
-            println!("recording: {}", rep.recording.display());
-            let svg = demo::svg_for(&rep.recording);
-            match plot.map(|p| p(&rep.recording, &svg)) {
-                Some(Ok(())) => println!("plot:      {}", svg.display()),
-                Some(Err(e)) => println!("plot:      not drawn: {e}"),
-                None => println!(
-                    "plot:      `slew plot {} --out F.svg` draws it",
-                    rep.recording.display()
-                ),
-            }
-            println!("demo took {:.1} s", t0.elapsed().as_secs_f64());
-            if rep.failures.is_empty() {
-                Ok(())
-            } else {
-                Err(ExitCode::from(1))
-            }
-        }
-        BusCommand::BenchBus(a) => {
-            let cfg = load(&a.config)?;
-            let rep = runtime()?
-                .block_on(bench::run(cfg, a.clone()))
-                .map_err(|e| fail("bench-bus", e))?;
-            print!("{}", rep.format());
-            if a.json {
-                println!("{}", rep.json());
-            }
-            Ok(())
-        }
     }
 }

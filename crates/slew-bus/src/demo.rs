@@ -1,6 +1,7 @@
 //! `slew demo`: the four nodes on the bus (loopback, one process), every command kind of the
 //! scenario solved through `/slew/solve`, played through `/slew/play`, the plant's response
-//! recorded, then a table and an SVG plot computed from the recording.
+//! recorded, then a table and an SVG plot computed from the recording (both by
+//! slew-recording: its one analysis, [`slew_recording::analysis`], and its plot).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -8,13 +9,62 @@ use std::time::Duration;
 
 use futures::StreamExt;
 
-use crate::analysis::{self, CommandRow};
 use crate::client::SolveClient;
-use crate::command::CommandProfile;
+use crate::command;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::{plant, playback, recorder, serve, solve};
+use crate::{plant, playback, recorder, serve};
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
+use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
+use slew_recording::read::Recording;
+use slew_recording::ReplayError;
+
+/// Errors analysing a recording of the bus.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    #[error(transparent)]
+    Recording(#[from] ReplayError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error("{path}: {count} messages on {topic} could not be decoded")]
+    Decode {
+        path: String,
+        topic: String,
+        count: u64,
+    },
+}
+
+/// The options of the recording analysis for a run with `cfg`: its topics, the setpoint
+/// period 1 / `playback.rate_hz`, the driven joint and the DC gain of the truth model.
+pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError> {
+    let dc_gain = cfg.plant.truth_model()?.dc_gain();
+    let t = &cfg.topics;
+    Ok(AnalyzeOptions {
+        commands_topic: t.commands.clone(),
+        states_topic: t.joint_states.clone(),
+        status_topic: t.status.clone(),
+        solutions_topic: t.solutions.clone(),
+        period_s: 1.0 / cfg.playback.rate_hz,
+        dc_gain,
+        joint: Some(cfg.joints.driven_index()?),
+        ..Default::default()
+    })
+}
+
+/// The analysis of a recording made with `cfg` (what `slew analyze` reports, with the
+/// options of [`analyze_options`]); a message that does not decode is an error.
+pub fn analyze_recording(path: &Path, cfg: &BusConfig) -> Result<Analysis, AnalysisError> {
+    let rec = Recording::read(path)?;
+    let a = analyze(&rec, &path.display().to_string(), &analyze_options(cfg)?);
+    if let Some((topic, &count)) = a.decode_errors.iter().next() {
+        return Err(AnalysisError::Decode {
+            path: a.file.clone(),
+            topic: topic.clone(),
+            count,
+        });
+    }
+    Ok(a)
+}
 
 /// Errors of the demo.
 #[derive(Debug, thiserror::Error)]
@@ -30,47 +80,31 @@ pub enum DemoError {
     #[error("node {node} failed: {message}")]
     Node { node: &'static str, message: String },
     #[error(transparent)]
-    Analysis(#[from] analysis::AnalysisError),
-    #[error(transparent)]
-    Model(#[from] solve::ModelConfigError),
+    Analysis(#[from] AnalysisError),
 }
 
 /// What the demo produced.
 #[derive(Debug)]
 pub struct DemoReport {
     pub recording: PathBuf,
-    pub rows: Vec<(String, CommandRow, f64)>,
+    /// Per played command: its name, its move in the recording's analysis, and the
+    /// simulated sampling residual (rad).
+    pub rows: Vec<(String, MoveReport, f64)>,
     pub failures: Vec<(String, String)>,
+    /// The SVG drawn next to the recording ([`svg_for`]), or why it was not.
+    pub plot: Result<PathBuf, ReplayError>,
 }
 
 /// `recordings/demo-<UTC time>.mcap`.
 pub fn default_out() -> PathBuf {
-    let secs = crate::rt::system_now_ns() / 1_000_000_000;
-    let (d, s) = (secs / 86_400, secs % 86_400);
-    let (y, m, dd) = civil_from_days(d as i64);
     PathBuf::from(format!(
-        "recordings/demo-{y:04}{m:02}{dd:02}-{:02}{:02}{:02}.mcap",
-        s / 3600,
-        (s / 60) % 60,
-        s % 60
+        "recordings/demo-{}.mcap",
+        slew_recording::timestamp::file_stamp(crate::rt::system_now_ns())
     ))
 }
 
-/// Days since 1970-01-01 to (year, month, day) (H. Hinnant's algorithm).
-fn civil_from_days(z: i64) -> (i64, u32, u32) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (yoe + era * 400 + i64::from(m <= 2), m, d)
-}
-
-/// Run the demo with `cfg`, recording to `out` (the plot is drawn from the recording by the
-/// caller: `slew` uses slew-recording's `slew plot`).
+/// Run the demo with `cfg`, recording to `out`; the table's figures and the plot come from
+/// the recording.
 pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoError> {
     // One DDS participant per node, as if they were separate processes (ros2-client only
     // reports matches with remote endpoints, so nodes sharing a participant cannot wait for
@@ -127,7 +161,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     for cmd in &cfg.demo.commands {
         let req = SolveCommandRequest {
             problem_toml: cfg.problem_toml(cmd),
-            method: cmd.method.clone().unwrap_or_default(),
+            method: cmd.kind().to_string(),
         };
         let resp = match tokio::time::timeout(Duration::from_secs(120), client.call(req)).await {
             Ok(Ok(r)) => r,
@@ -157,7 +191,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             resp.tail_zeros_re.len(),
             resp.pmp
         );
-        if let Some(sol) = resp.solution(cmd.method.as_deref().unwrap_or("time_optimal")) {
+        if let Some(sol) = resp.solution(&cmd.kind().to_string()) {
             profiles.push((resp.command_id.clone(), sol));
         }
         let play = Play {
@@ -228,17 +262,17 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     drop(node);
 
     // figures from the recording
-    let rec = analysis::load(&summary.path, &cfg)?;
-    let (ss, dc) = solve::realize_table(&cfg.plant.truth)?;
+    let analysis = analyze_recording(&summary.path, &cfg)?;
+    let truth = cfg.plant.truth_model()?;
+    let (ss, dc) = (truth.realize(), truth.dc_gain());
     let dt = 1.0 / cfg.playback.rate_hz;
-    let all_rows = analysis::command_rows(&rec, dc, dt);
     let mut rows = Vec::new();
     for (name, id) in &played {
-        if let Some(row) = all_rows.iter().find(|r| &r.command_id == id) {
+        if let Some(row) = analysis.finished_move(id) {
             let sim = profiles
                 .iter()
                 .find(|(pid, _)| pid == id)
-                .and_then(|(_, s)| CommandProfile::from_msg(s).ok().map(|p| (p, s.final_value)))
+                .and_then(|(_, s)| command::from_msg(s).ok().map(|p| (p, s.final_value)))
                 .map(|(p, fv)| {
                     plant::sampling_residual(
                         &ss,
@@ -254,10 +288,13 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             rows.push((name.clone(), row.clone(), sim));
         }
     }
+    let svg = svg_for(&summary.path);
+    let plot = slew_recording::plot::plot_recording(&summary.path, &svg, &[]).map(|_| svg);
     Ok(DemoReport {
         recording: summary.path,
         rows,
         failures,
+        plot,
     })
 }
 
@@ -278,25 +315,29 @@ pub fn format_table(rep: &DemoReport) -> String {
         "lat p50",
         "lat p99"
     ));
-    for (name, r, sim) in &rep.rows {
+    let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    for (name, m, sim) in &rep.rows {
+        let (r, st) = (&m.response, &m.stream);
         s.push_str(&format!(
             "{:34} {:>8.4} {:>13.4} {:>12.2e} {:>9.3} {:>6} {:>5} {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
             name,
-            r.move_time,
-            r.peak_residual.to_degrees() * 1e3,
+            nan(r.arrival_time_s),
+            nan(r.peak_residual).to_degrees() * 1e3,
             sim.to_degrees() * 1e3,
-            r.settle_time,
-            r.ticks_sent,
-            r.ticks_late,
-            r.ticks_skipped,
-            r.lost,
-            r.latency_p50_us,
-            r.latency_p99_us
+            nan(r.settling_time_2pct_s),
+            st.ticks_sent.unwrap_or(0),
+            st.ticks_late_reported.unwrap_or(0),
+            st.ticks_skipped_reported.unwrap_or(0),
+            st.setpoints_lost.unwrap_or(0),
+            nan(st.end_to_end_latency_us.p50),
+            nan(st.end_to_end_latency_us.p99)
         ));
     }
     s.push_str("resid: max |y - target| on /joint_states after t_n + 2 ms (from the recording); sim: the same\n");
     s.push_str("by offline simulation of the truth model with the 2 ms sampled command (no bus): with truth =\n");
     s.push_str("design model (config/mace.toml) it is the residual of the sampling itself.\n");
+    s.push_str("settle: from t = 0 until |y - target| stays within 2 % of the move; lat: setpoint publish ->\n");
+    s.push_str("recorder's receipt of the plant's answer (nearest-rank percentiles; slew analyze reports the same).\n");
     for (name, why) in &rep.failures {
         s.push_str(&format!("FAILED {name}: {why}\n"));
     }
@@ -313,12 +354,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn dates() {
-        assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(20_454), (2026, 1, 1));
-        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
-        assert!(default_out()
-            .to_string_lossy()
-            .starts_with("recordings/demo-"));
+    fn default_out_is_a_dated_file_in_recordings() {
+        let p = default_out().to_string_lossy().into_owned();
+        assert!(p.starts_with("recordings/demo-20"), "{p}");
+        assert_eq!(p.len(), "recordings/demo-YYYYMMDD-HHMMSS.mcap".len(), "{p}");
     }
 }

@@ -17,7 +17,6 @@
 //! The messages, their schemas and the CDR codec are `slew_msgs`; everything about recordings
 //! that needs no bus (reading, analysis, plots) is `slew_recording`.
 
-pub mod analysis;
 pub mod bench;
 pub mod cli;
 pub mod client;

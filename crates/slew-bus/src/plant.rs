@@ -30,11 +30,10 @@ use nalgebra::DVector;
 use ros2_client::{Context, Publisher};
 use slew_model::{StateSpace, Zoh};
 
-use crate::command::CommandProfile;
+use crate::command::Command;
 use crate::config::{BusConfig, PlantClock, Sampling};
 use crate::dds::{self, DdsError};
 use crate::rt;
-use crate::solve::{self, ModelConfigError};
 use slew_msgs::{Float64MultiArray, Header, JointState, Time};
 
 /// Seeded Gaussian noise (splitmix64 + Box-Muller): reproducible, no allocation.
@@ -138,7 +137,7 @@ impl PlantSim {
 pub fn sampling_residual(
     ss: &StateSpace,
     dc_gain: f64,
-    profile: &CommandProfile,
+    profile: &Command,
     final_value: f64,
     dt: f64,
     sampling: Sampling,
@@ -146,14 +145,14 @@ pub fn sampling_residual(
 ) -> f64 {
     let mut p = PlantSim::new(ss.clone(), dt, dc_gain, 0.0);
     let target = dc_gain * final_value;
-    let n = ((profile.arrival_time + settle_s) / dt).ceil() as u64 + 1;
+    let n = ((profile.end_time() + settle_s) / dt).ceil() as u64 + 1;
     let mut worst: f64 = 0.0;
     for k in 0..n {
         let t = k as f64 * dt;
         // state at t_k (after the previous hold), then hold setpoint k
         // from the first tick whose previous hold lies entirely after t_n (with a feedthrough
         // term, y(t_k-) still contains the input held before t_k)
-        if t >= profile.arrival_time + dt - 1e-12 {
+        if t >= profile.end_time() + dt - 1e-12 {
             worst = worst.max((p.position() - target).abs());
         }
         p.set_input(profile.setpoint(k, dt, sampling));
@@ -167,8 +166,6 @@ pub fn sampling_residual(
 pub enum PlantError {
     #[error(transparent)]
     Dds(#[from] DdsError),
-    #[error(transparent)]
-    Model(#[from] ModelConfigError),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
     #[error("the plant thread failed")]
@@ -281,7 +278,8 @@ pub async fn run(
     ctx: &Context,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<PlantReport, PlantError> {
-    let (ss, dc) = solve::realize_table(&cfg.plant.truth)?;
+    let truth = cfg.plant.truth_model()?;
+    let (ss, dc) = (truth.realize(), truth.dc_gain());
     let dt = 1.0 / cfg.plant.rate_hz;
     let joints = cfg.joints.names.len();
     let driven = cfg.joints.driven_index()?;
@@ -379,7 +377,8 @@ mod tests {
     #[test]
     fn plant_reaches_dc_gain_times_input() {
         let cfg = mace();
-        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
+        let truth = cfg.plant.truth_model().unwrap();
+        let (ss, dc) = (truth.realize(), truth.dc_gain());
         let mut p = PlantSim::new(ss.clone(), 0.002, dc, 0.0);
         p.set_input(0.01);
         for _ in 0..20000 {
@@ -395,15 +394,16 @@ mod tests {
     #[test]
     fn sampling_residual_on_mace() {
         let cfg = mace();
-        let (ss, dc) = solve::realize_table(&cfg.plant.truth).unwrap();
+        let truth = cfg.plant.truth_model().unwrap();
+        let (ss, dc) = (truth.realize(), truth.dc_gain());
         let dy = 0.017453292519943295;
         for cmd in cfg.demo.commands.iter().filter(|c| c.method.is_none()) {
             let text = cfg.problem_toml(cmd);
-            let Ok(sol) = solve::solve_text(&text, "", "x") else {
+            let Ok(sol) = crate::solve::solve_text(&text, "", "x") else {
                 eprintln!("WARNING {}: not solved; see solve::tests", cmd.name);
                 continue;
             };
-            let prof = CommandProfile::from_msg(&sol).unwrap();
+            let prof = crate::command::from_msg(&sol).unwrap();
             let mut r = Vec::new();
             for s in [Sampling::Area, Sampling::Midpoint, Sampling::Start] {
                 r.push(sampling_residual(&ss, dc, &prof, sol.final_value, 0.002, s, 1.5) / dy);

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use ros2_client::{MessageTypeName, Publisher};
 use serde::{ser::SerializeTuple, Deserialize, Serialize};
 use slew_msgs::qos::{qos_from_offered, Durability, QosSetting, Reliability, WhenFull};
-use slew_recording::analyze::Quantiles;
+use slew_recording::stats::Quantiles;
 use slew_recording::cli::{BusTarget, ReplayArgs};
 use slew_recording::pacing::Pacing;
 use slew_recording::read::Recording;
@@ -77,8 +77,7 @@ impl BusTarget for Bus {
         a: &ReplayArgs,
         p: &Pacing,
     ) -> Result<ReplayReport, ReplayError> {
-        let cfg = BusConfig::load(&a.config)
-            .map_err(|e| ReplayError::BadOption(format!("{}: {e}", a.config.display())))?;
+        let cfg = BusConfig::load(&a.config).map_err(|e| ReplayError::BusConfig(Box::new(e)))?;
         republish(rec, &a.topics, p, &cfg, a.clock, a.wait)
     }
 }
@@ -109,7 +108,10 @@ pub fn republish(
         }
         let ty = rec.type_of(c.id);
         let tn = type_name(ty).ok_or_else(|| {
-            ReplayError::BadOption(format!("{}: type {ty:?} is not pkg/msg/Type", c.topic))
+            ReplayError::NotRosType {
+                topic: c.topic.clone(),
+                ty: ty.to_string(),
+            }
         })?;
         let q = dds::qos(&qos_from_offered(
             c.metadata.get("offered_qos_profiles").map(String::as_str),

@@ -112,15 +112,6 @@ pub fn process_cpu_ns() -> u64 {
     clock_ns(libc::CLOCK_PROCESS_CPUTIME_ID)
 }
 
-/// Percentiles of a sample (nearest rank on a sorted copy); `NaN` when empty.
-pub fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let idx = ((q / 100.0) * (sorted.len() - 1) as f64).round() as usize;
-    sorted[idx.min(sorted.len() - 1)]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,13 +122,5 @@ mod tests {
         sleep_until_ns(t.saturating_sub(1_000_000));
         sleep_until_ns(t + 200_000);
         assert!(monotonic_now_ns() >= t + 200_000);
-    }
-
-    #[test]
-    fn percentiles() {
-        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
-        assert_eq!(percentile(&v, 50.0), 3.0);
-        assert_eq!(percentile(&v, 100.0), 5.0);
-        assert!(percentile(&[], 50.0).is_nan());
     }
 }

@@ -1,7 +1,8 @@
 //! The solver service node: `/slew/solve` (`slew_interfaces/srv/SolveCommand`).
 //!
-//! Each request carries a problem file's text (and a method); the response carries the command
-//! and its `command_id`, or `error_kind` + `error_message`. Solved commands are kept (bounded,
+//! Each request carries a problem file's text and a method (a command kind as `slew solve
+//! --kind` names it, empty for time-optimal: [`solve::parse_method`]); the response carries the
+//! command and its `command_id`, or `error_kind` + `error_message` ([`solve::SolveFailure`]). Solved commands are kept (bounded,
 //! oldest dropped first) and published on `/slew/solutions` with transient-local durability, so
 //! the playback node and the recorder get them even if they join later. Solving runs on a
 //! blocking thread, so a slow solve never stalls the node's bus traffic.
@@ -138,8 +139,8 @@ pub async fn run(
             }
             Ok(Err(e)) => {
                 report.failed += 1;
-                tracing::info!("request {id} failed: {e}");
-                SolveCommandResponse::error(&e.kind, e.message)
+                tracing::info!("request {id} failed ({}): {e}", e.kind());
+                SolveCommandResponse::error(e.kind(), e.to_string())
             }
             Err(_) => {
                 report.failed += 1;

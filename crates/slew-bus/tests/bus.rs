@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use futures::StreamExt;
 use slew_bus::client::SolveClient;
 use slew_bus::config::BusConfig;
-use slew_bus::{analysis, dds, solve};
+use slew_bus::{dds, demo};
 use slew_msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 
 fn enabled() -> bool {
@@ -181,10 +181,16 @@ fn service_round_trip_good_and_bad_requests() {
         .await
         .expect("solution not published");
         assert_eq!(got.switch_times, r.switch_times);
+        assert_eq!(got.method, "time-optimal");
         // step
         let st = call(no_zeros_problem(&c), "step").await;
         assert_eq!(st.error_kind, "");
         assert_eq!(st.switch_times, vec![0.0]);
+        // a shaper (steps only) is served; a kind the Solution message cannot carry is refused
+        let zvd = call(no_zeros_problem(&c), "zvd-conv").await;
+        assert_eq!(zvd.error_kind, "", "{}", zvd.error_message);
+        assert!(zvd.arrival_time > r.arrival_time);
+        assert_eq!(call(no_zeros_problem(&c), "smooth").await.error_kind, "not_playable");
         // bad requests: typed error kinds, the server keeps serving
         assert_eq!(call("[system\nnot toml".into(), "").await.error_kind, "parse");
         assert_eq!(call(no_zeros_problem(&c), "warp").await.error_kind, "bad_method");
@@ -272,25 +278,28 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     assert_eq!(done.ticks_skipped, 0);
     assert_eq!(done.ticks_failed, 0);
 
-    let rec = analysis::load(&out, &c).unwrap();
-    let (ss, dc) = solve::realize_table(&c.plant.truth).unwrap();
-    let rows = analysis::command_rows(&rec, dc, 1.0 / c.playback.rate_hz);
-    let row = rows
-        .iter()
-        .find(|r| r.command_id == id)
+    let analysis = demo::analyze_recording(&out, &c).unwrap();
+    let truth = c.plant.truth_model().unwrap();
+    let (ss, dc) = (truth.realize(), truth.dc_gain());
+    let m = analysis
+        .finished_move(&id)
         .expect("command in the recording");
+    let (row, resp) = (&m.stream, &m.response);
     // every setpoint the playback reports sent is in the recording, in order
     assert_eq!(
-        row.recorded, done.ticks_sent,
+        row.setpoints_recorded, done.ticks_sent,
         "recorded {} of {} sent",
-        row.recorded, done.ticks_sent
+        row.setpoints_recorded, done.ticks_sent
     );
-    assert_eq!(row.lost, 0);
-    assert_eq!(row.out_of_order, 0);
-    assert!(done.ticks_sent as f64 >= (row.move_time + 1.0) / 0.002);
+    assert_eq!(row.setpoints_lost, Some(0));
+    assert_eq!((row.sequence_missing, row.sequence_out_of_order), (0, 0));
+    let t_n = resp.arrival_time_s.expect("solution recorded");
+    assert!(done.ticks_sent as f64 >= (t_n + 1.0) / 0.002);
     // the plant at rest at the target: the residual is the sampling's own (simulated) figure
-    let sol = rec.solutions.get(&id).expect("solution recorded");
-    let prof = slew_bus::command::CommandProfile::from_msg(sol).unwrap();
+    let rec = slew_recording::read::Recording::read(&out).unwrap();
+    let decoded = slew_recording::analysis::decode(&rec, &demo::analyze_options(&c).unwrap());
+    let sol = decoded.solutions.get(&id).expect("solution recorded");
+    let prof = slew_bus::command::from_msg(sol).unwrap();
     let sim = slew_bus::plant::sampling_residual(
         &ss,
         dc,
@@ -300,26 +309,25 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
         c.playback.sampling,
         1.0,
     );
+    let peak = resp.peak_residual.expect("states after t_n");
     eprintln!(
-        "recorded residual {:.3e} rad, simulated {:.3e} rad, latency p50 {:.0} us p99 {:.0} us",
-        row.peak_residual, sim, row.latency_p50_us, row.latency_p99_us
+        "recorded residual {peak:.3e} rad, simulated {sim:.3e} rad, latency p50 {:?} us p99 {:?} us",
+        row.end_to_end_latency_us.p50, row.end_to_end_latency_us.p99
     );
     assert!(
-        row.peak_residual <= sim * 1.5 + 1e-7,
-        "residual {:.3e} vs sampling figure {:.3e}",
-        row.peak_residual,
-        sim
+        peak <= sim * 1.5 + 1e-7,
+        "residual {peak:.3e} vs sampling figure {sim:.3e}"
     );
     assert!(
         sim < 1e-3 * 0.017453292519943295,
         "sampling residual {sim:.3e} rad is above 1e-3 of the move"
     );
-    let last = rec.states.last().unwrap();
+    let target = resp.target.expect("a target");
+    let driven = c.joints.driven_index().unwrap();
+    let last = decoded.state_arrays.last().unwrap().1[driven];
     assert!(
-        (last.position - row.target).abs() < 1e-5,
-        "final position {} vs target {}",
-        last.position,
-        row.target
+        (last - target).abs() < 1e-5,
+        "final position {last} vs target {target}"
     );
 }
 

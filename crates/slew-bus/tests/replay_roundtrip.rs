@@ -135,8 +135,8 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
             diffs.push((dx - dy).abs() / 1e6);
         }
     }
-    diffs.sort_by(f64::total_cmp);
-    let p99 = diffs[(diffs.len() * 99 / 100).min(diffs.len() - 1)];
+    slew_recording::stats::sort(&mut diffs);
+    let p99 = slew_recording::stats::percentile(&diffs, 99.0).expect("messages");
     eprintln!(
         "round trip: {} messages, timing |error| p99 {p99:.3} ms, max {:.3} ms; replay lateness p99 {:?} us",
         diffs.len(),

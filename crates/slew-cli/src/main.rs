@@ -34,17 +34,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    // SLEW_LOG (or RUST_LOG) filters the log; by default the nodes report
-    // progress and RustDDS's harmless shutdown noise is silenced.
-    let filter = tracing_subscriber::EnvFilter::try_from_env("SLEW_LOG")
-        .or_else(|_| tracing_subscriber::EnvFilter::try_from_default_env())
-        .unwrap_or_else(|_| {
-            tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error")
-        });
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
+    slew_bus::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
         Command::Solve(args) => solve_cmd::run(&args),
@@ -65,18 +55,11 @@ fn main() -> ExitCode {
                 },
             ))
         }
-        Command::Bus(cmd) => slew_bus::cli::run_with(cmd, Some(plot_recording)),
+        Command::Bus(cmd) => slew_bus::cli::run(cmd),
         // `slew replay FILE` without --out/--dry-run republishes onto the bus.
         Command::Replay(slew_recording::cli::ReplayCommand::Replay(args)) => {
             slew_recording::cli::run_replay(&args, &slew_bus::republish::Bus)
         }
         Command::Replay(cmd) => slew_recording::cli::run(cmd),
     }
-}
-
-/// `slew demo`'s plot: the same SVG as `slew plot RECORDING.mcap` (one panel per move).
-fn plot_recording(recording: &std::path::Path, svg: &std::path::Path) -> Result<(), String> {
-    slew_recording::plot::plot_recording(recording, svg, &[])
-        .map(|_| ())
-        .map_err(|e| e.to_string())
 }

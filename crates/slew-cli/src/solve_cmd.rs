@@ -1,16 +1,26 @@
-//! `slew solve PROBLEM.toml [--json]`.
+//! `slew solve PROBLEM.toml [--json]`, and `slew solve --batch PROBLEMS.jsonl`
+//! (see [`batch`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
 use serde_json::json;
 use slew_solver::{solve, Problem, Solution, SolveError};
 
+#[path = "batch.rs"]
+mod batch;
+
 #[derive(Args)]
 pub struct SolveArgs {
     /// Problem file (TOML: [system], [limits], [move], optional [design]).
-    pub problem: PathBuf,
+    #[arg(required_unless_present = "batch", conflicts_with = "batch")]
+    pub problem: Option<PathBuf>,
+    /// Solve every problem of a JSON-lines file (one problem per line: a JSON string
+    /// of TOML text, {"problem_toml": TOML, "kind": K}, or a problem object) in
+    /// parallel; one compact JSON answer per line, in input order.
+    #[arg(long, value_name = "PROBLEMS.jsonl")]
+    pub batch: Option<PathBuf>,
     /// Print the command as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -23,19 +33,27 @@ pub struct SolveArgs {
 
 /// Reads and solves; maps errors to exit status 2.
 pub fn run(args: &SolveArgs) -> ExitCode {
+    let problem = match (&args.batch, &args.problem) {
+        (Some(batch), _) => return batch::run(batch, args.kind.as_deref()),
+        (None, Some(p)) => p.as_path(),
+        (None, None) => {
+            eprintln!("slew: give a problem file or --batch PROBLEMS.jsonl");
+            return ExitCode::from(2);
+        }
+    };
     if let Some(kind) = args.kind.as_deref().filter(|k| *k != "time-optimal") {
-        return run_kind(args, kind);
+        return run_kind(args, problem, kind);
     }
     // design.sample_period selects the sampled command of that period.
-    if let Some(h) = std::fs::read_to_string(&args.problem)
+    if let Some(h) = std::fs::read_to_string(problem)
         .ok()
         .and_then(|t| Problem::from_toml_str(&t).ok())
         .and_then(|p| p.design.sample_period)
     {
-        return run_kind(args, &format!("sampled:{h}"));
+        return run_kind(args, problem, &format!("sampled:{h}"));
     }
-    let result = std::fs::read_to_string(&args.problem)
-        .map_err(|e| SolveError::Parse(format!("cannot read {}: {e}", args.problem.display())))
+    let result = std::fs::read_to_string(problem)
+        .map_err(|e| SolveError::Parse(format!("cannot read {}: {e}", problem.display())))
         .and_then(|text| Problem::from_toml_str(&text))
         .and_then(|p| solve(&p));
     match result {
@@ -49,7 +67,7 @@ pub fn run(args: &SolveArgs) -> ExitCode {
                     }
                 }
             } else {
-                let label = match std::fs::read_to_string(&args.problem)
+                let label = match std::fs::read_to_string(problem)
                     .ok()
                     .and_then(|t| Problem::from_toml_str(&t).ok())
                 {
@@ -130,7 +148,7 @@ pub fn table(s: &Solution, label: &str) -> String {
 }
 
 /// `--kind K` other than time-optimal: designed by slew-design.
-fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
+fn run_kind(args: &SolveArgs, path: &Path, kind: &str) -> ExitCode {
     let fail = |kind: &str, message: String| {
         eprintln!("slew: {message}");
         if args.json {
@@ -145,7 +163,7 @@ fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
         Ok(k) => k,
         Err(e) => return fail("kind", format!("{e}")),
     };
-    let problem = match slew_design::cli::load(&args.problem) {
+    let problem = match slew_design::cli::load(path) {
         Ok(p) => p,
         Err(e) => return fail("parse", e.to_string()),
     };
@@ -163,12 +181,12 @@ fn run_kind(args: &SolveArgs, kind: &str) -> ExitCode {
                 println!(
                     "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
                     d.kind,
-                    d.steps.len(),
+                    d.command.steps.len(),
                     d.move_time,
                     d.peak_command()
                 );
                 println!("{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
-                for (j, s) in d.steps.iter().enumerate() {
+                for (j, s) in d.command.steps.iter().enumerate() {
                     println!("{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
                 }
                 for n in &d.notes {

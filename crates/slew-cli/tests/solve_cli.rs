@@ -236,3 +236,87 @@ fn non_minimum_phase_zeros_are_dropped_with_a_note() {
     assert_eq!(tail[0]["zero"][0].as_f64(), Some(-2.0));
     assert!(v["verification"]["max_residual"].as_f64().unwrap() < 1e-9);
 }
+
+/// `slew solve --batch`: the three line shapes, an error line, answers in input
+/// order equal to `slew solve --json` of the same problem, exit status 2 for a bad line.
+#[test]
+fn batch_solves_every_line_in_order() {
+    let dir = std::env::temp_dir().join(format!("slew-cli-batch-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spring = std::fs::read_to_string(config_dir().join("spring_mass.toml")).unwrap();
+    let complex = std::fs::read_to_string(config_dir().join("ex4_3_complex_poles.toml")).unwrap();
+    let object = serde_json::json!({
+        "system": { "num": [1.0], "den": [1.0, 0.0] },
+        "limits": { "u_min": -1.0, "u_max": 1.0 },
+        "move": { "dy": 0.5 },
+    });
+    let good = [
+        serde_json::Value::String(spring.clone()).to_string(),
+        serde_json::json!({ "problem_toml": complex, "kind": "zvd" }).to_string(),
+        object.to_string(),
+    ];
+    let path = dir.join("good.jsonl");
+    std::fs::write(&path, format!("{}\n\n{}\n{}\n", good[0], good[1], good[2])).unwrap();
+    let out = slew()
+        .args(["solve", "--batch"])
+        .arg(&path)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON answer per line"))
+        .collect();
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    // Line 1 is the spring-mass: the same answer as `slew solve --json` but its timing.
+    let single = slew()
+        .arg("solve")
+        .arg(config_dir().join("spring_mass.toml"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    let mut single: serde_json::Value = serde_json::from_slice(&single.stdout).unwrap();
+    let mut first = lines[0].clone();
+    single["solve_time_us"] = 0.into();
+    first["solve_time_us"] = 0.into();
+    assert_eq!(first, single);
+    assert!((lines[0]["arrival_time"].as_f64().unwrap() - 1.72924).abs() < 5e-5);
+    assert_eq!(lines[1]["kind"], "zvd", "{}", lines[1]);
+    assert!((lines[2]["arrival_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
+
+    // A bad line answers with its error, in place, and the exit status is 2.
+    let bad = dir.join("bad.jsonl");
+    let unstable = "[system]\nnum = [1.0]\nden = [1.0, -1.0]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.5\n";
+    std::fs::write(
+        &bad,
+        format!(
+            "{}\n{{not json\n{}\n{}\n",
+            good[2],
+            serde_json::Value::String(unstable.into()),
+            good[2]
+        ),
+    )
+    .unwrap();
+    let out = slew()
+        .args(["solve", "--batch"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    assert!(lines[0]["arrival_time"].is_number());
+    assert_eq!(lines[1]["error"]["kind"], "parse");
+    assert_eq!(lines[1]["error"]["line"], 2);
+    assert_eq!(lines[2]["error"]["kind"], "unstable");
+    assert!(lines[3]["arrival_time"].is_number());
+}

@@ -1,208 +1,17 @@
 //! One entry point for every command kind: [`design`] turns a problem and a [`CommandKind`] into
-//! a [`Designed`] command in the common form of eq. 3.1 (steps, polynomial pieces, tail).
+//! a [`Designed`] command, slew's one [`Command`] (eq. 3.1: steps, polynomial pieces, tail).
 
-use crate::residual::Atom;
-use crate::{AnalysisError, CommandKind, MultiMode};
-use num_complex::Complex64;
-use serde::Serialize;
-use slew_model::Model;
+use crate::{AnalysisError, CommandKind, Designed, MultiMode};
+use slew_command::{Command, Step};
+use slew_model::{Mode, Model};
 use slew_shaping::{
     convolved, joint, rest_state, rigid_body_profile, shaped_move, shortest_sampled, smooth_move,
-    Command, Mode, MoveSpec, PolyPiece, SampledPlant, Step,
+    MoveSpec, SampledPlant,
 };
 use slew_solver::{Design, Problem, Robust, TailSettle, Zeros};
 
 /// Largest sampled sequence searched.
 const MAX_SAMPLES: usize = 20_000;
-
-/// One tail term `coefficient tau^power/power! e^{zero tau}`, `tau = t - start`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TailPart {
-    /// start (t_n)
-    pub start: f64,
-    /// `[re, im]` of the zero
-    pub zero: [f64; 2],
-    /// `[re, im]` of the coefficient
-    pub coefficient: [f64; 2],
-    /// power
-    pub power: u32,
-}
-
-/// A designed command of any kind, in the form of eq. 3.1 plus polynomial pieces.
-#[derive(Debug, Clone, Serialize)]
-pub struct Designed {
-    /// what was designed
-    pub kind: CommandKind,
-    /// steps `a_j 1(t - t_j)`
-    pub steps: Vec<Step>,
-    /// polynomial pieces (smooth baseline)
-    pub pieces: Vec<PolyPiece>,
-    /// tail terms (time-optimal kinds with zeros)
-    pub tail: Vec<TailPart>,
-    /// end of the pulse train / shaped command: t_n, or the shaper-extended length
-    pub move_time: f64,
-    /// hold period for sampled commands
-    pub sample_period: Option<f64>,
-    /// notes from the designer
-    pub notes: Vec<String>,
-}
-
-impl Designed {
-    fn from_command(kind: CommandKind, c: Command, notes: Vec<String>) -> Designed {
-        Designed {
-            kind,
-            move_time: c.end_time(),
-            steps: c.steps,
-            pieces: c.pieces,
-            tail: Vec::new(),
-            sample_period: None,
-            notes,
-        }
-    }
-
-    /// The command as atoms for the analytic residual (see [`crate::residual`]).
-    pub fn atoms(&self) -> Vec<Atom> {
-        let real = |v: f64| Complex64::new(v, 0.0);
-        let mut atoms: Vec<Atom> = self
-            .steps
-            .iter()
-            .map(|s| Atom {
-                start: s.time,
-                coefficient: real(s.amplitude),
-                root: real(0.0),
-                power: 0,
-            })
-            .collect();
-        for p in &self.pieces {
-            // P(t-s) on [s, e) = sum_k c_k k! (t-s)^k/k! 1(t-s) - sum_j P^(j)(e-s) (t-e)^j/j! 1(t-e)
-            let mut fact = 1.0;
-            let mut deriv = p.coefficients.clone();
-            for k in 0..p.coefficients.len() {
-                if k > 0 {
-                    fact *= k as f64;
-                }
-                atoms.push(Atom {
-                    start: p.start,
-                    coefficient: real(p.coefficients[k] * fact),
-                    root: real(0.0),
-                    power: k as u32,
-                });
-                let x = p.end - p.start;
-                let value = deriv.iter().rev().fold(0.0, |a, c| a * x + c);
-                atoms.push(Atom {
-                    start: p.end,
-                    coefficient: real(-value),
-                    root: real(0.0),
-                    power: k as u32,
-                });
-                deriv = deriv
-                    .iter()
-                    .enumerate()
-                    .skip(1)
-                    .map(|(i, c)| c * i as f64)
-                    .collect();
-            }
-        }
-        atoms.extend(self.tail.iter().map(|t| Atom {
-            start: t.start,
-            coefficient: Complex64::new(t.coefficient[0], t.coefficient[1]),
-            root: Complex64::new(t.zero[0], t.zero[1]),
-            power: t.power,
-        }));
-        atoms
-    }
-
-    /// `u(t)`.
-    pub fn command_at(&self, t: f64) -> f64 {
-        let steps: f64 = self
-            .steps
-            .iter()
-            .filter(|s| s.time <= t)
-            .map(|s| s.amplitude)
-            .sum();
-        let pieces: f64 = self.pieces.iter().map(|p| p.value_at(t)).sum();
-        let tail: f64 = self
-            .tail
-            .iter()
-            .filter(|p| p.start <= t)
-            .map(|p| {
-                let tau = t - p.start;
-                let fact = (1..=p.power).fold(1.0, |a, i| a * i as f64);
-                let c = Complex64::new(p.coefficient[0], p.coefficient[1]);
-                (c * tau.powi(p.power as i32) / fact
-                    * (Complex64::new(p.zero[0], p.zero[1]) * tau).exp())
-                .re
-            })
-            .sum();
-        steps + pieces + tail
-    }
-
-    /// Number of switches (steps).
-    pub fn switches(&self) -> usize {
-        self.steps.len()
-    }
-
-    /// Largest `|u(t)|` (steps exact; pieces and tail sampled densely).
-    pub fn peak_command(&self) -> f64 {
-        let mut times: Vec<f64> = self.steps.iter().map(|s| s.time).collect();
-        let horizon = self.move_time + self.tail_length(0.001, 1.0).unwrap_or(0.0);
-        let n = 4000;
-        times.extend((0..=n).map(|i| horizon * i as f64 / n as f64));
-        times
-            .iter()
-            .map(|t| self.command_at(*t).abs())
-            .fold(0.0, f64::max)
-    }
-
-    /// Tail length (5.2): the time after t_n from which the tail
-    /// `u(t) - u_final = sum_j c_j tau^p/p! e^{z_j tau}` stays within `fraction * u_lim` (the
-    /// band the solver's `design.tail_settle` enforces; eq. 5.7 bounds the sum of envelopes
-    /// instead, which is stricter). Scanned at 20 000 points up to the time the envelope
-    /// `sum |c_j| tau^p/p! e^{Re(z_j) tau}` falls below the band. `None` without tail.
-    pub fn tail_length(&self, fraction: f64, u_lim: f64) -> Option<f64> {
-        if self.tail.is_empty() {
-            return None;
-        }
-        let band = fraction * u_lim;
-        let terms: Vec<(Complex64, Complex64, i32, f64)> = self
-            .tail
-            .iter()
-            .map(|p| {
-                let fact = (1..=p.power).fold(1.0, |a, i| a * i as f64);
-                (
-                    Complex64::new(p.zero[0], p.zero[1]),
-                    Complex64::new(p.coefficient[0], p.coefficient[1]),
-                    p.power as i32,
-                    fact,
-                )
-            })
-            .collect();
-        let env = |tau: f64| -> f64 {
-            terms
-                .iter()
-                .map(|(z, c, p, f)| c.norm() * tau.powi(*p) / f * (z.re * tau).exp())
-                .sum()
-        };
-        let value = |tau: f64| -> f64 {
-            terms
-                .iter()
-                .map(|(z, c, p, f)| (c * tau.powi(*p) / *f * (z * tau).exp()).re)
-                .sum::<f64>()
-                .abs()
-        };
-        if terms.iter().any(|(z, ..)| z.re >= 0.0) {
-            return Some(f64::INFINITY);
-        }
-        let mut horizon = 1e-3;
-        while env(horizon) > band && horizon < 1e6 {
-            horizon *= 1.5;
-        }
-        let n = 20_000;
-        let h = horizon / n as f64;
-        let last = (0..=n).rev().find(|&i| value(i as f64 * h) > band);
-        Some(last.map_or(0.0, |i| (i + 1) as f64 * h))
-    }
-}
 
 /// The flexible modes (upper half-plane poles) of a model.
 pub fn flexible_modes(model: &Model) -> Vec<Mode> {
@@ -210,10 +19,7 @@ pub fn flexible_modes(model: &Model) -> Vec<Mode> {
         .poles
         .iter()
         .filter(|r| r.value.im > 0.0)
-        .map(|r| Mode {
-            hz: r.value.norm() / (2.0 * std::f64::consts::PI),
-            zeta: -r.value.re / r.value.norm(),
-        })
+        .map(|r| Mode::from_pole(r.value))
         .collect()
 }
 
@@ -227,21 +33,34 @@ fn move_spec(problem: &Problem, model: &Model) -> MoveSpec {
     }
 }
 
-/// Designs a command of `kind` for `problem`. The time-optimal family comes from
-/// `slew_solver::solve` (with `[design]` adjusted for `robust`, `tail:T`, `no-tail`), the others
-/// from `slew_shaping`.
-pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, AnalysisError> {
+/// The problem `slew_solver::solve` is given for a kind of the time-optimal family
+/// (`time-optimal`, `robust`, `tail:T`, `no-tail`, `staircase`: the problem's `[design]`
+/// adjusted as [`design`] does), or `None` for a kind that `slew_shaping` designs.
+pub fn solver_problem(
+    problem: &Problem,
+    kind: &CommandKind,
+) -> Result<Option<Problem>, AnalysisError> {
     let model = problem.system.to_model()?;
-    let spec = move_spec(problem, &model);
-    let rbp = model.rigid_body_poles();
+    Ok(solver_design(problem, &model, kind)?.map(|design| Problem {
+        design,
+        ..problem.clone()
+    }))
+}
+
+/// The `[design]` of [`solver_problem`].
+fn solver_design(
+    problem: &Problem,
+    model: &Model,
+    kind: &CommandKind,
+) -> Result<Option<Design>, AnalysisError> {
     let not_applicable = |reason: &str| AnalysisError::NotApplicable {
         kind: kind.to_string(),
         reason: reason.to_string(),
     };
+    let mut d = problem.design.clone();
     match *kind {
-        CommandKind::TimeOptimal => solve_with(problem, &problem.design, *kind),
+        CommandKind::TimeOptimal => {}
         CommandKind::Robust { modes } => {
-            let mut d = problem.design.clone();
             if modes != 0 || d.robust.is_empty() {
                 let mut poles: Vec<_> = model
                     .poles
@@ -265,31 +84,44 @@ pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, Analysi
                     })
                     .collect();
             }
-            solve_with(problem, &d, *kind)
         }
         CommandKind::TailLimited { time } => {
             if model.zeros.iter().all(|z| z.is_origin()) {
                 return Err(not_applicable("the system has no zeros, so no tail"));
             }
-            let mut d = problem.design.clone();
             d.tail_settle = Some(TailSettle {
                 time,
                 fraction: 0.05,
             });
-            solve_with(problem, &d, *kind)
         }
         CommandKind::NoTail => {
-            let mut d = problem.design.clone();
             d.zeros = Zeros::Ignore;
             d.tail_settle = None;
-            solve_with(problem, &d, *kind)
         }
         CommandKind::Staircase => {
-            let mut d = problem.design.clone();
             d.staircase = true;
             d.tail_settle = None;
-            solve_with(problem, &d, *kind)
         }
+        _ => return Ok(None),
+    }
+    Ok(Some(d))
+}
+
+/// Designs a command of `kind` for `problem`. The time-optimal family comes from
+/// `slew_solver::solve` (with `[design]` adjusted for `robust`, `tail:T`, `no-tail`: see
+/// [`solver_problem`]), the others from `slew_shaping`.
+pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, AnalysisError> {
+    let model = problem.system.to_model()?;
+    if let Some(d) = solver_design(problem, &model, kind)? {
+        return solve_with(problem, &d, *kind);
+    }
+    let spec = move_spec(problem, &model);
+    let rbp = model.rigid_body_poles();
+    let not_applicable = |reason: &str| AnalysisError::NotApplicable {
+        kind: kind.to_string(),
+        reason: reason.to_string(),
+    };
+    match *kind {
         CommandKind::Shaper { shaper, multi } => {
             let modes = flexible_modes(&model);
             if modes.is_empty() {
@@ -372,6 +204,11 @@ pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, Analysi
             ))
         }
         CommandKind::Sampled { period } => sampled(problem, &model, period, *kind),
+        CommandKind::TimeOptimal
+        | CommandKind::Robust { .. }
+        | CommandKind::TailLimited { .. }
+        | CommandKind::NoTail
+        | CommandKind::Staircase => Err(not_applicable("designed by the solver")),
     }
 }
 
@@ -456,87 +293,18 @@ fn solve_with(
     let mut p = problem.clone();
     p.design = design.clone();
     let sol = slew_solver::solve(&p)?;
-    let steps = sol
-        .switch_times
-        .iter()
-        .zip(&sol.amplitudes)
-        .map(|(&time, &amplitude)| Step { time, amplitude })
-        .collect();
-    let tn = sol.switch_times.last().copied().unwrap_or(0.0);
-    let tail = sol
-        .tail
-        .iter()
-        .map(|t| TailPart {
-            start: tn,
-            zero: t.zero,
-            coefficient: t.coefficient,
-            power: t.power,
-        })
-        .collect();
+    let exact = sol.command();
+    let command = Command {
+        tail: exact.tail,
+        tail_start: exact.tail_start,
+        ..Command::from_steps(exact.steps)
+    };
     Ok(Designed {
         kind,
-        steps: Command::from_steps(steps).steps,
-        pieces: Vec::new(),
-        tail,
-        move_time: tn,
+        command,
+        move_time: sol.arrival_time,
         sample_period: None,
-        notes: sol.notes.clone(),
+        notes: sol.notes,
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The atoms of a command reproduce the command itself: `sum c (t-T)^p/p! e^{rho (t-T)}`.
-    #[test]
-    fn atoms_reproduce_the_command() {
-        let spec = MoveSpec {
-            rigid_body_poles: 0,
-            dc_gain: 2.0,
-            u_min: -1.0,
-            u_max: 1.0,
-            dy: 1.5,
-        };
-        let mut d = Designed::from_command(
-            CommandKind::Smooth { duration: 1.3 },
-            smooth_move(&spec, 1.3).unwrap(),
-            Vec::new(),
-        );
-        d.tail.push(TailPart {
-            start: 1.3,
-            zero: [-0.5, 2.0],
-            coefficient: [0.1, -0.2],
-            power: 1,
-        });
-        d.tail.push(TailPart {
-            start: 1.3,
-            zero: [-0.5, -2.0],
-            coefficient: [0.1, 0.2],
-            power: 1,
-        });
-        let atoms = d.atoms();
-        for i in 0..=60 {
-            let t = i as f64 * 0.05;
-            let v: f64 = atoms
-                .iter()
-                .filter(|a| a.start <= t)
-                .map(|a| {
-                    let tau = t - a.start;
-                    let fact = (1..=a.power).fold(1.0, |f, k| f * k as f64);
-                    (a.coefficient * tau.powi(a.power as i32) / fact * (a.root * tau).exp()).re
-                })
-                .sum();
-            assert!(
-                (v - d.command_at(t)).abs() < 1e-9,
-                "t = {t}: {v} vs {}",
-                d.command_at(t)
-            );
-        }
-        assert!(
-            (d.command_at(60.0) - 0.75).abs() < 1e-9,
-            "{}",
-            d.command_at(60.0)
-        );
-    }
-}

@@ -1,5 +1,7 @@
 //! The command kinds slew can design, parsed from strings such as `time-optimal`, `zvd`,
-//! `ei:0.05`, `tail:12`, `sampled:0.002`.
+//! `ei:0.05`, `tail:12`, `sampled:0.002`: the one spelling of the CLI (`--kind`) and of the
+//! bus service (`SolveCommand.method`). The legacy `time_optimal` is an alias of
+//! `time-optimal`; [`CommandKind`]'s `Display` always prints the canonical name.
 
 use crate::AnalysisError;
 use serde::Serialize;
@@ -96,7 +98,9 @@ impl FromStr for CommandKind {
             return Err(AnalysisError::BadKind(s.to_string()));
         }
         match name {
-            "time-optimal" => Ok(CommandKind::TimeOptimal),
+            // `time_optimal` is the legacy spelling of the bus service's `method` (before the
+            // service took every kind); accepted here, the one parser, and never printed.
+            "time-optimal" | "time_optimal" => Ok(CommandKind::TimeOptimal),
             "robust" => {
                 let mut modes = 0u32;
                 for part in arg.split(',').filter(|p| !p.is_empty()) {
@@ -216,6 +220,10 @@ mod tests {
             let k: CommandKind = s.parse().unwrap();
             assert_eq!(k.to_string(), s);
         }
+        assert_eq!(
+            "time_optimal".parse::<CommandKind>().unwrap().to_string(),
+            "time-optimal"
+        );
         assert!(matches!(
             "zx".parse::<CommandKind>(),
             Err(AnalysisError::BadKind(_))

@@ -10,9 +10,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod atoms;
 pub mod cli;
 mod compare;
 mod design;
+mod designed;
 mod error;
 pub mod insensitivity;
 mod kind;
@@ -20,7 +22,8 @@ pub mod plot;
 pub mod residual;
 
 pub use compare::{compare, default_kinds, row, Comparison, RootRow, Row};
-pub use design::{design, flexible_modes, Designed, TailPart};
+pub use design::{design, flexible_modes, solver_problem};
+pub use designed::Designed;
 pub use error::AnalysisError;
 pub use insensitivity::{curves, Curve, Uncertain, Width};
 pub use kind::{CommandKind, MultiMode};

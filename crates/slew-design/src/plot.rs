@@ -82,7 +82,7 @@ pub fn plot_commands(
     let ts: Vec<f64> = (0..=n).map(|i| t_end * i as f64 / n as f64).collect();
     let us: Vec<Vec<(f64, f64)>> = cmds
         .iter()
-        .map(|c| ts.iter().map(|&t| (t, c.command_at(t))).collect())
+        .map(|c| ts.iter().map(|&t| (t, c.command.value_at(t))).collect())
         .collect();
     let ys: Vec<Vec<(f64, f64)>> = cmds
         .iter()

@@ -93,7 +93,7 @@ fn tail_limited_commands_are_slower_and_wider_at_the_zero() {
     }
     // No tail at all: insensitive to the zero over the whole range (Fig. 5.12).
     let nt = design(&p, &CommandKind::NoTail).unwrap();
-    assert!(nt.tail.is_empty() && nt.move_time > last_time);
+    assert!(nt.command.tail.is_empty() && nt.move_time > last_time);
     let cs = widths(&p, &nt);
     let zero = cs.iter().find(|c| c.item.what == "zero").unwrap();
     assert!(zero.width.open && zero.residual_percent.iter().all(|r| *r < 1e-6));

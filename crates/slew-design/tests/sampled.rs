@@ -19,7 +19,7 @@ fn check(name: &str, period: f64) -> f64 {
     let model = p.system.to_model().unwrap();
     let ss = model.realize();
     let d = design(&p, &CommandKind::Sampled { period }).unwrap();
-    let steps: Vec<(f64, f64)> = d.steps.iter().map(|s| (s.time, s.amplitude)).collect();
+    let steps: Vec<(f64, f64)> = d.command.steps.iter().map(|s| (s.time, s.amplitude)).collect();
     let (x, u) = simulate_steps(&ss, &steps, d.move_time);
     let dy = p.motion.dy;
     let (xf, _) = rest_state(&ss.a, &ss.b, &ss.c, ss.d, dy, model.rigid_body_poles() > 0).unwrap();
@@ -61,7 +61,7 @@ fn plain_sampling_of_the_continuous_command_leaves_residual() {
     let mut steps = Vec::new();
     let mut prev = 0.0;
     for k in 0..=n {
-        let v = to.command_at(k as f64 * h);
+        let v = to.command.value_at(k as f64 * h);
         steps.push((k as f64 * h, v - prev));
         prev = v;
     }

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{max_deviation, simulate_steps};
-use slew_model::{Mode as ModelMode, SystemSpec};
+use slew_model::SystemSpec;
 use slew_shaping::{convolved, joint, shaped_move, Mode, MoveSpec, ShaperKind};
 
 fn system(modes: &[(f64, f64)]) -> slew_model::Model {
@@ -12,7 +12,7 @@ fn system(modes: &[(f64, f64)]) -> slew_model::Model {
         modes: Some(
             modes
                 .iter()
-                .map(|&(hz, zeta)| ModelMode { hz, zeta })
+                .map(|&(hz, zeta)| Mode { hz, zeta })
                 .collect(),
         ),
         dc_gain: Some(1.0),
@@ -52,7 +52,7 @@ fn zero_vibration_family_leaves_no_residual() {
             ShaperKind::UmZv,
             ShaperKind::UmZvd,
         ] {
-            let s = kind.design(Mode::new(hz, zeta).unwrap()).unwrap();
+            let s = kind.design(Mode { hz, zeta }).unwrap();
             let r = residual(&model, &s, 3.0 / hz);
             assert!(
                 r < 1e-9,
@@ -79,7 +79,7 @@ fn ei_leaves_vtol_at_the_design_frequency() {
     for &(hz, zeta) in &[(1.0, 0.0), (0.8, 0.05)] {
         let model = system(&[(hz, zeta)]);
         let ss = model.realize();
-        let mode = Mode::new(hz, zeta).unwrap();
+        let mode = Mode { hz, zeta };
         let unshaped = amplitude(&ss, &nalgebra::DVector::zeros(2), 1.0, mode);
         for kind in [
             ShaperKind::Ei { vtol: 0.05 },
@@ -105,7 +105,7 @@ fn multi_mode_shapers_cancel_all_mace_modes() {
     let model = system(&modes);
     let ms: Vec<Mode> = modes
         .iter()
-        .map(|&(h, z)| Mode::new(h, z).unwrap())
+        .map(|&(h, z)| Mode { hz: h, zeta: z })
         .collect();
     let conv = convolved(ShaperKind::Zvd, &ms).unwrap();
     let joint = joint(&ms, 2).unwrap();

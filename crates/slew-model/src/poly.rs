@@ -5,6 +5,21 @@
 //! split by ~|r|·ε^(1/m); they are grouped with a relative tolerance, averaged and
 //! polished by Newton's method on the (m−1)-th derivative, where an m-fold root is
 //! simple. Roots at the origin are taken from exact trailing zero coefficients.
+//!
+//! **Roots on the imaginary axis.** An undamped mode s² + ω² typed as coefficients
+//! comes back from the eigensolver with Re r = ±1e-17…1e-12, which the data cannot
+//! resolve: rounding the coefficients (|δa_i| <= ε|a_i|) and evaluating p by Horner
+//! (error <= γ_2n·S(|r|), S(x) = Σ|a_i| x^i) both move an m-fold root by up to
+//!
+//! ```text
+//! δ_m(r) = ( m! · c·n·ε · S(|r|) / |p^(m)(r)| )^(1/m)        (c = AXIS_SAFETY)
+//! ```
+//!
+//! (the componentwise root condition number of Gautschi/Wilkinson; for m = 1 it is
+//! ε·S(|r|)/|p'(r)|). A complex root with |Re r| <= δ_m(r) is taken to lie on the
+//! axis: its real part is set to exactly 0 and ω polished by Gauss–Newton on
+//! ω ↦ p^(m−1)(iω). A root further out keeps its real part, so a truly unstable
+//! pole (Re r = 1e-3 on a mode at 3.7 rad/s, where δ_1 ≈ 1e-14) is still unstable.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -13,6 +28,10 @@ use crate::Root;
 
 /// Relative distance under which eigenvalues are candidates for one repeated root.
 const CLUSTER_TOL: f64 = 1e-4;
+
+/// Safety factor `c` of the axis tolerance δ_m (module docs): the bound counts
+/// n·ε per coefficient; `c` covers the balanced eigensolver's backward error.
+const AXIS_SAFETY: f64 = 16.0;
 
 /// Evaluates the `k`-th derivative of the polynomial `c` (highest power first) at `x`.
 pub fn eval_derivative(c: &[f64], k: usize, x: Complex64) -> Complex64 {
@@ -129,7 +148,9 @@ fn cluster_and_polish(monic: &[f64], eig: Vec<Complex64>) -> Vec<Root> {
             }
         });
         match polished {
-            Some(r) if verify_multiplicity(monic, r, m) => roots.push(Root::new(r, m)),
+            Some(r) if verify_multiplicity(monic, r, m) => {
+                roots.push(Root::new(snap_to_axis(monic, r, m), m))
+            }
             _ => {
                 for z in members
                     .into_iter()
@@ -146,7 +167,7 @@ fn cluster_and_polish(monic: &[f64], eig: Vec<Complex64>) -> Vec<Root> {
                     } else {
                         r
                     };
-                    roots.push(Root::new(r, 1));
+                    roots.push(Root::new(snap_to_axis(monic, r, 1), 1));
                 }
             }
         }
@@ -181,6 +202,57 @@ fn polish(monic: &[f64], start: Complex64, m: usize) -> Option<Complex64> {
         }
     }
     Some(x)
+}
+
+/// δ_m(r) of the module docs: how far rounding of the coefficients and of the
+/// evaluation can move an m-fold root `r` of `monic`.
+pub fn root_uncertainty(monic: &[f64], r: Complex64, m: usize) -> f64 {
+    let n = monic.len().saturating_sub(1).max(1);
+    let abs: Vec<f64> = monic.iter().map(|c| c.abs()).collect();
+    let size = eval_derivative(&abs, 0, Complex64::new(r.norm(), 0.0)).re;
+    let slope = eval_derivative(monic, m, r).norm();
+    let factorial: f64 = (1..=m).map(|k| k as f64).product();
+    let scaled = factorial * AXIS_SAFETY * n as f64 * f64::EPSILON * size;
+    if slope == 0.0 {
+        return f64::INFINITY;
+    }
+    (scaled / slope).powf(1.0 / m as f64)
+}
+
+/// Puts a complex m-fold root within [`root_uncertainty`] of the imaginary axis
+/// on it (Re = 0) and polishes ω there; other roots are returned unchanged.
+fn snap_to_axis(monic: &[f64], r: Complex64, m: usize) -> Complex64 {
+    if r.im == 0.0 || r.re.abs() > root_uncertainty(monic, r, m) {
+        return r;
+    }
+    Complex64::new(0.0, polish_on_axis(monic, r.im, m))
+}
+
+/// Gauss–Newton on f(ω) = p^(m−1)(iω), complex-valued in one real unknown:
+/// ω ← ω − Re(conj(f')·f)/|f'|², f' = i·p^(m)(iω). At an exact axis root f vanishes
+/// and this is Newton's method; for rounded data it finds the point of the axis
+/// where |f| is least.
+fn polish_on_axis(monic: &[f64], start: f64, m: usize) -> f64 {
+    let i = Complex64::new(0.0, 1.0);
+    let mut w = start;
+    for _ in 0..50 {
+        let s = Complex64::new(0.0, w);
+        let f = eval_derivative(monic, m - 1, s);
+        let df = i * eval_derivative(monic, m, s);
+        let d2 = df.norm_sqr();
+        if d2 == 0.0 {
+            break;
+        }
+        let step = (df.conj() * f).re / d2;
+        if !step.is_finite() {
+            break;
+        }
+        w -= step;
+        if step.abs() <= 1e-16 * w.abs() {
+            break;
+        }
+    }
+    w
 }
 
 /// Checks that `p^(j)(r)` is negligible for `j < m`, relative to the size of the
@@ -301,5 +373,79 @@ mod tests {
         let got = roots(&[1.0, 3.0, 0.0, 0.0]);
         let origin = got.iter().find(|r| r.value == c(0.0, 0.0)).expect("origin");
         assert_eq!(origin.multiplicity, 2);
+    }
+
+    /// Multiplies real coefficient lists (highest power first).
+    fn mul(a: &[f64], b: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; a.len() + b.len() - 1];
+        for (i, x) in a.iter().enumerate() {
+            for (j, y) in b.iter().enumerate() {
+                out[i + j] += x * y;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn undamped_roots_are_put_exactly_on_the_axis() {
+        for w in [0.3f64, 3.7, 2.0 * std::f64::consts::PI * 1.55, 60.0] {
+            let w2 = w * w;
+            // (s^2 + w^2)(s + 2), (s^2 + w^2)(s^2 + 4w^2)(s + 0.5), s^2 (s^2 + w^2)(s + 1)
+            let dens = [
+                mul(&[1.0, 0.0, w2], &[1.0, 2.0]),
+                mul(&mul(&[1.0, 0.0, w2], &[1.0, 0.0, 4.0 * w2]), &[1.0, 0.5]),
+                mul(&mul(&[1.0, 0.0, w2], &[1.0, 1.0]), &[1.0, 0.0, 0.0]),
+            ];
+            for den in dens {
+                let got = roots(&den);
+                let axis: Vec<_> = got.iter().filter(|r| r.value.im != 0.0).collect();
+                assert!(!axis.is_empty(), "{den:?}: {got:?}");
+                for r in axis {
+                    assert_eq!(r.value.re, 0.0, "{den:?}: {got:?}");
+                    let want = [w, 2.0 * w]
+                        .into_iter()
+                        .min_by(|a, b| {
+                            (a - r.value.im.abs())
+                                .abs()
+                                .total_cmp(&(b - r.value.im.abs()).abs())
+                        })
+                        .unwrap_or(w);
+                    assert!(
+                        (r.value.im.abs() - want).abs() <= 1e-14 * want,
+                        "{den:?}: {r:?} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_double_undamped_root_is_on_the_axis_with_multiplicity_two() {
+        let w2 = 3.7f64 * 3.7;
+        let q = [1.0, 0.0, w2];
+        let got = roots(&mul(&mul(&q, &q), &[1.0, 1.0]));
+        let r = got
+            .iter()
+            .find(|r| r.value.im > 0.0)
+            .expect("the upper root");
+        assert_eq!(r.multiplicity, 2, "{got:?}");
+        assert_eq!(r.value.re, 0.0, "{got:?}");
+        assert!((r.value.im - 3.7).abs() < 1e-12, "{got:?}");
+    }
+
+    #[test]
+    fn resolvable_real_parts_are_kept() {
+        // (s - σ)^2 + ω^2: σ = +1e-3 (unstable), -1e-9 (damped) with ω = 3.7 are far
+        // outside δ_1 ≈ 1e-14 and must survive.
+        for sigma in [1e-3, -1e-9, 1e-9] {
+            let den = mul(&[1.0, -2.0 * sigma, sigma * sigma + 3.7 * 3.7], &[1.0, 2.0]);
+            let got = roots(&den);
+            let r = got.iter().find(|r| r.value.im > 0.0).expect("complex root");
+            assert!(
+                (r.value.re - sigma).abs() <= 1e-6 * sigma.abs(),
+                "{sigma}: {got:?}"
+            );
+            assert!(root_uncertainty(&den, r.value, 1) < 1e-12);
+        }
     }
 }

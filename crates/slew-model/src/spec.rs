@@ -5,7 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::{poly, Model, ModelError, Root};
 
-/// A lightly or heavily damped mode: natural frequency in Hz and damping ratio.
+/// A second-order mode: natural frequency in Hz and damping ratio, the roots of
+/// s² + 2ζω s + ω², ω = 2π·hz. The one `Mode` of slew: a `{ hz, zeta }` of a problem file's
+/// `[system]` table, and the flexible mode a shaper is designed for (which must be underdamped,
+/// 0 <= ζ < 1; the shapers check that).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Mode {
@@ -16,6 +19,44 @@ pub struct Mode {
 }
 
 impl Mode {
+    /// The mode of an upper-half-plane pole `p`: `hz = |p|/2π`, `zeta = −Re p/|p|`.
+    pub fn from_pole(p: Complex64) -> Mode {
+        Mode {
+            hz: p.norm() / (2.0 * std::f64::consts::PI),
+            zeta: -p.re / p.norm(),
+        }
+    }
+
+    /// Natural frequency ω = 2π·hz in rad/s.
+    pub fn omega(&self) -> f64 {
+        2.0 * std::f64::consts::PI * self.hz
+    }
+
+    /// Damped period `T_d = 2π / (ω sqrt(1 − ζ²))` in seconds (underdamped modes).
+    pub fn damped_period(&self) -> f64 {
+        2.0 * std::f64::consts::PI / (self.omega() * (1.0 - self.zeta * self.zeta).sqrt())
+    }
+
+    /// Half-cycle decay `K = exp(−ζπ / sqrt(1 − ζ²))` (Singer & Seering 1990; underdamped
+    /// modes).
+    pub fn k(&self) -> f64 {
+        (-self.zeta * std::f64::consts::PI / (1.0 - self.zeta * self.zeta).sqrt()).exp()
+    }
+
+    /// The upper pole `p = −ζω + iω sqrt(1 − ζ²)` (underdamped modes).
+    pub fn pole(&self) -> Complex64 {
+        let w = self.omega();
+        Complex64::new(-self.zeta * w, w * (1.0 - self.zeta * self.zeta).sqrt())
+    }
+
+    /// The same mode with its natural frequency multiplied by `ratio` (damping kept).
+    pub fn scaled(&self, ratio: f64) -> Mode {
+        Mode {
+            hz: self.hz * ratio,
+            zeta: self.zeta,
+        }
+    }
+
     /// The roots of s² + 2ζω s + ω², ω = 2π·hz.
     pub fn roots(&self) -> Result<Vec<Root>, ModelError> {
         if !(self.hz.is_finite() && self.hz > 0.0) {
@@ -30,14 +71,11 @@ impl Mode {
                 self.zeta
             )));
         }
-        let w = 2.0 * std::f64::consts::PI * self.hz;
+        let w = self.omega();
         let z = self.zeta;
         Ok(if z < 1.0 {
-            let wd = w * (1.0 - z * z).sqrt();
-            vec![
-                Root::new(Complex64::new(-z * w, wd), 1),
-                Root::new(Complex64::new(-z * w, -wd), 1),
-            ]
+            let p = self.pole();
+            vec![Root::new(p, 1), Root::new(p.conj(), 1)]
         } else if z == 1.0 {
             vec![Root::new(Complex64::new(-w, 0.0), 2)]
         } else {

@@ -228,52 +228,48 @@ impl SolveCommandResponse {
         }
     }
 
-    /// The solution carried by a successful response (`None` when `error_kind` is set).
+    /// The solution carried by a successful response (`None` when `error_kind` is set). The
+    /// response does not carry the method or the notes: `method` is the one requested, `notes`
+    /// are empty.
     pub fn solution(&self, method: &str) -> Option<Solution> {
         if !self.error_kind.is_empty() {
             return None;
         }
-        Some(Solution {
-            command_id: self.command_id.clone(),
+        let mut s = Solution {
             method: method.to_string(),
-            switch_times: self.switch_times.clone(),
-            amplitudes: self.amplitudes.clone(),
-            tail_zeros_re: self.tail_zeros_re.clone(),
-            tail_zeros_im: self.tail_zeros_im.clone(),
-            tail_coefficients_re: self.tail_coefficients_re.clone(),
-            tail_coefficients_im: self.tail_coefficients_im.clone(),
-            tail_powers: self.tail_powers.clone(),
-            final_value: self.final_value,
-            arrival_time: self.arrival_time,
-            pmp: self.pmp.clone(),
-            max_residual: self.max_residual,
-            peak_command: self.peak_command,
-            solve_time_us: self.solve_time_us,
-            notes: Vec::new(),
-        })
+            ..Default::default()
+        };
+        exchange_shared(&mut s, &mut self.clone());
+        Some(s)
     }
 
     /// A successful response carrying `s`.
     pub fn from_solution(s: &Solution) -> Self {
-        SolveCommandResponse {
-            command_id: s.command_id.clone(),
-            switch_times: s.switch_times.clone(),
-            amplitudes: s.amplitudes.clone(),
-            tail_zeros_re: s.tail_zeros_re.clone(),
-            tail_zeros_im: s.tail_zeros_im.clone(),
-            tail_coefficients_re: s.tail_coefficients_re.clone(),
-            tail_coefficients_im: s.tail_coefficients_im.clone(),
-            tail_powers: s.tail_powers.clone(),
-            final_value: s.final_value,
-            arrival_time: s.arrival_time,
-            pmp: s.pmp.clone(),
-            max_residual: s.max_residual,
-            peak_command: s.peak_command,
-            solve_time_us: s.solve_time_us,
-            error_kind: String::new(),
-            error_message: String::new(),
-        }
+        let mut r = SolveCommandResponse::default();
+        exchange_shared(&mut s.clone(), &mut r);
+        r
     }
+}
+
+/// Swaps the fields a [`Solution`] and a [`SolveCommandResponse`] share: every field of the
+/// response but the error, every field of the Solution but `method` and `notes`. The one list
+/// of them, for both conversions; the structs themselves keep their `.msg` field order.
+fn exchange_shared(s: &mut Solution, r: &mut SolveCommandResponse) {
+    use std::mem::swap;
+    swap(&mut s.command_id, &mut r.command_id);
+    swap(&mut s.switch_times, &mut r.switch_times);
+    swap(&mut s.amplitudes, &mut r.amplitudes);
+    swap(&mut s.tail_zeros_re, &mut r.tail_zeros_re);
+    swap(&mut s.tail_zeros_im, &mut r.tail_zeros_im);
+    swap(&mut s.tail_coefficients_re, &mut r.tail_coefficients_re);
+    swap(&mut s.tail_coefficients_im, &mut r.tail_coefficients_im);
+    swap(&mut s.tail_powers, &mut r.tail_powers);
+    swap(&mut s.final_value, &mut r.final_value);
+    swap(&mut s.arrival_time, &mut r.arrival_time);
+    swap(&mut s.pmp, &mut r.pmp);
+    swap(&mut s.max_residual, &mut r.max_residual);
+    swap(&mut s.peak_command, &mut r.peak_command);
+    swap(&mut s.solve_time_us, &mut r.solve_time_us);
 }
 
 #[cfg(test)]
@@ -287,5 +283,35 @@ mod tests {
         assert_eq!(t.nanosec, 123_456_789);
         assert_eq!(t.to_nanos(), 1_700_000_000_123_456_789);
         assert!(Time::default().is_zero());
+    }
+
+    #[test]
+    fn solution_and_response_convert_both_ways() {
+        let s = Solution {
+            command_id: "id".into(),
+            method: "zvd".into(),
+            switch_times: vec![0.0, 0.5],
+            amplitudes: vec![1.0, -0.5],
+            tail_zeros_re: vec![-1.0],
+            tail_zeros_im: vec![2.0],
+            tail_coefficients_re: vec![0.1],
+            tail_coefficients_im: vec![0.2],
+            tail_powers: vec![1],
+            final_value: 0.5,
+            arrival_time: 0.5,
+            pmp: "optimal".into(),
+            max_residual: 1e-9,
+            peak_command: 1.0,
+            solve_time_us: 12.0,
+            notes: vec!["a note".into()],
+        };
+        let r = SolveCommandResponse::from_solution(&s);
+        assert_eq!(r.command_id, "id");
+        assert_eq!(r.tail_powers, vec![1]);
+        assert_eq!(r.solve_time_us, 12.0);
+        assert!(r.error_kind.is_empty() && r.error_message.is_empty());
+        let back = r.solution("zvd").unwrap();
+        assert_eq!(back, Solution { notes: Vec::new(), ..s });
+        assert!(SolveCommandResponse::error("parse", "x").solution("zvd").is_none());
     }
 }

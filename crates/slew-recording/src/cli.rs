@@ -9,7 +9,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::analyze::{analyze, AnalyzeOptions};
+use crate::analysis::{analyze, AnalyzeOptions};
 use crate::error::ReplayError;
 use crate::info::info;
 use crate::pacing::Pacing;
@@ -160,16 +160,18 @@ fn info_cmd(a: &InfoArgs) -> Result<String, ReplayError> {
 
 fn analyze_cmd(a: &AnalyzeArgs) -> Result<String, ReplayError> {
     if !(a.period_ms.is_finite() && a.period_ms > 0.0) {
-        return Err(ReplayError::BadOption(format!(
-            "--period-ms {} must be > 0",
-            a.period_ms
-        )));
+        return Err(ReplayError::BadNumber {
+            option: "--period-ms",
+            value: a.period_ms,
+            expected: "> 0",
+        });
     }
     if !(a.dc_gain.is_finite() && a.dc_gain != 0.0) {
-        return Err(ReplayError::BadOption(format!(
-            "--dc-gain {} must be finite and nonzero",
-            a.dc_gain
-        )));
+        return Err(ReplayError::BadNumber {
+            option: "--dc-gain",
+            value: a.dc_gain,
+            expected: "finite and nonzero",
+        });
     }
     let rec = read_nonempty(&a.file)?;
     warn_lost(&rec, a.json);
@@ -204,14 +206,13 @@ pub trait BusTarget {
 fn replay_cmd(a: &ReplayArgs, bus: Option<&dyn BusTarget>) -> Result<String, ReplayError> {
     let to_bus = a.out.is_none() && !a.dry_run;
     if a.clock && !to_bus {
-        return Err(ReplayError::BadOption(
-            "--clock publishes on the bus: not with --out or --dry-run".into(),
-        ));
+        return Err(ReplayError::Conflicting {
+            option: "--clock",
+            conflict: "publishes on the bus: not with --out or --dry-run",
+        });
     }
     if to_bus && bus.is_none() {
-        return Err(ReplayError::BadOption(
-            "republishing onto the bus needs the bus (the `slew` binary); use --out FILE or --dry-run".into(),
-        ));
+        return Err(ReplayError::NoBus);
     }
     let rec = read_nonempty(&a.file)?;
     warn_lost(&rec, a.json);
@@ -224,9 +225,10 @@ fn replay_cmd(a: &ReplayArgs, bus: Option<&dyn BusTarget>) -> Result<String, Rep
     let r = if let (true, Some(bus)) = (to_bus, bus) {
         for t in &a.topics {
             if rec.channel_of(t).is_none() {
-                return Err(ReplayError::BadOption(format!(
-                    "topic {t} is not in the recording"
-                )));
+                return Err(ReplayError::UnknownTopic {
+                    topic: t.clone(),
+                    recording: "the recording".into(),
+                });
             }
         }
         bus.republish(&rec, a, &p)?

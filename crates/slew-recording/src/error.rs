@@ -26,9 +26,51 @@ pub enum ReplayError {
     /// The MCAP writer (recover, replay into a file) failed.
     #[error("MCAP: {0}")]
     Mcap(#[from] mcap::McapError),
-    /// Bad options (rate, start, topics, same input and output, ...).
+    /// A numeric option out of its range (`--period-ms`, `--dc-gain`).
+    #[error("{option} {value} must be {expected}")]
+    BadNumber {
+        option: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    /// The pacing options (`--rate`, `--start`) give no schedule.
+    #[error(transparent)]
+    Pacing(#[from] crate::pacing::PacingError),
+    /// A topic asked for is not in the recording (`recording` names it, or says "the
+    /// recording").
+    #[error("topic {topic} is not in {recording}")]
+    UnknownTopic { topic: String, recording: String },
+    /// An option that does not go with the others (`--clock` without the bus, `--loop` into a
+    /// file without `--passes`).
+    #[error("{option} {conflict}")]
+    Conflicting {
+        option: &'static str,
+        conflict: &'static str,
+    },
+    /// Republishing onto the bus was asked of a binary without the bus.
+    #[error(
+        "republishing onto the bus needs the bus (the `slew` binary); use --out FILE or --dry-run"
+    )]
+    NoBus,
+    /// The output file is the input file.
+    #[error("recover would overwrite its input {}; give another output", path.display())]
+    SameInputAndOutput { path: PathBuf },
+    /// A topic of a type the plot does not draw.
+    #[error("cannot plot {topic} of type {ty:?} (Float64MultiArray setpoints or JointState only)")]
+    NotPlottable { topic: String, ty: String },
+    /// Nothing to plot on the setpoint and joint state topics.
+    #[error("{recording} holds neither setpoints on {commands} nor joint states on {states}")]
+    NothingToPlot {
+        recording: String,
+        commands: String,
+        states: String,
+    },
+    /// A channel whose schema name is not a ROS 2 `pkg/msg/Type` (cannot be republished).
+    #[error("{topic}: type {ty:?} is not pkg/msg/Type")]
+    NotRosType { topic: String, ty: String },
+    /// The bus configuration of a republish did not load (its error names the key).
     #[error("{0}")]
-    BadOption(String),
+    BusConfig(Box<dyn std::error::Error + Send + Sync>),
     /// The bus (DDS participant, topics, publishers) failed.
     #[error("bus: {0}")]
     Bus(String),
@@ -46,7 +88,16 @@ impl ReplayError {
             ReplayError::NotMcap(_) => "not_mcap",
             ReplayError::Empty(_) => "empty",
             ReplayError::Mcap(_) => "mcap",
-            ReplayError::BadOption(_) => "bad_option",
+            ReplayError::BadNumber { .. }
+            | ReplayError::Pacing(_)
+            | ReplayError::UnknownTopic { .. }
+            | ReplayError::Conflicting { .. }
+            | ReplayError::NoBus
+            | ReplayError::SameInputAndOutput { .. }
+            | ReplayError::NotPlottable { .. }
+            | ReplayError::NothingToPlot { .. }
+            | ReplayError::NotRosType { .. }
+            | ReplayError::BusConfig(_) => "bad_option",
             ReplayError::Bus(_) => "bus",
             ReplayError::Plot(_) => "plot",
         }

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::read::{Integrity, Recording};
+use crate::timestamp::utc;
 use slew_msgs::{cdr, Solution};
 
 /// One channel.
@@ -58,30 +59,6 @@ pub struct Info {
     pub metadata_records: usize,
     pub attachments: usize,
     pub integrity: Integrity,
-}
-
-/// ns since the epoch as `YYYY-MM-DDTHH:MM:SS.mmmZ` (proleptic Gregorian, UTC).
-pub fn utc(ns: u64) -> String {
-    let secs = ns / 1_000_000_000;
-    let ms = (ns % 1_000_000_000) / 1_000_000;
-    let days = (secs / 86_400) as i64;
-    let rem = secs % 86_400;
-    // civil_from_days (H. Hinnant)
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}.{ms:03}Z",
-        rem / 3600,
-        rem / 60 % 60,
-        rem % 60
-    )
 }
 
 /// The commands recorded on `solutions_topic` (each id once, the last recorded wins).
@@ -234,21 +211,5 @@ impl Info {
             }
         }
         s
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn utc_formatting() {
-        assert_eq!(super::utc(0), "1970-01-01T00:00:00.000Z");
-        assert_eq!(
-            super::utc(1_765_715_267_123_000_000),
-            "2025-12-14T12:27:47.123Z"
-        );
-        assert_eq!(
-            super::utc(951_782_400_000_000_000),
-            "2000-02-29T00:00:00.000Z"
-        );
     }
 }

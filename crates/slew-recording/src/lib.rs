@@ -5,8 +5,11 @@
 //! and reports in [`read::Integrity`] what a truncated file (a recorder killed by SIGKILL) lost.
 //!
 //! - [`info::info`]: channels, types, counts, duration, the commands on `/slew/solutions`;
-//! - [`analyze::analyze`]: per move rise/settling time, residual, overshoot; setpoint timing,
-//!   counts, sequence losses, latency;
+//! - [`analysis::analyze`]: the one analysis of recordings (per move rise/settling time,
+//!   residual, overshoot; setpoint timing, counts, losses, latency), also behind `slew demo`'s
+//!   table and `bench-bus`;
+//! - [`stats::percentile`]: the one percentile (nearest rank); [`timestamp`]: the one date
+//!   formatting;
 //! - [`plot::plot_recording`]: SVG of setpoints and response, one panel per move;
 //! - [`pacing::Schedule`]: replay deadlines (pure), [`replay::replay_to_file`]: real-time
 //!   replay into a new MCAP (or a timing rehearsal);
@@ -19,16 +22,16 @@
 //! republishes recordings onto the bus through [`cli::BusTarget`].
 //!
 //! ```no_run
-//! use slew_recording::{analyze::{analyze, AnalyzeOptions}, read::Recording};
+//! use slew_recording::{analysis::{analyze, AnalyzeOptions}, read::Recording};
 //! let rec = Recording::read("run.mcap".as_ref())?;
 //! let a = analyze(&rec, "run.mcap", &AnalyzeOptions::default());
 //! for m in &a.moves {
-//!     println!("{:?} settles (2 %) in {:?} s", m.command_id, m.settling_time_2pct_s);
+//!     println!("{:?} settles (2 %) in {:?} s", m.command_id, m.response.settling_time_2pct_s);
 //! }
 //! # Ok::<(), slew_recording::ReplayError>(())
 //! ```
 
-pub mod analyze;
+pub mod analysis;
 pub mod cli;
 pub mod error;
 pub mod info;
@@ -37,6 +40,8 @@ pub mod plot;
 pub mod read;
 pub mod recover;
 pub mod replay;
+pub mod stats;
+pub mod timestamp;
 pub mod writer;
 
 pub use error::ReplayError;

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::analyze::{self, AnalyzeOptions, Series};
+use crate::analysis::{self, AnalyzeOptions, Series};
 use crate::error::ReplayError;
 use crate::read::Recording;
 
@@ -19,7 +19,7 @@ pub struct PlotSummary {
 /// Plot `path` into the SVG `out`. `topics` chooses what is drawn among the setpoint topic
 /// (`std_msgs/msg/Float64MultiArray`) and the joint state topic (`sensor_msgs/msg/JointState`);
 /// empty = both default topics (`/gimbal/commands`, `/joint_states`). One panel per move
-/// (see [`crate::analyze`]); the whole recording in one panel when no move is found.
+/// (see [`crate::analysis::moves`]); the whole recording in one panel when no move is found.
 pub fn plot_recording(
     path: &Path,
     out: &Path,
@@ -30,26 +30,27 @@ pub fn plot_recording(
     let mut chosen: Vec<String> = Vec::new();
     for t in topics {
         let Some(c) = rec.channel_of(t) else {
-            return Err(ReplayError::BadOption(format!(
-                "topic {t} is not in {}",
-                path.display()
-            )));
+            return Err(ReplayError::UnknownTopic {
+                topic: t.clone(),
+                recording: path.display().to_string(),
+            });
         };
         match rec.type_of(c.id) {
             "std_msgs/msg/Float64MultiArray" => o.commands_topic = t.clone(),
             "sensor_msgs/msg/JointState" => o.states_topic = t.clone(),
             other => {
-                return Err(ReplayError::BadOption(format!(
-                    "cannot plot {t} of type {other:?} (Float64MultiArray setpoints or JointState only)"
-                )))
+                return Err(ReplayError::NotPlottable {
+                    topic: t.clone(),
+                    ty: other.to_string(),
+                })
             }
         }
         chosen.push(t.clone());
     }
     let show_sp = topics.is_empty() || chosen.contains(&o.commands_topic);
     let show_y = topics.is_empty() || chosen.contains(&o.states_topic);
-    let (mut moves, sp, ys) = analyze::plot_data(&rec, &o);
-    let report = analyze::analyze(&rec, "", &o);
+    let (mut moves, sp, ys) = analysis::plot_data(&rec, &o);
+    let report = analysis::analyze(&rec, "", &o);
     let rec_start = rec.time_span().map(|s| s.0).unwrap_or(0);
     let mut captions: Vec<String> = report
         .moves
@@ -63,10 +64,10 @@ pub fn plot_recording(
                 c += &format!(" ({k})");
             }
             c += &format!(": t = 0 at {:.3} s", m.start_s);
-            if let Some(t) = m.arrival_time_s.or(m.command_end_s) {
+            if let Some(t) = m.response.arrival_time_s.or(m.response.command_end_s) {
                 c += &format!(", t_n = {t:.4} s");
             }
-            if let Some(r) = m.peak_residual_pct {
+            if let Some(r) = m.response.peak_residual_pct {
                 c += &format!(", peak residual after t_n {r:.3} %");
             }
             c
@@ -85,12 +86,11 @@ pub fn plot_recording(
                 )];
             }
             _ => {
-                return Err(ReplayError::BadOption(format!(
-                    "{} holds neither setpoints on {} nor joint states on {}",
-                    path.display(),
-                    o.commands_topic,
-                    o.states_topic
-                )))
+                return Err(ReplayError::NothingToPlot {
+                    recording: path.display().to_string(),
+                    commands: o.commands_topic.clone(),
+                    states: o.states_topic.clone(),
+                })
             }
         }
     }

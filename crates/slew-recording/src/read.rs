@@ -136,8 +136,8 @@ impl Integrity {
             let span = match (c.message_start_time, c.message_end_time) {
                 (Some(a), Some(b)) => format!(
                     ", messages logged {} to {}",
-                    crate::info::utc(a),
-                    crate::info::utc(b)
+                    crate::timestamp::utc(a),
+                    crate::timestamp::utc(b)
                 ),
                 _ => String::new(),
             };

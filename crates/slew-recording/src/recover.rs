@@ -125,10 +125,9 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, ReplayError
         _ => false,
     };
     if same {
-        return Err(ReplayError::BadOption(format!(
-            "recover would overwrite its input {}; give another output",
-            input.display()
-        )));
+        return Err(ReplayError::SameInputAndOutput {
+            path: input.to_path_buf(),
+        });
     }
     let rec = Recording::read(input)?;
     let n = write_recording(&rec, output)?;

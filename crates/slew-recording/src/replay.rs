@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::analyze::Quantiles;
 use crate::error::ReplayError;
 use crate::pacing::{Pacing, Schedule};
 use crate::read::{MessageRec, Recording};
+use crate::stats::Quantiles;
 
 /// What a replay did.
 #[derive(Clone, Debug, Serialize)]
@@ -59,7 +59,7 @@ pub fn run_paced<'a>(
     mut emit: impl FnMut(&'a MessageRec, u64) -> Result<(), ReplayError>,
 ) -> Result<(u64, u64, Vec<f64>, f64), ReplayError> {
     let times: Vec<u64> = msgs.iter().map(|m| m.log_time).collect();
-    let sched = Schedule::new(&times, pacing).map_err(|e| ReplayError::BadOption(e.to_string()))?;
+    let sched = Schedule::new(&times, pacing)?;
     let t0 = Instant::now();
     let mut late = Vec::new();
     let (mut n, mut passes) = (0u64, 0u64);
@@ -88,15 +88,17 @@ pub fn replay_to_file(
     out: Option<&Path>,
 ) -> Result<ReplayReport, ReplayError> {
     if pacing.looping && pacing.passes.is_none() && out.is_some() {
-        return Err(ReplayError::BadOption(
-            "--loop into a file needs a number of passes (--passes N)".into(),
-        ));
+        return Err(ReplayError::Conflicting {
+            option: "--loop",
+            conflict: "into a file needs a number of passes (--passes N)",
+        });
     }
     for t in topics {
         if rec.channel_of(t).is_none() {
-            return Err(ReplayError::BadOption(format!(
-                "topic {t} is not in the recording"
-            )));
+            return Err(ReplayError::UnknownTopic {
+                topic: t.clone(),
+                recording: "the recording".into(),
+            });
         }
     }
     let msgs = select(rec, topics);

@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use slew_recording::analyze::{analyze, AnalyzeOptions};
+use slew_recording::analysis::{analyze, AnalyzeOptions};
 use slew_recording::read::Recording;
 
 #[test]
@@ -54,11 +54,11 @@ fn files_from_python_mcap_and_rosbags_read_analyse_and_replay() {
         assert_eq!(an.moves.len(), 2, "{}", an.to_text());
         for (m, dy) in an.moves.iter().zip([0.5, -0.75]) {
             assert_eq!(m.source, "setpoints");
-            assert!((m.move_size.unwrap() - dy).abs() < 1e-12);
+            assert!((m.response.move_size.unwrap() - dy).abs() < 1e-12);
             // first-order lag with a one-tick delay: rise tau ln 9, 2 % settling tau ln 50 + dt
-            assert!((m.rise_time_s.unwrap() - tau * 9f64.ln()).abs() < 0.002);
-            assert!((m.settling_time_2pct_s.unwrap() - tau * 50f64.ln()).abs() < 0.004);
-            assert!(m.overshoot_pct.unwrap() < 1e-9);
+            assert!((m.response.rise_time_s.unwrap() - tau * 9f64.ln()).abs() < 0.002);
+            assert!((m.response.settling_time_2pct_s.unwrap() - tau * 50f64.ln()).abs() < 0.004);
+            assert!(m.response.overshoot_pct.unwrap() < 1e-9);
         }
         let lat = an.topics[0].latency_us.p50.unwrap();
         if has_publish_time {

@@ -3,7 +3,7 @@
 mod common;
 
 use common::{tmp, write_known, Layout, DT_NS};
-use slew_recording::analyze::{analyze, AnalyzeOptions};
+use slew_recording::analysis::{analyze, AnalyzeOptions};
 use slew_recording::read::Recording;
 
 /// The sampling residual of the 2 ms area-sampled command on the matched plant, in % of the
@@ -30,26 +30,29 @@ fn analyze_reports_the_solvers_arrival_time_and_a_small_residual() {
         assert_eq!(a.moves.len(), 1, "{}", a.to_text());
         let m = &a.moves[0];
         assert_eq!(m.source, if with_status { "status" } else { "setpoints" });
-        let end = m.command_end_s.unwrap();
+        let end = m.response.command_end_s.unwrap();
         assert!(
             (end - k.arrival_time).abs() <= DT_NS as f64 / 1e9,
             "command end {end} vs t_n {}",
             k.arrival_time
         );
         if with_status {
-            assert_eq!(m.arrival_time_s, Some(k.arrival_time));
+            assert_eq!(m.response.arrival_time_s, Some(k.arrival_time));
             assert_eq!(m.kind.as_deref(), Some("time_optimal"));
             assert_eq!(m.command_id.as_deref(), Some("test-1"));
-            assert_eq!(m.ticks_sent, Some(k.command_ticks));
-            assert_eq!(m.setpoints_lost, Some(0));
+            assert_eq!(m.stream.ticks_sent, Some(k.command_ticks));
+            assert_eq!(m.stream.setpoints_lost, Some(0));
         }
-        assert!((m.move_size.unwrap() - k.dy).abs() < 1e-9);
-        let resid = m.peak_residual_pct.unwrap();
+        assert!((m.response.move_size.unwrap() - k.dy).abs() < 1e-9);
+        let resid = m.response.peak_residual_pct.unwrap();
         assert!(resid < RESIDUAL_BOUND_PCT, "residual {resid} %");
-        let s2 = m.settling_time_2pct_s.unwrap();
+        let s2 = m.response.settling_time_2pct_s.unwrap();
         assert!(s2 <= k.arrival_time + 0.01, "2 % settling {s2}");
-        assert!(m.settling_time_5pct_s.unwrap() <= s2);
-        assert!(m.rise_time_s.unwrap() > 0.0 && m.rise_time_s.unwrap() < k.arrival_time);
+        assert!(m.response.settling_time_5pct_s.unwrap() <= s2);
+        assert!(
+            m.response.rise_time_s.unwrap() > 0.0
+                && m.response.rise_time_s.unwrap() < k.arrival_time
+        );
         let t = a.setpoints.as_ref().unwrap();
         assert_eq!((t.gaps, t.late_ticks, t.gap_periods), (0, 0, 0));
         assert!(t.period_error_us.max.unwrap() < 1.0);
@@ -157,7 +160,7 @@ fn a_truncated_file_is_read_and_recovered() {
     // recovering onto the input is refused
     assert!(matches!(
         slew_recording::recover(&cut, &cut),
-        Err(slew_recording::ReplayError::BadOption(_))
+        Err(slew_recording::ReplayError::SameInputAndOutput { .. })
     ));
 }
 
@@ -217,7 +220,7 @@ fn replay_into_a_file_keeps_bytes_order_and_never_runs_early() {
     }
     assert!(matches!(
         slew_recording::replay::replay_to_file(&rec, &["/nope".into()], &pacing, None),
-        Err(slew_recording::ReplayError::BadOption(_))
+        Err(slew_recording::ReplayError::UnknownTopic { .. })
     ));
 }
 
@@ -233,6 +236,6 @@ fn plot_draws_one_panel_per_move() {
     assert!(text.contains("move 0"));
     assert!(matches!(
         slew_recording::plot_recording(&path, &svg, &["/slew/status".into()]),
-        Err(slew_recording::ReplayError::BadOption(_))
+        Err(slew_recording::ReplayError::NotPlottable { .. })
     ));
 }

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use slew_recording::analyze::{analyze, AnalyzeOptions};
+use slew_recording::analysis::{analyze, AnalyzeOptions};
 use slew_recording::read::Recording;
 
 fn sample(name: &str) -> Option<PathBuf> {
@@ -38,12 +38,14 @@ fn the_demo_recording_analyses_like_the_demo_table() {
     );
     let m0 = &a.moves[0];
     let one_deg = 1f64.to_radians();
-    assert!((m0.move_size.unwrap() - one_deg).abs() < 1e-6);
+    assert!((m0.response.move_size.unwrap() - one_deg).abs() < 1e-6);
     // the demo table: 0.1512 mdeg residual after t_n on the plant = design model
-    assert!(m0.peak_residual.unwrap().to_degrees() * 1e3 < 0.2);
-    assert!((m0.command_end_s.unwrap() - m0.arrival_time_s.unwrap()).abs() <= 0.002);
-    assert!(a.moves.iter().all(|m| m.setpoints_lost == Some(0)));
-    assert!(a.moves[3].overshoot_pct.unwrap() > 10.0);
+    assert!(m0.response.peak_residual.unwrap().to_degrees() * 1e3 < 0.2);
+    assert!(
+        (m0.response.command_end_s.unwrap() - m0.response.arrival_time_s.unwrap()).abs() <= 0.002
+    );
+    assert!(a.moves.iter().all(|m| m.stream.setpoints_lost == Some(0)));
+    assert!(a.moves[3].response.overshoot_pct.unwrap() > 10.0);
 }
 
 #[test]

@@ -85,9 +85,12 @@ pub enum ShapingError {
     /// The rest state for the requested move does not exist (singular system matrices).
     #[error("no rest state with output dy exists for this realisation")]
     NoRestState,
-    /// The linear-programming solver stopped without a usable answer.
+    /// The linear-programming solver refused the problem data.
     #[error("LP solver failed: {0}")]
-    Lp(String),
+    Lp(#[from] slew_lp::LpError),
+    /// A command could not be built (a tail cannot be shaped).
+    #[error(transparent)]
+    Command(#[from] slew_command::CommandError),
     /// No modes were given where at least one is needed.
     #[error("at least one flexible mode is needed")]
     NoModes,

@@ -11,8 +11,9 @@
 //! LP's support is then polished by least squares so the constraints hold to rounding.
 //! The grid makes the result at most `dt` longer than the continuous optimum.
 
-use crate::{lp, Impulse, Mode, Shaper, ShaperKind, ShapingError};
+use crate::{underdamped, Impulse, Mode, Shaper, ShaperKind, ShapingError};
 use nalgebra::{DMatrix, DVector};
+use slew_lp::{solve_boxed, Accuracy, LpError};
 
 /// Number of grid points per shortest half period.
 const GRID_PER_HALF_PERIOD: f64 = 200.0;
@@ -24,7 +25,7 @@ pub fn joint(modes: &[Mode], order: usize) -> Result<Shaper, ShapingError> {
         return Err(ShapingError::NoModes);
     }
     for m in modes {
-        m.validate()?;
+        underdamped(*m)?;
     }
     let order = order.max(1);
     let kind = match order {
@@ -108,8 +109,10 @@ fn feasible(
     let c: Vec<f64> = (0..t.len())
         .map(|k| 1.0 + k as f64 / t.len() as f64 + 1e-3 * ((k as f64 * 0.618_034).fract()))
         .collect();
-    let Some(x) = lp::solve(&c, &e, &f, &lo, &hi)? else {
-        return Ok(None);
+    let x = match solve_boxed(&c, &e, &f, &lo, &hi, Accuracy::Fine) {
+        Ok(x) => x,
+        Err(LpError::NotSolved(_)) => return Ok(None),
+        Err(e) => return Err(e.into()),
     };
     // Polish on the support: least squares keeps the constraints to rounding.
     let support: Vec<usize> = (0..x.len()).filter(|&k| x[k] > 1e-7).collect();
@@ -145,7 +148,7 @@ mod tests {
 
     #[test]
     fn joint_is_no_longer_than_convolution_and_cancels() {
-        let modes = [Mode::new(1.0, 0.05).unwrap(), Mode::new(2.7, 0.1).unwrap()];
+        let modes = [Mode { hz: 1.0, zeta: 0.05 }, Mode { hz: 2.7, zeta: 0.1 }];
         for order in [1, 2] {
             let kind = if order == 1 {
                 ShaperKind::Zv
@@ -166,7 +169,7 @@ mod tests {
 
     #[test]
     fn joint_single_mode_matches_zv_length() {
-        let m = Mode::new(1.0, 0.0).unwrap();
+        let m = Mode { hz: 1.0, zeta: 0.0 };
         let j = joint(&[m], 1).unwrap();
         assert!((j.duration() - 0.5).abs() < 0.5 / GRID_PER_HALF_PERIOD + 1e-12);
     }

@@ -2,8 +2,8 @@
 //! causal shaping filters, and sampled rest-to-rest commands.
 //!
 //! ```
-//! use slew_shaping::{Mode, ShaperKind, MoveSpec, shaped_move};
-//! let mode = Mode::new(1.55, 0.04)?;
+//! use slew_shaping::{underdamped, Mode, ShaperKind, MoveSpec, shaped_move};
+//! let mode = underdamped(Mode { hz: 1.55, zeta: 0.04 })?;
 //! let zvd = ShaperKind::Zvd.design(mode)?;
 //! assert!(zvd.residual_vibration(mode) < 1e-12);
 //! let spec = MoveSpec { rigid_body_poles: 0, dc_gain: 1.0, u_min: -2.0, u_max: 2.0, dy: 1.0 };
@@ -19,22 +19,22 @@
 //! shapers", ASME JDSMC 1997; W. Singhose, W. Seering & N. Singer, "Time-optimal negative input
 //! shapers", ASME JDSMC 1997; T. Tuttle, thesis, sec. 2.4 and 5.
 
-mod command;
 mod error;
 mod filter;
 mod joint;
-mod lp;
 mod mode;
+mod moves;
 mod newton;
 mod sampled;
 mod shaper;
 
-pub use command::{
-    rigid_body_profile, shaped_move, smooth_move, Command, MoveSpec, PolyPiece, Step,
-};
 pub use error::ShapingError;
 pub use filter::{DelayMode, ShaperFilter};
 pub use joint::joint;
-pub use mode::Mode;
+pub use mode::underdamped;
+pub use moves::{rigid_body_profile, shaped_move, smooth_move, MoveSpec};
 pub use sampled::{rest_state, shortest_sampled, SampledCommand, SampledPlant};
-pub use shaper::{convolved, Impulse, Shaper, ShaperKind, DEFAULT_VTOL};
+pub use shaper::{convolved, Shaper, ShaperKind, DEFAULT_VTOL};
+/// The command, impulse and mode types the shapers use (slew's one of each).
+pub use slew_command::{Command, Impulse, PolyPiece, Step};
+pub use slew_model::Mode;

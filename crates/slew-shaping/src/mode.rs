@@ -1,66 +1,51 @@
-//! A flexible (underdamped) mode as the shapers see it.
+//! The flexible modes the shapers are designed for: slew's one [`Mode`], which a shaper needs
+//! underdamped.
 
 use crate::ShapingError;
-use num_complex::Complex64;
-use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
+use slew_model::Mode;
 
-/// A lightly damped mode: natural frequency `hz` (Hz) and damping ratio `zeta`.
-///
-/// Its pole is `p = -zeta*w + i*w*sqrt(1 - zeta^2)` with `w = 2*pi*hz`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Mode {
-    /// natural frequency in Hz
-    pub hz: f64,
-    /// damping ratio, in [0, 1)
-    pub zeta: f64,
+/// `mode` if a shaper can be designed for it: a finite natural frequency > 0 and a damping
+/// ratio in [0, 1) (an oscillating, not overdamped, mode).
+pub fn underdamped(mode: Mode) -> Result<Mode, ShapingError> {
+    if !(mode.hz.is_finite() && mode.hz > 0.0) {
+        return Err(ShapingError::BadFrequency(mode.hz));
+    }
+    if !(mode.zeta.is_finite() && (0.0..1.0).contains(&mode.zeta)) {
+        return Err(ShapingError::BadDamping(mode.zeta));
+    }
+    Ok(mode)
 }
 
-impl Mode {
-    /// Checked constructor.
-    pub fn new(hz: f64, zeta: f64) -> Result<Mode, ShapingError> {
-        let m = Mode { hz, zeta };
-        m.validate()?;
-        Ok(m)
-    }
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-    /// Rejects non-positive frequencies and damping outside [0, 1).
-    pub fn validate(&self) -> Result<(), ShapingError> {
-        if !(self.hz.is_finite() && self.hz > 0.0) {
-            return Err(ShapingError::BadFrequency(self.hz));
+    #[test]
+    fn only_underdamped_modes_are_accepted() {
+        let m = Mode { hz: 1.0, zeta: 0.1 };
+        assert_eq!(underdamped(m), Ok(m));
+        assert_eq!(underdamped(Mode { hz: 1.0, zeta: 0.0 }).map(|m| m.zeta), Ok(0.0));
+        for (hz, zeta, err) in [
+            (-1.0, 0.0, ShapingError::BadFrequency(-1.0)),
+            (0.0, 0.1, ShapingError::BadFrequency(0.0)),
+            (1.0, 1.0, ShapingError::BadDamping(1.0)),
+            (1.0, -0.1, ShapingError::BadDamping(-0.1)),
+        ] {
+            assert_eq!(underdamped(Mode { hz, zeta }), Err(err));
         }
-        if !(self.zeta.is_finite() && (0.0..1.0).contains(&self.zeta)) {
-            return Err(ShapingError::BadDamping(self.zeta));
-        }
-        Ok(())
+        assert!(matches!(
+            underdamped(Mode { hz: f64::NAN, zeta: 0.0 }),
+            Err(ShapingError::BadFrequency(_))
+        ));
     }
 
-    /// Natural frequency in rad/s.
-    pub fn omega(&self) -> f64 {
-        2.0 * PI * self.hz
-    }
-
-    /// Damped period `T_d = 2*pi / (w*sqrt(1 - zeta^2))` in seconds.
-    pub fn damped_period(&self) -> f64 {
-        2.0 * PI / (self.omega() * (1.0 - self.zeta * self.zeta).sqrt())
-    }
-
-    /// Half-cycle decay `K = exp(-zeta*pi/sqrt(1 - zeta^2))` (Singer & Seering 1990).
-    pub fn k(&self) -> f64 {
-        (-self.zeta * PI / (1.0 - self.zeta * self.zeta).sqrt()).exp()
-    }
-
-    /// The upper pole `p = -zeta*w + i*w*sqrt(1-zeta^2)`.
-    pub fn pole(&self) -> Complex64 {
-        let w = self.omega();
-        Complex64::new(-self.zeta * w, w * (1.0 - self.zeta * self.zeta).sqrt())
-    }
-
-    /// The same mode with its natural frequency multiplied by `ratio` (damping kept).
-    pub fn scaled(&self, ratio: f64) -> Mode {
-        Mode {
-            hz: self.hz * ratio,
-            zeta: self.zeta,
-        }
+    #[test]
+    fn pole_and_mode_round_trip() {
+        let m = Mode { hz: 1.3, zeta: 0.1 };
+        let back = Mode::from_pole(m.pole());
+        assert!((back.hz - 1.3).abs() < 1e-14 && (back.zeta - 0.1).abs() < 1e-14);
+        assert!((m.damped_period() - 1.0 / (1.3 * (0.99f64).sqrt())).abs() < 1e-14);
+        assert!((m.k() - (-0.1 * std::f64::consts::PI / 0.99f64.sqrt()).exp()).abs() < 1e-15);
+        assert_eq!(m.scaled(2.0), Mode { hz: 2.6, zeta: 0.1 });
     }
 }

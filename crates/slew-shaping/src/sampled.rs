@@ -9,8 +9,9 @@
 //! solution is polished on its unsaturated samples by least squares so the end conditions hold
 //! to rounding.
 
-use crate::{lp, ShapingError};
+use crate::ShapingError;
 use nalgebra::{DMatrix, DVector, RowDVector};
+use slew_lp::{solve_boxed, Accuracy, LpError};
 use serde::{Deserialize, Serialize};
 
 /// A zero-order-hold command: `u(t) = samples[k]` on `[k h, (k+1) h)`, then `final_input`.
@@ -159,8 +160,10 @@ fn attempt(
     let lo = vec![u_min; n];
     let hi = vec![u_max; n];
     let c = vec![0.0; n];
-    let Some(x) = lp::solve(&c, &m, &f, &lo, &hi)? else {
-        return Ok(None);
+    let x = match solve_boxed(&c, &m, &f, &lo, &hi, Accuracy::Fine) {
+        Ok(x) => x,
+        Err(LpError::NotSolved(_)) => return Ok(None),
+        Err(e) => return Err(e.into()),
     };
     let mut u = DVector::from_vec(x);
     u.iter_mut().for_each(|v| *v = v.clamp(u_min, u_max));

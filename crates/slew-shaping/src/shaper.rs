@@ -24,19 +24,11 @@
 //! the damped mode by Newton's method with continuation in zeta from the undamped times:
 //! `sum_i A_i t_i^j exp(-p t_i) = 0` for `j = 0` (UM-ZV) or `j = 0, 1` (UM-ZVD).
 
-use crate::{newton, Mode, ShapingError};
+use crate::{newton, underdamped, Mode, ShapingError};
+use slew_command::Impulse;
 use nalgebra::DVector;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
-
-/// One impulse `A * delta(t - time)` of a shaper.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Impulse {
-    /// time in seconds (>= 0)
-    pub time: f64,
-    /// amplitude (the shaper's amplitudes sum to 1)
-    pub amplitude: f64,
-}
 
 /// A normalised impulse sequence: times sorted, first at 0, amplitudes summing to 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -106,7 +98,7 @@ impl ShaperKind {
 
     /// Designs the shaper of this kind for one mode (see the module table).
     pub fn design(&self, mode: Mode) -> Result<Shaper, ShapingError> {
-        mode.validate()?;
+        underdamped(mode)?;
         let k = mode.k();
         let td = mode.damped_period();
         let half = |n: usize| (0..n).map(|i| i as f64 * td / 2.0).collect::<Vec<_>>();
@@ -370,7 +362,7 @@ mod tests {
 
     #[test]
     fn zv_zvd_undamped_closed_forms() {
-        let m = Mode::new(2.0, 0.0).unwrap();
+        let m = Mode { hz: 2.0, zeta: 0.0 };
         check(
             &ShaperKind::Zv.design(m).unwrap(),
             &[0.5, 0.5],
@@ -388,7 +380,7 @@ mod tests {
 
     #[test]
     fn zv_zvd_damped_closed_forms() {
-        let m = Mode::new(1.3, 0.1).unwrap();
+        let m = Mode { hz: 1.3, zeta: 0.1 };
         let k = (-0.1 * std::f64::consts::PI / (1.0_f64 - 0.01).sqrt()).exp();
         let td = 1.0 / (1.3 * (1.0_f64 - 0.01).sqrt());
         check(
@@ -408,7 +400,7 @@ mod tests {
 
     #[test]
     fn ei_undamped_hits_vtol_with_zero_slope() {
-        let m = Mode::new(1.0, 0.0).unwrap();
+        let m = Mode { hz: 1.0, zeta: 0.0 };
         let v = 0.05;
         let s = ShaperKind::Ei { vtol: v }.design(m).unwrap();
         check(
@@ -426,7 +418,7 @@ mod tests {
 
     #[test]
     fn ei_damped_closed_form() {
-        let m = Mode::new(0.7, 0.05).unwrap();
+        let m = Mode { hz: 0.7, zeta: 0.05 };
         let (k, td, vtol) = (m.k(), m.damped_period(), 0.1);
         let s = ShaperKind::Ei { vtol }.design(m).unwrap();
         let v = vtol * (1.0 + k).powi(2) / 4.0 / (k * k - vtol * (1.0 - k).powi(2) / 4.0);
@@ -462,7 +454,7 @@ mod tests {
 
     #[test]
     fn multi_hump_ei_widths_and_humps() {
-        let m = Mode::new(1.0, 0.0).unwrap();
+        let m = Mode { hz: 1.0, zeta: 0.0 };
         let v = 0.05;
         let mut last = 0.0;
         for (kind, width) in [
@@ -497,10 +489,10 @@ mod tests {
 
     #[test]
     fn unity_magnitude_undamped_and_damped() {
-        let m = Mode::new(1.0, 0.0).unwrap();
+        let m = Mode { hz: 1.0, zeta: 0.0 };
         let s = ShaperKind::UmZv.design(m).unwrap();
         check(&s, &[1.0, -1.0, 1.0], &[0.0, 1.0 / 6.0, 1.0 / 3.0]);
-        let d = Mode::new(1.0, 0.1).unwrap();
+        let d = Mode { hz: 1.0, zeta: 0.1 };
         for kind in [ShaperKind::UmZv, ShaperKind::UmZvd] {
             let s = kind.design(d).unwrap();
             assert!(s.residual_vibration(d) < 1e-10, "{}", kind.name());
@@ -512,7 +504,7 @@ mod tests {
 
     #[test]
     fn convolution_cancels_both_modes() {
-        let modes = [Mode::new(1.0, 0.02).unwrap(), Mode::new(3.7, 0.1).unwrap()];
+        let modes = [Mode { hz: 1.0, zeta: 0.02 }, Mode { hz: 3.7, zeta: 0.1 }];
         let s = convolved(ShaperKind::Zvd, &modes).unwrap();
         for m in modes {
             assert!(s.residual_vibration(m) < 1e-12);
@@ -523,9 +515,15 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_typed_errors() {
-        assert_eq!(Mode::new(-1.0, 0.0), Err(ShapingError::BadFrequency(-1.0)));
-        assert_eq!(Mode::new(1.0, 1.0), Err(ShapingError::BadDamping(1.0)));
-        let m = Mode::new(1.0, 0.0).unwrap();
+        assert_eq!(
+            underdamped(Mode { hz: -1.0, zeta: 0.0 }),
+            Err(ShapingError::BadFrequency(-1.0))
+        );
+        assert_eq!(
+            underdamped(Mode { hz: 1.0, zeta: 1.0 }),
+            Err(ShapingError::BadDamping(1.0))
+        );
+        let m = Mode { hz: 1.0, zeta: 0.0 };
         assert_eq!(
             ShaperKind::Ei { vtol: 0.0 }.design(m),
             Err(ShapingError::BadTolerance(0.0))

@@ -10,10 +10,7 @@
 //! approximate times and the tail: no initial guess from the user, and no
 //! assumption on the switch count.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::SupportedConeT;
-
-use crate::lp;
+use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 
 use crate::constraints::{tail_basis, Equations};
 use crate::design::DesignModel;
@@ -53,7 +50,7 @@ struct Lp<'a> {
 }
 
 impl Lp<'_> {
-    fn solve(&self, horizon: f64, accuracy: lp::Accuracy) -> Option<LpResult> {
+    fn solve(&self, horizon: f64, accuracy: Accuracy) -> Option<LpResult> {
         let n = self.cells;
         let r = self.eq.tail.len();
         let groups = envelope_groups(self.eq);
@@ -171,7 +168,7 @@ impl Lp<'_> {
         ];
         cones.extend(soc);
         // A start needs switch positions to a fraction of a cell, not 1e-8.
-        let (x, z) = lp::solve(&q, &a, &b, &cones, accuracy)?;
+        let Solved { x, z } = slew_lp::solve(&q, &a, &b, &cones, accuracy).ok()?;
         let zmax = tail_rows
             .iter()
             .map(|&(row, _, _)| z[row])
@@ -227,9 +224,9 @@ pub(crate) fn guess(
     // instructions, same start). With them, refinement stays: the tail multipliers seed the
     // Newton solve's active set, and cruder ones cost more there and more IPM iterations here.
     let accuracy = if lp.tail_samples.is_empty() {
-        lp::Accuracy::Bracket
+        Accuracy::Bracket
     } else {
-        lp::Accuracy::Start
+        Accuracy::Start
     };
     for round in 0..60 {
         solves += 1;

@@ -36,7 +36,6 @@ pub mod constraints;
 mod design;
 mod error;
 mod initial;
-mod lp;
 mod newton;
 pub mod pmp;
 mod problem;

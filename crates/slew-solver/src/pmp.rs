@@ -19,13 +19,12 @@
 //! For commands with a tail the test applies to the pulse train and the final
 //! state the tail needs (end of 6.2.2).
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
+use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 use slew_model::{Model, StateSpace};
 
-use crate::{lp, Limits};
+use crate::Limits;
 
 /// Outcome of the PMP test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -355,7 +354,7 @@ fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>
     let mut q = vec![0.0; nv];
     q[d] = -1.0;
     let cones = [SupportedConeT::NonnegativeConeT(row)];
-    let (x, _) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Default)?;
+    let Solved { x, .. } = slew_lp::solve(&q, &a, &b, &cones, Accuracy::Default).ok()?;
     if x[d] > 1e-9 {
         Some(x[..d].to_vec())
     } else {

@@ -1,22 +1,12 @@
 //! The returned command (eq. 3.1) and its proof.
 
 use serde::{Deserialize, Serialize};
+/// One exponential of the tail: `coefficient · τ^power/power! · e^{zero·τ}`, τ = t − t_n
+/// (slew's one tail-term type).
+pub use slew_command::TailTerm;
+use slew_command::{Command, Step};
 
 use crate::PmpStatus;
-
-/// One exponential of the tail: `coefficient · τ^power/power! · e^{zero·τ}`,
-/// τ = t − t_n, as complex numbers `[re, im]`; conjugate pairs are listed both.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct TailTerm {
-    pub zero: [f64; 2],
-    pub coefficient: [f64; 2],
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub power: u32,
-}
-
-fn is_zero(p: &u32) -> bool {
-    *p == 0
-}
 
 /// How the command was verified.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -50,30 +40,20 @@ pub struct Solution {
 }
 
 impl Solution {
-    /// u(t) of eq. 3.1.
-    pub fn command_at(&self, t: f64) -> f64 {
-        let mut u = 0.0;
-        for (&tj, &aj) in self.switch_times.iter().zip(&self.amplitudes) {
-            if t >= tj {
-                u += aj;
-            }
+    /// The command of eq. 3.1 as slew's one [`Command`] (pulse train as solved, tail from
+    /// t_n = `arrival_time`): evaluate, sample or range it there.
+    pub fn command(&self) -> Command {
+        Command {
+            steps: self
+                .switch_times
+                .iter()
+                .zip(&self.amplitudes)
+                .map(|(&time, &amplitude)| Step { time, amplitude })
+                .collect(),
+            pieces: Vec::new(),
+            tail: self.tail.clone(),
+            tail_start: self.arrival_time,
         }
-        if t >= self.arrival_time {
-            u += self.tail_at(t - self.arrival_time);
-        }
-        u
-    }
-
-    /// The tail's contribution at τ = t − t_n >= 0.
-    pub fn tail_at(&self, tau: f64) -> f64 {
-        let mut s = 0.0;
-        for term in &self.tail {
-            let z = num_complex::Complex64::new(term.zero[0], term.zero[1]);
-            let c = num_complex::Complex64::new(term.coefficient[0], term.coefficient[1]);
-            let fact: f64 = (1..=term.power).map(|k| k as f64).product();
-            s += (c * (z * tau).exp() * (tau.powi(term.power as i32) / fact)).re;
-        }
-        s
     }
 
     /// The levels of the pulse train, L_j on [t_j, t_{j+1}).

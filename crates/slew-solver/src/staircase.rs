@@ -15,13 +15,11 @@
 //! min t_n  s.t.  Σ_j a_j τ_j^m e^{p τ_j} = 0,  Σ_j a_j = dy/G(0),
 //! with unknown times *and* amplitudes; steps that shrink to zero are removed.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector};
+use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 
 use crate::constraints::Equations;
 use crate::design::DesignModel;
-use crate::lp;
 use crate::SolveError;
 
 /// Steps of a staircase: times τ_j = t_n − t_j (τ_n = 0) and amplitudes a_j.
@@ -69,7 +67,7 @@ fn feasible(eq: &Equations, horizon: f64, cells: usize) -> Option<Vec<(f64, f64)
         SupportedConeT::ZeroConeT(m + 1),
         SupportedConeT::NonnegativeConeT(n),
     ];
-    let (x, _) = lp::solve(&q, &a, &b, &cones, lp::Accuracy::Default)?;
+    let Solved { x, .. } = slew_lp::solve(&q, &a, &b, &cones, Accuracy::Default).ok()?;
     Some(
         taus.iter()
             .zip(&x)

@@ -1,6 +1,7 @@
-//! Test recordings: a known time-optimal command (slew_solver on config/mace_4mode.toml)
-//! played at 500 Hz into the exactly discretised design model (slew_model's Zoh), written in
-//! slew's recording layout with the `mcap` crate.
+//! Test recordings written in slew's recording layout with the `mcap` crate: [`Synth`], any
+//! messages on slew's four topics (for the definition of each figure), and [`write_known`], a
+//! known time-optimal command (slew_solver on config/mace_4mode.toml) played at 500 Hz into
+//! the exactly discretised design model (slew_model's Zoh).
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
@@ -83,79 +84,163 @@ fn mean_over(sol: &slew_solver::Solution, a: f64, b: f64) -> f64 {
         / len
 }
 
+/// rosbag2's offered QoS YAML, complete (rosbags refuses profiles without deadline etc.).
+const QOS: &str = "- history: 1\n  depth: 8\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false";
+
+/// A recording written message by message on slew's topics (`/gimbal/commands`,
+/// `/joint_states`, and with [`Layout::with_status`] `/slew/solutions`, `/slew/status`).
+/// Sequence numbers count from 1 per channel unless given.
+pub struct Synth {
+    w: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+    cmd: u16,
+    js: u16,
+    sol: Option<u16>,
+    st: Option<u16>,
+    seq: BTreeMap<u16, u32>,
+    pub messages: u64,
+}
+
+impl Synth {
+    pub fn create(path: &Path, layout: &Layout) -> Synth {
+        let f = std::fs::File::create(path).unwrap();
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library("slew-recording tests")
+            .use_chunks(layout.chunked)
+            .compression(layout.zstd.then_some(mcap::Compression::Zstd))
+            .chunk_size(Some(layout.chunk_size))
+            .create(std::io::BufWriter::new(f))
+            .unwrap();
+        let qos = BTreeMap::from([("offered_qos_profiles".to_string(), QOS.to_string())]);
+        let s_cmd = w
+            .add_schema(
+                "std_msgs/msg/Float64MultiArray",
+                "ros2msg",
+                F64MA.as_bytes(),
+            )
+            .unwrap();
+        let s_js = w
+            .add_schema("sensor_msgs/msg/JointState", "ros2msg", JS.as_bytes())
+            .unwrap();
+        let cmd = w
+            .add_channel(s_cmd, "/gimbal/commands", "cdr", &qos)
+            .unwrap();
+        let js = w.add_channel(s_js, "/joint_states", "cdr", &qos).unwrap();
+        let (mut sol, mut st) = (None, None);
+        if layout.with_status {
+            let s_sol = w
+                .add_schema(
+                    "slew_interfaces/msg/Solution",
+                    "ros2msg",
+                    SOLUTION.as_bytes(),
+                )
+                .unwrap();
+            let s_st = w
+                .add_schema(
+                    "slew_interfaces/msg/PlaybackStatus",
+                    "ros2msg",
+                    STATUS.as_bytes(),
+                )
+                .unwrap();
+            sol = Some(
+                w.add_channel(s_sol, "/slew/solutions", "cdr", &qos)
+                    .unwrap(),
+            );
+            st = Some(w.add_channel(s_st, "/slew/status", "cdr", &qos).unwrap());
+        }
+        Synth {
+            w,
+            cmd,
+            js,
+            sol,
+            st,
+            seq: BTreeMap::new(),
+            messages: 0,
+        }
+    }
+
+    fn put(&mut self, ch: u16, seq: Option<u32>, log: u64, publish: u64, data: &[u8]) {
+        let next = self.seq.entry(ch).or_insert(0);
+        *next += 1;
+        let sequence = seq.unwrap_or(*next);
+        self.w
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence,
+                    log_time: log,
+                    publish_time: publish,
+                },
+                data,
+            )
+            .unwrap();
+        self.messages += 1;
+    }
+
+    /// A setpoint array published at `publish` (0 = not set) and logged at `log`.
+    pub fn setpoint(&mut self, publish: u64, log: u64, data: &[f64]) {
+        self.setpoint_seq(None, publish, log, data);
+    }
+
+    /// [`Synth::setpoint`] with a given sequence number.
+    pub fn setpoint_seq(&mut self, seq: Option<u32>, publish: u64, log: u64, data: &[f64]) {
+        let m = Float64MultiArray {
+            data: data.to_vec(),
+            ..Default::default()
+        };
+        self.put(self.cmd, seq, log, publish, &cdr::encode(&m).unwrap());
+    }
+
+    /// A joint state (joints `elevation`, `azimuth`, ...) stamped and published at `publish`.
+    pub fn state(&mut self, publish: u64, log: u64, position: &[f64]) {
+        let names = ["elevation", "azimuth", "roll"];
+        let js = JointState {
+            header: Header {
+                stamp: Time::from_nanos(publish),
+                frame_id: String::new(),
+            },
+            name: names[..position.len()]
+                .iter()
+                .map(|n| n.to_string())
+                .collect(),
+            position: position.to_vec(),
+            velocity: vec![0.0; position.len()],
+            effort: vec![],
+        };
+        self.put(self.js, None, log, publish, &cdr::encode(&js).unwrap());
+    }
+
+    /// A solution (needs [`Layout::with_status`]).
+    pub fn solution(&mut self, publish: u64, log: u64, sol: &Solution) {
+        let ch = self.sol.expect("a layout with status");
+        self.put(ch, None, log, publish, &cdr::encode(sol).unwrap());
+    }
+
+    /// A playback status (needs [`Layout::with_status`]).
+    pub fn status(&mut self, publish: u64, log: u64, st: &PlaybackStatus) {
+        let ch = self.st.expect("a layout with status");
+        self.put(ch, None, log, publish, &cdr::encode(st).unwrap());
+    }
+
+    pub fn finish(mut self) -> u64 {
+        self.w.finish().unwrap();
+        self.messages
+    }
+}
+
 /// Write the recording; returns the command's facts.
 pub fn write_known(path: &Path, layout: &Layout) -> Known {
     let (sol, ss, dy) = known_command();
     let dt = DT_NS as f64 / 1e9;
     let zoh = ss.zoh(dt);
     let mut x = nalgebra::DVector::<f64>::zeros(ss.order());
-    let f = std::fs::File::create(path).unwrap();
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .library("slew-recording tests")
-        .use_chunks(layout.chunked)
-        .compression(layout.zstd.then_some(mcap::Compression::Zstd))
-        .chunk_size(Some(layout.chunk_size))
-        .create(std::io::BufWriter::new(f))
-        .unwrap();
-    let qos = BTreeMap::from([(
-        "offered_qos_profiles".to_string(),
-        // rosbag2's YAML, complete (rosbags refuses profiles without deadline etc.)
-        "- history: 1\n  depth: 8\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false".to_string(),
-    )]);
-    let s_cmd = w
-        .add_schema(
-            "std_msgs/msg/Float64MultiArray",
-            "ros2msg",
-            F64MA.as_bytes(),
-        )
-        .unwrap();
-    let s_js = w
-        .add_schema("sensor_msgs/msg/JointState", "ros2msg", JS.as_bytes())
-        .unwrap();
-    let c_cmd = w
-        .add_channel(s_cmd, "/gimbal/commands", "cdr", &qos)
-        .unwrap();
-    let c_js = w.add_channel(s_js, "/joint_states", "cdr", &qos).unwrap();
-    let mut n = 0u64;
-    let mut put = |w: &mut mcap::Writer<_>, ch: u16, seq: u32, log: u64, publ: u64, p: Vec<u8>| {
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: seq,
-                log_time: log,
-                publish_time: publ,
-            },
-            &p,
-        )
-        .unwrap();
-        n += 1;
-    };
+    let mut w = Synth::create(path, layout);
     let t_n = sol.arrival_time;
     let total_ticks = REST_TICKS + ((t_n + 2.0) / dt).ceil() as u64;
     let start_ns = T0 + REST_TICKS * DT_NS + 20_000;
     let command_ticks = total_ticks - REST_TICKS;
     let end_ns = T0 + total_ticks * DT_NS;
-    let mut chans = None;
     if layout.with_status {
-        let s_sol = w
-            .add_schema(
-                "slew_interfaces/msg/Solution",
-                "ros2msg",
-                SOLUTION.as_bytes(),
-            )
-            .unwrap();
-        let s_st = w
-            .add_schema(
-                "slew_interfaces/msg/PlaybackStatus",
-                "ros2msg",
-                STATUS.as_bytes(),
-            )
-            .unwrap();
-        let c_sol = w
-            .add_channel(s_sol, "/slew/solutions", "cdr", &qos)
-            .unwrap();
-        let c_st = w.add_channel(s_st, "/slew/status", "cdr", &qos).unwrap();
         let m = Solution {
             command_id: "test-1".into(),
             method: "time_optimal".into(),
@@ -166,15 +251,7 @@ pub fn write_known(path: &Path, layout: &Layout) -> Known {
             pmp: "optimal".into(),
             ..Default::default()
         };
-        put(
-            &mut w,
-            c_sol,
-            1,
-            T0 + 1_000_000,
-            T0 + 900_000,
-            cdr::encode(&m).unwrap(),
-        );
-        chans = Some(c_st);
+        w.solution(T0 + 900_000, T0 + 1_000_000, &m);
     }
     let mut u_prev = 0.0;
     for k in 0..total_ticks {
@@ -184,24 +261,7 @@ pub fn write_known(path: &Path, layout: &Layout) -> Known {
             zoh.step(&mut x, u_prev);
         }
         let y = ss.output(&x, u_prev);
-        let js = JointState {
-            header: Header {
-                stamp: Time::from_nanos(tk + 100_000),
-                frame_id: String::new(),
-            },
-            name: vec!["elevation".into(), "azimuth".into()],
-            position: vec![y, 0.25],
-            velocity: vec![0.0, 0.0],
-            effort: vec![],
-        };
-        put(
-            &mut w,
-            c_js,
-            k as u32 + 1,
-            tk + 300_000,
-            tk + 100_000,
-            cdr::encode(&js).unwrap(),
-        );
+        w.state(tk + 100_000, tk + 300_000, &[y, 0.25]);
         // playback's tick: the setpoint of this period
         let u = if k < REST_TICKS {
             0.0
@@ -213,20 +273,9 @@ pub fn write_known(path: &Path, layout: &Layout) -> Known {
                 mean_over(&sol, a, a + dt)
             }
         };
-        let sp = Float64MultiArray {
-            data: vec![u, 0.25],
-            ..Default::default()
-        };
-        put(
-            &mut w,
-            c_cmd,
-            k as u32 + 1,
-            tk + 170_000,
-            tk + 20_000,
-            cdr::encode(&sp).unwrap(),
-        );
+        w.setpoint(tk + 20_000, tk + 170_000, &[u, 0.25]);
         u_prev = u;
-        if let Some(c_st) = chans {
+        if layout.with_status {
             let status = |state: u8, sent: u64, stamp: u64| PlaybackStatus {
                 stamp: Time::from_nanos(stamp),
                 command_id: "test-1".into(),
@@ -237,21 +286,25 @@ pub fn write_known(path: &Path, layout: &Layout) -> Known {
                 ..Default::default()
             };
             if k == REST_TICKS {
-                let p = cdr::encode(&status(PlaybackStatus::STATE_PLAYING, 0, tk)).unwrap();
-                put(&mut w, c_st, 1, tk + 200_000, tk + 50_000, p);
+                w.status(
+                    tk + 50_000,
+                    tk + 200_000,
+                    &status(PlaybackStatus::STATE_PLAYING, 0, tk),
+                );
             }
             if k + 1 == total_ticks {
-                let p = cdr::encode(&status(PlaybackStatus::STATE_DONE, command_ticks, end_ns))
-                    .unwrap();
-                put(&mut w, c_st, 2, end_ns + 200_000, end_ns, p);
+                w.status(
+                    end_ns,
+                    end_ns + 200_000,
+                    &status(PlaybackStatus::STATE_DONE, command_ticks, end_ns),
+                );
             }
         }
     }
-    w.finish().unwrap();
     Known {
         arrival_time: t_n,
         dy,
-        messages: n,
+        messages: w.finish(),
         command_ticks,
     }
 }

@@ -1,136 +1,9 @@
-//! Commands as sums of steps and polynomial pieces, the moves built from them, and the smooth
-//! baselines.
-//!
-//! A [`Command`] is `u(t) = sum_j a_j 1(t - t_j) + sum_k P_k(t - s_k) [s_k <= t < e_k]`: the
-//! pulse-train part of Tuttle's eq. 3.1 plus polynomial pieces for the smooth s-curve.
+//! The moves built from slew's one [`Command`] type: the rigid-body baseline profiles, shaped
+//! moves and the smooth (s-curve) baseline.
 
 use crate::{Shaper, ShapingError};
 use serde::{Deserialize, Serialize};
-
-/// A step `amplitude * 1(t - time)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Step {
-    /// switch time in seconds
-    pub time: f64,
-    /// step height (change of the command)
-    pub amplitude: f64,
-}
-
-/// A polynomial piece `sum_k coefficients[k] (t - start)^k` on `start <= t < end`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PolyPiece {
-    /// start time in seconds
-    pub start: f64,
-    /// end time in seconds (exclusive)
-    pub end: f64,
-    /// coefficients in powers of `t - start`
-    pub coefficients: Vec<f64>,
-}
-
-impl PolyPiece {
-    /// Value at `t` (zero outside the piece).
-    pub fn value_at(&self, t: f64) -> f64 {
-        if t < self.start || t >= self.end {
-            return 0.0;
-        }
-        let x = t - self.start;
-        self.coefficients
-            .iter()
-            .rev()
-            .fold(0.0, |acc, c| acc * x + c)
-    }
-}
-
-/// A command: steps plus polynomial pieces (see the module docs).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct Command {
-    /// steps, sorted by time, equal times merged
-    pub steps: Vec<Step>,
-    /// polynomial pieces
-    pub pieces: Vec<PolyPiece>,
-}
-
-impl Command {
-    /// A command from steps (sorted and merged here).
-    pub fn from_steps(mut steps: Vec<Step>) -> Command {
-        steps.sort_by(|a, b| a.time.total_cmp(&b.time));
-        let mut merged: Vec<Step> = Vec::with_capacity(steps.len());
-        for s in steps {
-            match merged.last_mut() {
-                Some(l) if (s.time - l.time).abs() <= 1e-12 * (1.0 + s.time.abs()) => {
-                    l.amplitude += s.amplitude;
-                }
-                _ => merged.push(s),
-            }
-        }
-        merged.retain(|s| s.amplitude.abs() > 1e-14);
-        Command {
-            steps: merged,
-            pieces: Vec::new(),
-        }
-    }
-
-    /// `u(t)`.
-    pub fn value_at(&self, t: f64) -> f64 {
-        let s: f64 = self
-            .steps
-            .iter()
-            .filter(|s| s.time <= t)
-            .map(|s| s.amplitude)
-            .sum();
-        s + self.pieces.iter().map(|p| p.value_at(t)).sum::<f64>()
-    }
-
-    /// Time after which the command is constant.
-    pub fn end_time(&self) -> f64 {
-        let s = self.steps.iter().map(|s| s.time).fold(0.0, f64::max);
-        self.pieces.iter().map(|p| p.end).fold(s, f64::max)
-    }
-
-    /// Final (constant) value.
-    pub fn final_value(&self) -> f64 {
-        self.steps.iter().map(|s| s.amplitude).sum()
-    }
-
-    /// Largest and smallest value of the command (exact for steps; pieces sampled densely).
-    pub fn range(&self) -> (f64, f64) {
-        let mut times: Vec<f64> = self.steps.iter().map(|s| s.time).collect();
-        for p in &self.pieces {
-            times.extend((0..=400).map(|i| p.start + (p.end - p.start) * i as f64 / 400.0));
-            times.push(p.end - 1e-12 * (1.0 + p.end));
-        }
-        times.push(0.0);
-        times
-            .iter()
-            .map(|t| self.value_at(*t))
-            .fold((0.0_f64, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)))
-    }
-
-    /// Number of switches (steps) of the command.
-    pub fn switches(&self) -> usize {
-        self.steps.len()
-    }
-
-    /// The command filtered by a shaper: `sum_i A_i u(t - t_i)`.
-    pub fn shaped(&self, shaper: &Shaper) -> Command {
-        let mut steps = Vec::new();
-        let mut pieces = Vec::new();
-        for imp in shaper.impulses() {
-            steps.extend(self.steps.iter().map(|s| Step {
-                time: s.time + imp.time,
-                amplitude: s.amplitude * imp.amplitude,
-            }));
-            pieces.extend(self.pieces.iter().map(|p| PolyPiece {
-                start: p.start + imp.time,
-                end: p.end + imp.time,
-                coefficients: p.coefficients.iter().map(|c| c * imp.amplitude).collect(),
-            }));
-        }
-        let mut c = Command::from_steps(steps);
-        c.pieces = pieces;
-        c
-    }
-}
+use slew_command::{Command, PolyPiece, Step};
 
 /// The plant data a move needs: number of rigid-body poles, static gain of the non-rigid part
 /// (`lim s^rbp G(s)`, s -> 0), actuator limits and the output change.
@@ -267,7 +140,7 @@ pub fn shaped_move(spec: &MoveSpec, shaper: &Shaper) -> Result<Command, ShapingE
         lo >= spec.u_min - 1e-12 * spec.u_min.abs().max(1.0)
             && hi <= spec.u_max + 1e-12 * spec.u_max.abs().max(1.0)
     };
-    let full = rigid_body_profile(spec, 1.0)?.shaped(shaper);
+    let full = rigid_body_profile(spec, 1.0)?.shaped(shaper.impulses())?;
     if inside(&full) {
         return Ok(full);
     }
@@ -284,7 +157,7 @@ pub fn shaped_move(spec: &MoveSpec, shaper: &Shaper) -> Result<Command, ShapingE
     let mut best = None;
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        let c = rigid_body_profile(spec, mid)?.shaped(shaper);
+        let c = rigid_body_profile(spec, mid)?.shaped(shaper.impulses())?;
         if inside(&c) {
             lo = mid;
             best = Some(c);
@@ -407,7 +280,7 @@ mod tests {
 
     #[test]
     fn shaped_moves_stay_in_limits() {
-        let m = Mode::new(1.0, 0.05).unwrap();
+        let m = Mode { hz: 1.0, zeta: 0.05 };
         for kind in [ShaperKind::Zvd, ShaperKind::UmZv] {
             let s = kind.design(m).unwrap();
             for rbp in 0..=2 {

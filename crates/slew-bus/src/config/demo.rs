@@ -1,0 +1,99 @@
+//! `[demo]` and `[[demo.commands]]`: what `slew demo` plays.
+
+use serde::{Deserialize, Deserializer};
+use slew_design::CommandKind;
+use slew_solver::{Design, Problem};
+
+use super::error::{ensure, ConfigError};
+use super::problem::check_problem;
+use crate::solve;
+
+/// One command the demo plays: a kind, and the problem's `[design]` options.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemoCommand {
+    pub name: String,
+    /// The command kind as the service's `method` spells it ([`solve::parse_method`]: the
+    /// `slew solve --kind` names); absent means time-optimal. Only kinds the
+    /// `slew_interfaces/msg/Solution` message carries are accepted.
+    #[serde(default, deserialize_with = "method")]
+    pub method: Option<CommandKind>,
+    /// `[design]` options of the command's problem (zeros, robust, ...). Given, they replace
+    /// the base problem's `[design.design]`; absent, the base's are used.
+    #[serde(default)]
+    pub design: Option<Design>,
+}
+
+fn method<'de, D: Deserializer<'de>>(d: D) -> Result<Option<CommandKind>, D::Error> {
+    let s = String::deserialize(d)?;
+    solve::parse_method(&s)
+        .map(Some)
+        .map_err(serde::de::Error::custom)
+}
+
+impl DemoCommand {
+    /// The kind to request (time-optimal when `method` is absent).
+    pub fn kind(&self) -> CommandKind {
+        self.method.unwrap_or(CommandKind::TimeOptimal)
+    }
+
+    /// The command's problem: `base` with this command's `[design]` options, if it has any.
+    pub fn problem(&self, base: &Problem) -> Problem {
+        Problem {
+            design: self.design.clone().unwrap_or_else(|| base.design.clone()),
+            ..base.clone()
+        }
+    }
+}
+
+/// Demo settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemoConfig {
+    pub commands: Vec<DemoCommand>,
+    /// Seconds to hold after each move's arrival (>= 1 s so the residual shows and settles).
+    pub settle_s: f64,
+}
+
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig {
+            commands: Vec::new(),
+            settle_s: 1.5,
+        }
+    }
+}
+
+impl DemoConfig {
+    /// Every command named once, of a kind the service can send, with a problem the solver
+    /// accepts on top of `base`; `settle_s` 1 to 600 s.
+    pub(crate) fn check(&self, base: &Problem) -> Result<(), ConfigError> {
+        ensure(
+            self.settle_s.is_finite() && (1.0..=600.0).contains(&self.settle_s),
+            "demo.settle_s",
+            self.settle_s,
+            "1 to 600 s (the residual must show and settle)",
+        )?;
+        for (i, c) in self.commands.iter().enumerate() {
+            let key = format!("demo.commands[{i}]");
+            let taken = self.commands[..i].iter().any(|o| o.name == c.name);
+            ensure(
+                !c.name.trim().is_empty() && !taken,
+                format!("{key}.name"),
+                &c.name,
+                "a name no other demo command has",
+            )?;
+            let kind = c.kind();
+            ensure(
+                solve::carried_by_solution_msg(&kind),
+                format!("{key}.method"),
+                kind.to_string(),
+                solve::CARRIED_KINDS,
+            )?;
+            if c.design.is_some() {
+                check_problem("design", &format!("{key}.design"), &c.problem(base))?;
+            }
+        }
+        Ok(())
+    }
+}

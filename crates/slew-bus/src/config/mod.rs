@@ -1,0 +1,221 @@
+//! Node settings, read from a TOML file under `config/` (`config/mace.toml` is the default
+//! scenario), one module per table.
+//!
+//! [`BusConfig::load`] checks the file whole before any node starts: every table denies unknown
+//! keys (a misspelt setting is an error, not a silent default), the scenario's problem and the
+//! plant's truth model are typed (`slew_solver::Problem`, `slew_model::SystemSpec`) and must
+//! describe realizable models, and every value is range-checked. A [`ConfigError`] names the
+//! key (`plant.truth.modes[1].zeta`) and what it accepts.
+
+mod dds;
+mod demo;
+mod error;
+mod plant;
+mod playback;
+mod problem;
+
+use std::path::Path;
+
+use serde::Deserialize;
+use slew_solver::Problem;
+
+pub use dds::{
+    DdsConfig, Durability, QosConfig, QosSetting, Reliability, ServiceMappingSetting, Topics,
+    WhenFull, MAX_DOMAIN_ID, MAX_QOS_DEPTH,
+};
+pub use demo::{DemoCommand, DemoConfig};
+pub use error::{ConfigError, KeyError};
+pub use plant::{PlantClock, PlantConfig};
+pub use playback::{BusyPolicy, IdleMode, PlaybackConfig, Sampling};
+
+use error::ensure;
+
+/// The whole configuration file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    #[serde(default)]
+    pub dds: DdsConfig,
+    #[serde(default)]
+    pub topics: Topics,
+    #[serde(default)]
+    pub qos: QosConfig,
+    pub joints: JointsConfig,
+    #[serde(default)]
+    pub serve: ServeConfig,
+    #[serde(default)]
+    pub playback: PlaybackConfig,
+    pub plant: PlantConfig,
+    #[serde(default)]
+    pub recorder: RecorderConfig,
+    /// The base problem of the scenario: the tables of a problem file under `[design]`
+    /// (`[design.system]`, `[design.limits]`, `[design.move]`, optional `[design.design]`).
+    #[serde(rename = "design")]
+    pub problem: Problem,
+    #[serde(default)]
+    pub demo: DemoConfig,
+}
+
+/// The joints on `/gimbal/commands` and `/joint_states`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointsConfig {
+    /// Joint names, in the order of the setpoint array.
+    pub names: Vec<String>,
+    /// The joint the slew command drives; the others hold `initial`.
+    pub driven: String,
+    /// Initial position of every joint (rad).
+    #[serde(default)]
+    pub initial: f64,
+}
+
+impl JointsConfig {
+    /// Index of the driven joint (checked at load, so an error only for joints changed since).
+    pub fn driven_index(&self) -> Result<usize, ConfigError> {
+        self.names
+            .iter()
+            .position(|n| *n == self.driven)
+            .ok_or_else(|| {
+                error::range(
+                    "joints.driven",
+                    &self.driven,
+                    &format!("one of joints.names {:?}", self.names),
+                )
+            })
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
+        ensure(
+            !self.names.is_empty(),
+            "joints.names",
+            &self.names,
+            "at least one joint name",
+        )?;
+        for (i, n) in self.names.iter().enumerate() {
+            ensure(
+                !n.trim().is_empty() && !self.names[..i].contains(n),
+                format!("joints.names[{i}]"),
+                n,
+                "a nonempty name no other joint has",
+            )?;
+        }
+        self.driven_index()?;
+        ensure(
+            self.initial.is_finite(),
+            "joints.initial",
+            self.initial,
+            "a finite position (rad)",
+        )
+    }
+}
+
+/// Solver service settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServeConfig {
+    /// How many solved commands are kept (by id); the oldest is dropped first.
+    pub keep: usize,
+}
+
+impl Default for ServeConfig {
+    fn default() -> Self {
+        ServeConfig { keep: 64 }
+    }
+}
+
+/// Recorder settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecorderConfig {
+    /// zstd level of the chunks (0 = no compression).
+    pub zstd_level: u32,
+    pub chunk_size: u64,
+}
+
+impl Default for RecorderConfig {
+    fn default() -> Self {
+        RecorderConfig {
+            zstd_level: 3,
+            chunk_size: 1 << 20,
+        }
+    }
+}
+
+impl BusConfig {
+    /// Read and check a configuration file.
+    pub fn load(path: &Path) -> Result<BusConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text).map_err(|e| e.in_file(&path.display().to_string()))
+    }
+
+    /// Parse and check configuration text (errors name the file `<text>`).
+    pub fn from_toml_str(text: &str) -> Result<BusConfig, ConfigError> {
+        Self::parse(text).map_err(|e| e.in_file("<text>"))
+    }
+
+    fn parse(text: &str) -> Result<BusConfig, ConfigError> {
+        let c: BusConfig = toml::from_str(text).map_err(|e| error::from_toml(text, &e))?;
+        c.check()?;
+        Ok(c)
+    }
+
+    /// Every table's checks, in file order.
+    fn check(&self) -> Result<(), ConfigError> {
+        self.dds.check()?;
+        self.topics.check()?;
+        self.qos.check()?;
+        self.joints.check()?;
+        ensure(
+            self.serve.keep >= 1,
+            "serve.keep",
+            self.serve.keep,
+            "at least 1 kept command",
+        )?;
+        self.playback.check()?;
+        self.plant.check()?;
+        ensure(
+            self.recorder.zstd_level <= 22,
+            "recorder.zstd_level",
+            self.recorder.zstd_level,
+            "a zstd level 0..=22 (0 = no compression)",
+        )?;
+        ensure(
+            self.recorder.chunk_size >= 1,
+            "recorder.chunk_size",
+            self.recorder.chunk_size,
+            "a chunk size of at least 1 byte",
+        )?;
+        problem::check_problem("design", "design.design", &self.problem)?;
+        self.demo.check(&self.problem)
+    }
+
+    /// The domain id: `ROS_DOMAIN_ID` if set (and valid), else `dds.domain_id`.
+    pub fn domain_id(&self) -> Result<u16, ConfigError> {
+        match std::env::var("ROS_DOMAIN_ID") {
+            Ok(v) if !v.trim().is_empty() => v
+                .trim()
+                .parse::<u16>()
+                .ok()
+                .filter(|d| *d <= MAX_DOMAIN_ID)
+                .ok_or(ConfigError::DomainId { value: v }),
+            _ => Ok(self.dds.domain_id),
+        }
+    }
+
+    /// The problem of one demo command: the base problem with the command's design options.
+    pub fn problem(&self, cmd: &DemoCommand) -> Problem {
+        cmd.problem(&self.problem)
+    }
+
+    /// The problem-file TOML of one demo command ([`BusConfig::problem`] as text), as a
+    /// `SolveCommand` request or a `Play` carries it.
+    pub fn problem_toml(&self, cmd: &DemoCommand) -> String {
+        toml::to_string(&self.problem(cmd)).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,246 @@
+use std::net::IpAddr;
+
+use super::*;
+use slew_design::CommandKind;
+
+const MIN: &str = r#"
+[joints]
+names = ["a", "b"]
+driven = "b"
+[plant.truth]
+modes = [{ hz = 1.0, zeta = 0.1 }, { hz = 2.0, zeta = 0.2 }]
+[design.system]
+poles = [[-1.0, 0.0]]
+[design.limits]
+u_min = -1.0
+u_max = 1.0
+[design.move]
+dy = 0.5
+[[demo.commands]]
+name = "first"
+[[demo.commands]]
+name = "second"
+method = "step"
+"#;
+
+/// `MIN` with `from` replaced by `to` (which must occur).
+fn edit(from: &str, to: &str) -> String {
+    assert!(MIN.contains(from), "{from}");
+    MIN.replacen(from, to, 1)
+}
+
+/// The key a bad configuration is refused at, and the error's text.
+fn refused(text: &str) -> (String, String) {
+    match BusConfig::from_toml_str(text) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => (e.key().unwrap_or("").to_string(), e.to_string()),
+    }
+}
+
+#[test]
+fn minimal_config_gets_defaults() {
+    let c = BusConfig::from_toml_str(MIN).unwrap();
+    assert_eq!(c.joints.driven_index().unwrap(), 1);
+    assert_eq!(c.dds.interfaces, vec![IpAddr::from([127, 0, 0, 1])]);
+    assert_eq!(c.qos.solutions.durability, Durability::TransientLocal);
+    assert_eq!(c.playback.rate_hz, 500.0);
+    assert_eq!(c.plant.clock, PlantClock::Setpoints);
+    assert_eq!(c.playback.idle, IdleMode::Stream);
+    assert_eq!(c.playback.wait_subscribers, 0);
+    assert_eq!(c.demo.commands[0].kind(), CommandKind::TimeOptimal);
+    assert_eq!(c.demo.commands[1].kind(), CommandKind::Step);
+}
+
+#[test]
+fn clock_and_idle_modes() {
+    let s = edit("[plant.truth]", "[plant]\nclock = \"own\"\n[plant.truth]")
+        + "[playback]\nidle = \"silent\"\nwait_subscribers = 2\n";
+    let c = BusConfig::from_toml_str(&s).unwrap();
+    assert_eq!(c.plant.clock, PlantClock::Own);
+    assert_eq!(c.playback.idle, IdleMode::Silent);
+    assert_eq!(c.playback.wait_subscribers, 2);
+    // a misspelt mode names the key and the accepted ones
+    let (key, msg) = refused(&edit(
+        "[plant.truth]",
+        "[plant]\nclock = \"wall\"\n[plant.truth]",
+    ));
+    assert_eq!(key, "plant.clock");
+    assert!(msg.contains("setpoints") && msg.contains("own"), "{msg}");
+}
+
+/// A misspelt key in every table is refused at that key, naming the accepted ones.
+#[test]
+fn a_misspelt_key_in_any_table_is_named() {
+    let cases = [
+        (format!("{MIN}[dds]\ndomian_id = 1\n"), "dds.domian_id", "domain_id"),
+        (format!("{MIN}[topics]\ncomands = \"/x\"\n"), "topics.comands", "commands"),
+        (
+            format!("{MIN}[qos.status]\nreliability = \"reliable\"\ndurability = \"volatile\"\ndepth = 4\ndept = 4\n"),
+            "qos.status.dept",
+            "depth",
+        ),
+        (format!("{MIN}[qos.stat]\n"), "qos.stat", "status"),
+        (edit("driven = \"b\"", "driven = \"b\"\ninital = 0.0"), "joints.inital", "initial"),
+        (format!("{MIN}[serve]\nkep = 3\n"), "serve.kep", "keep"),
+        (format!("{MIN}[playback]\nrate = 3\n"), "playback.rate", "rate_hz"),
+        (edit("[plant.truth]", "[plant]\nrate = 3\n[plant.truth]"), "plant.rate", "rate_hz"),
+        (
+            edit("{ hz = 2.0, zeta = 0.2 }", "{ hz = 2.0, zetta = 0.2 }"),
+            "plant.truth.modes[1].zetta",
+            "zeta",
+        ),
+        (edit("modes = [", "mode = ["), "plant.truth.mode", "modes"),
+        (format!("{MIN}[recorder]\nzstd = 3\n"), "recorder.zstd", "zstd_level"),
+        (edit("poles = [[-1.0", "pols = [[-1.0"), "design.system.pols", "poles"),
+        (edit("u_min = -1.0", "umin = -1.0"), "design.limits.umin", "u_min"),
+        (edit("dy = 0.5", "dy = 0.5\ndx = 1.0"), "design.move.dx", "dy"),
+        (format!("{MIN}[design.design]\nzero = \"ignore\"\n"), "design.design.zero", "zeros"),
+        (format!("{MIN}[demo]\nsettle = 2.0\n"), "demo.settle", "settle_s"),
+        (edit("name = \"second\"", "nam = \"second\""), "demo.commands[1].nam", "name"),
+        (
+            edit("name = \"first\"", "name = \"first\"\ndesign = { zeross = \"ignore\" }"),
+            "demo.commands[0].design.zeross",
+            "zeros",
+        ),
+        (format!("{MIN}[extra]\n"), "extra", "joints"),
+    ];
+    for (text, key, accepted) in cases {
+        let (k, msg) = refused(&text);
+        assert_eq!(k, key, "{msg}");
+        assert!(msg.contains("unknown field") && msg.contains(accepted), "{msg}");
+        assert!(msg.contains("(line "), "{msg}");
+    }
+}
+
+/// A wrong value in every table is refused at its key, saying what is accepted.
+#[test]
+fn a_wrong_value_in_any_table_is_named() {
+    let cases = [
+        (format!("{MIN}[dds]\ndomain_id = 300\n"), "dds.domain_id"),
+        (format!("{MIN}[dds]\ninterfaces = []\n"), "dds.interfaces"),
+        (format!("{MIN}[dds]\ninterfaces = [\"localhost\"]\n"), "dds.interfaces[0]"),
+        (format!("{MIN}[dds]\nservice_mapping = \"basic\"\n"), "dds.service_mapping"),
+        (format!("{MIN}[topics]\nplay = \"/slew//play\"\n"), "topics.play"),
+        (format!("{MIN}[topics]\nstatus = \"/slew/play\"\n"), "topics.status"),
+        (
+            format!("{MIN}[qos.status]\nreliability = \"reliable\"\ndurability = \"volatile\"\ndepth = 0\n"),
+            "qos.status.depth",
+        ),
+        (
+            format!("{MIN}[qos.play]\nreliability = \"best_effort\"\ndurability = \"volatile\"\ndepth = 4\nwhen_full = \"wait_100ms\"\n"),
+            "qos.play.when_full",
+        ),
+        (edit("driven = \"b\"", "driven = \"c\""), "joints.driven"),
+        (edit("[\"a\", \"b\"]", "[\"b\", \"b\"]"), "joints.names[1]"),
+        (format!("{MIN}[serve]\nkeep = 0\n"), "serve.keep"),
+        (format!("{MIN}[playback]\nrate_hz = 0.0\n"), "playback.rate_hz"),
+        (format!("{MIN}[playback]\nrate_hz = \"fast\"\n"), "playback.rate_hz"),
+        (format!("{MIN}[playback]\nstatus_every_ticks = 0\n"), "playback.status_every_ticks"),
+        (format!("{MIN}[playback]\nwait_subscribers_s = -1.0\n"), "playback.wait_subscribers_s"),
+        (format!("{MIN}[playback]\nsched_fifo_priority = 120\n"), "playback.sched_fifo_priority"),
+        (edit("[plant.truth]", "[plant]\nnoise_std = -1.0\n[plant.truth]"), "plant.noise_std"),
+        (
+            edit("[plant.truth]", "[plant]\nhold_timeout_periods = 0.5\n[plant.truth]"),
+            "plant.hold_timeout_periods",
+        ),
+        (edit("zeta = 0.2", "zeta = -0.2"), "plant.truth.modes[1].zeta"),
+        (edit("hz = 1.0", "hz = 0.0"), "plant.truth.modes[0].hz"),
+        (edit("modes = [", "poles = [[-1.0, 0.0]]\nmodes = ["), "plant.truth"),
+        (edit("{ hz = 2.0, zeta = 0.2 }", "{ zeta = 0.2 }"), "plant.truth.modes[1]"),
+        (format!("{MIN}[recorder]\nzstd_level = 30\n"), "recorder.zstd_level"),
+        (edit("poles = [[-1.0, 0.0]]", "poles = [[-1.0, 2.0]]"), "design.system"),
+        (edit("u_min = -1.0", "u_min = 1.0"), "design.limits.u_min"),
+        (edit("dy = 0.5", "dy = 0.0"), "design.move.dy"),
+        (
+            format!("{MIN}[design.design]\nrobust = [{{ pole = [-1.0, 0.0], extra = 0 }}]\n"),
+            "design.design",
+        ),
+        (format!("{MIN}[demo]\nsettle_s = 0.5\n"), "demo.settle_s"),
+        (edit("name = \"second\"", "name = \"first\""), "demo.commands[1].name"),
+        (edit("method = \"step\"", "method = \"warp\""), "demo.commands[1].method"),
+        (edit("method = \"step\"", "method = \"smooth\""), "demo.commands[1].method"),
+        (
+            edit("name = \"first\"", "name = \"first\"\ndesign = { sample_period = -1.0 }"),
+            "demo.commands[0].design",
+        ),
+    ];
+    for (text, key) in cases {
+        let (k, msg) = refused(&text);
+        assert_eq!(k, key, "{msg}");
+        assert!(msg.contains(&format!("<text>: {key}")), "{msg}");
+    }
+    // range errors say what is accepted
+    let (_, msg) = refused(&edit("zeta = 0.2", "zeta = -0.2"));
+    assert!(msg.contains("-0.2 is not accepted: expected a damping ratio >= 0"), "{msg}");
+    let (_, msg) = refused(&edit("method = \"step\"", "method = \"warp\""));
+    assert!(msg.contains("time-optimal") && msg.contains("zvd"), "{msg}");
+}
+
+#[test]
+fn a_missing_table_is_named() {
+    let (key, msg) = refused(&MIN.replace("[joints]\nnames = [\"a\", \"b\"]\ndriven = \"b\"\n", ""));
+    assert!(msg.contains("missing field `joints`"), "{key}: {msg}");
+    let (key, msg) = refused(&edit("dy = 0.5", ""));
+    assert_eq!(key, "design.move", "{msg}");
+    assert!(msg.contains("missing field `dy`"), "{msg}");
+}
+
+#[test]
+fn not_toml_is_a_syntax_error_with_its_line() {
+    let e = BusConfig::from_toml_str(&format!("{MIN}[playback\n")).unwrap_err();
+    let last = MIN.matches('\n').count() + 1;
+    assert!(matches!(e, ConfigError::Syntax { line, .. } if line == last), "{e}");
+}
+
+#[test]
+fn demo_problems_are_typed_and_round_trip_as_text() {
+    let s = edit(
+        "name = \"first\"",
+        "name = \"first\"\ndesign = { zeros = \"ignore\" }",
+    ) + "[design.design]\naccept_not_optimal = true\n";
+    let c = BusConfig::from_toml_str(&s).unwrap();
+    let (first, second) = (&c.demo.commands[0], &c.demo.commands[1]);
+    // a command's design options replace the base's; without, the base's hold
+    assert_eq!(c.problem(first).design.zeros, slew_solver::Zeros::Ignore);
+    assert!(!c.problem(first).design.accept_not_optimal);
+    assert!(c.problem(second).design.accept_not_optimal);
+    for cmd in [first, second] {
+        let back = slew_solver::Problem::from_toml_str(&c.problem_toml(cmd)).unwrap();
+        assert_eq!(back, c.problem(cmd));
+    }
+}
+
+#[test]
+fn truth_model_realizes() {
+    let c = BusConfig::from_toml_str(MIN).unwrap();
+    let m = c.plant.truth_model().unwrap();
+    assert_eq!(m.realize().order(), 4);
+    assert!((m.dc_gain() - 1.0).abs() < 1e-9);
+}
+
+/// Every shipped configuration loads as what it is: a bus scenario (it has `[joints]`) or a
+/// problem file; every demo problem of a scenario survives the trip through text.
+#[test]
+fn shipped_configs_load() {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config"));
+    let mut scenarios = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        if text.lines().any(|l| l.trim() == "[joints]") {
+            let c = BusConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            for cmd in &c.demo.commands {
+                let back = slew_solver::Problem::from_toml_str(&c.problem_toml(cmd)).unwrap();
+                assert_eq!(back, c.problem(cmd), "{}: {}", p.display(), cmd.name);
+            }
+            scenarios += 1;
+        } else {
+            slew_solver::Problem::from_toml_str(&text)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        }
+    }
+    assert!(scenarios >= 2, "mace.toml and mace-perturbed.toml");
+}

@@ -1,0 +1,252 @@
+//! The playback node: `/slew/play` in, 500 Hz setpoints on `/gimbal/commands` out.
+//!
+//! The setpoint loop runs on a dedicated OS thread ([`run_loop`]) with absolute deadlines
+//! `t0 + k dt` on `CLOCK_MONOTONIC` (`clock_nanosleep(TIMER_ABSTIME)`), minimal timer slack and
+//! SCHED_FIFO when configured and permitted. It never blocks on the bus: the publisher's QoS
+//! fails fast when the send window is full, and the loop counts the failure. Every tick of a
+//! command is accounted: sent, late (wake-up later than the threshold; the largest lateness is
+//! reported), skipped (deadline passed by more than `skip_after_periods` periods: not sent, the
+//! loop jumps to the current tick), failed (publish refused).
+//!
+//! Commands are relative moves: setpoint = position before the move + the sampled command
+//! ([`Command::setpoint`]). After the move's arrival time the stream goes on for `hold_s`,
+//! or until the tail has decayed below `tail_tolerance` if that is later (capped at
+//! `tail_cap_s`), then the node is idle. Idle, it keeps streaming the held setpoint on the same
+//! 500 Hz grid (`idle = "stream"`, [`IdleMode`]; a command starts on the next tick of that grid,
+//! or at its requested start time) or sends nothing (`idle = "silent"`). A Play that arrives
+//! while playing is queued or rejected ([`BusyPolicy`]), never interleaved.
+//!
+//! The parts: this module is the node (subscriptions, resolving a Play into a [`Job`], the loop
+//! thread); [`machine`] is the loop as a state machine, pure but for the [`ports`] it is given
+//! (clock, publisher, inbox); [`job`] the command with its length fixed, and the queue;
+//! [`report`] the counters; [`settings`] the loop's settings.
+//!
+//! [`IdleMode`]: crate::config::IdleMode
+//! [`BusyPolicy`]: crate::config::BusyPolicy
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::Duration;
+
+use futures::StreamExt;
+use ros2_client::{Context, Publisher};
+
+use crate::command::{self, Command};
+use crate::config::BusConfig;
+use crate::dds::{self, DdsError};
+use crate::rt;
+use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution};
+
+pub mod job;
+pub mod machine;
+pub mod ports;
+pub mod report;
+pub mod settings;
+#[cfg(test)]
+mod tests;
+
+pub use job::{Job, LoopMsg, MAX_START_AHEAD_NS};
+pub use machine::{Machine, Step};
+pub use ports::{Clock, DdsSink, Inbox, RtClock, Sink};
+pub use report::{Counters, LoopReport};
+pub use settings::LoopSettings;
+
+/// The setpoint loop: [`Machine::step`] until `stop` is set or (idle and silent) the inbox is
+/// closed; a command still playing is then reported aborted.
+pub fn run_loop<C: Clock, I: Inbox, O: Sink>(
+    s: LoopSettings,
+    stop: &AtomicBool,
+    clock: &mut C,
+    inbox: &mut I,
+    out: &mut O,
+) -> LoopReport {
+    let mut m = Machine::new(s);
+    while !stop.load(Ordering::Relaxed) {
+        if m.step(clock, inbox, out) == Step::Closed {
+            break;
+        }
+    }
+    m.finish(clock, out)
+}
+
+/// Errors of the playback node.
+#[derive(Debug, thiserror::Error)]
+pub enum PlaybackError {
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error("the playback thread panicked")]
+    Thread,
+}
+
+/// Wait until `playback.wait_subscribers` readers have matched the setpoint topic (so that the
+/// recorder gets every setpoint the plant gets), at most `playback.wait_subscribers_s`.
+async fn wait_for_subscribers(
+    commands: &Publisher<Float64MultiArray>,
+    node: &ros2_client::Node,
+    cfg: &BusConfig,
+    stop: &tokio::sync::watch::Receiver<bool>,
+) {
+    let want = cfg.playback.wait_subscribers;
+    if want == 0 {
+        return;
+    }
+    let secs = cfg.playback.wait_subscribers_s;
+    let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    let mut stopped = stop.clone();
+    // the first match first: the node knows the writer (and can count its readers) only then
+    let first = tokio::select! {
+        r = tokio::time::timeout_at(until, commands.wait_for_subscription(node)) => r.is_ok(),
+        _ = stopped.wait_for(|s| *s) => return,
+    };
+    let mut have = usize::from(first);
+    while first && !*stop.borrow() {
+        have = commands.get_subscription_count(node);
+        if have >= want {
+            tracing::info!("{} has {have} subscribers: streaming", cfg.topics.commands);
+            return;
+        }
+        if tokio::time::Instant::now() >= until {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tracing::warn!(
+        "{} has {have} of {want} subscribers after {secs} s: streaming anyway",
+        cfg.topics.commands
+    );
+}
+
+/// Run the playback node until `stop` changes to `true`.
+pub async fn run(
+    cfg: Arc<BusConfig>,
+    ctx: &Context,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> Result<LoopReport, PlaybackError> {
+    let mut node = dds::node(ctx, "playback")?;
+    let commands =
+        dds::publisher::<Float64MultiArray>(&mut node, &cfg.topics.commands, &cfg.qos.commands)?;
+    let status = dds::publisher::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
+    let plays = dds::subscription::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
+    let solutions =
+        dds::subscription::<Solution>(&mut node, &cfg.topics.solutions, &cfg.qos.solutions)?;
+    dds::spawn_spinner(&mut node)?;
+
+    let settings = LoopSettings::from_config(&cfg)?;
+    wait_for_subscribers(&commands, &node, &cfg, &stop).await;
+    let (tx, rx) = mpsc::channel();
+    let stop_flag = Arc::new(AtomicBool::new(false));
+    let sf = stop_flag.clone();
+    let s = settings.clone();
+    let handle = std::thread::Builder::new()
+        .name("slew-playback".into())
+        .spawn(move || {
+            let rt = rt::setup_thread(s.fifo_priority);
+            let (mut rx, mut out) = (rx, DdsSink { commands, status });
+            let mut report = run_loop(s, &sf, &mut RtClock, &mut rx, &mut out);
+            report.rt = rt;
+            if report.status_failed > 0 {
+                tracing::warn!("{} status messages refused", report.status_failed);
+            }
+            report
+        })
+        .map_err(|_| PlaybackError::Thread)?;
+    tracing::info!(
+        "playback ready: {} -> {}",
+        cfg.topics.play,
+        cfg.topics.commands
+    );
+
+    let default_hold = cfg.playback.hold_s;
+    let mut known: HashMap<String, Command> = HashMap::new();
+    let mut order: VecDeque<String> = VecDeque::new();
+    // Plays naming a command not seen yet wait here (the solution may still be in flight).
+    let mut pending: Vec<(Play, tokio::time::Instant)> = Vec::new();
+    let mut play_stream = std::pin::pin!(plays.async_stream());
+    let mut sol_stream = std::pin::pin!(solutions.async_stream());
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    let mut inline_n = 0u64;
+
+    // the command's length (its tail's settle time) is fixed here, before the loop sees it
+    let make_job = |play: &Play, profile: Command, id: String| {
+        let start = (!play.start_time.is_zero()).then(|| play.start_time.to_nanos());
+        let hold_s = if play.hold_s > 0.0 && play.hold_s.is_finite() {
+            play.hold_s.min(3600.0)
+        } else {
+            default_hold
+        };
+        Job::new(id, profile, start, hold_s, &settings)
+    };
+
+    loop {
+        tokio::select! {
+            _ = stop.changed() => break,
+            Some(r) = sol_stream.next() => match r {
+                Ok((sol, _)) => match command::from_msg(&sol) {
+                    Ok(p) => {
+                        if known.insert(sol.command_id.clone(), p).is_none() {
+                            order.push_back(sol.command_id.clone());
+                            if order.len() > 256 {
+                                if let Some(old) = order.pop_front() { known.remove(&old); }
+                            }
+                        }
+                        let mut still = Vec::new();
+                        for (play, t) in pending.drain(..) {
+                            match known.get(&play.command_id) {
+                                Some(p) => { let _ = tx.send(LoopMsg::Play(make_job(&play, p.clone(), play.command_id.clone()))); }
+                                None => still.push((play, t)),
+                            }
+                        }
+                        pending = still;
+                    }
+                    Err(e) => tracing::warn!("solution {:?} cannot be played: {e}", sol.command_id),
+                },
+                Err(e) => tracing::warn!("bad solution sample: {e:?}"),
+            },
+            Some(r) = play_stream.next() => match r {
+                Ok((play, _)) => {
+                    if !play.command_id.is_empty() {
+                        match known.get(&play.command_id) {
+                            Some(p) => { let _ = tx.send(LoopMsg::Play(make_job(&play, p.clone(), play.command_id.clone()))); }
+                            None => pending.push((play, tokio::time::Instant::now() + Duration::from_secs(3))),
+                        }
+                    } else if !play.problem_toml.is_empty() {
+                        inline_n += 1;
+                        let id = format!("play-{}-{inline_n}", std::process::id());
+                        let (text, method, id2) = (play.problem_toml.clone(), play.method.clone(), id.clone());
+                        let r = tokio::task::spawn_blocking(move || crate::solve::solve_text(&text, &method, &id2)).await;
+                        let msg = match r {
+                            Ok(Ok(sol)) => match command::from_msg(&sol) {
+                                Ok(p) => LoopMsg::Play(make_job(&play, p, id)),
+                                Err(e) => LoopMsg::Reject { command_id: id, reason: e.to_string() },
+                            },
+                            Ok(Err(e)) => LoopMsg::Reject { command_id: id, reason: e.to_string() },
+                            Err(_) => LoopMsg::Reject { command_id: id, reason: "solver task failed".into() },
+                        };
+                        let _ = tx.send(msg);
+                    } else {
+                        let _ = tx.send(LoopMsg::Reject { command_id: String::new(), reason: "Play has neither command_id nor problem_toml".into() });
+                    }
+                }
+                Err(e) => tracing::warn!("bad Play sample: {e:?}"),
+            },
+            _ = tick.tick() => {
+                let now = tokio::time::Instant::now();
+                let (expired, keep): (Vec<_>, Vec<_>) = pending.drain(..).partition(|(_, t)| *t <= now);
+                pending = keep;
+                for (play, _) in expired {
+                    let _ = tx.send(LoopMsg::Reject { command_id: play.command_id.clone(), reason: format!("unknown command id {:?}", play.command_id) });
+                }
+            }
+        }
+    }
+    stop_flag.store(true, Ordering::Relaxed);
+    drop(tx);
+    let report = tokio::task::spawn_blocking(move || handle.join())
+        .await
+        .map_err(|_| PlaybackError::Thread)?
+        .map_err(|_| PlaybackError::Thread)?;
+    drop(node);
+    Ok(report)
+}

@@ -1,0 +1,136 @@
+use super::*;
+use crate::command;
+use crate::config::BusConfig;
+
+fn mace() -> BusConfig {
+    BusConfig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/mace.toml"
+    )))
+    .unwrap()
+}
+
+/// The base problem of mace.toml changed by `edit`, as text.
+fn mace_text(edit: impl FnOnce(&mut Problem)) -> String {
+    let mut p = mace().problem;
+    edit(&mut p);
+    toml::to_string(&p).unwrap()
+}
+
+fn no_zeros(p: &mut Problem) {
+    p.design.zeros = slew_solver::Zeros::Ignore;
+}
+
+#[test]
+fn every_mace_command_kind_solves_and_profiles_agree() {
+    let cfg = mace();
+    for cmd in &cfg.demo.commands {
+        let text = cfg.problem_toml(cmd);
+        let m = match solve_text(&text, &cmd.kind().to_string(), "x") {
+            Ok(m) => m,
+            // The robust design exercises the solver's repeated-root path; its success is
+            // the solver's own test. Here it only has to fail with a typed kind.
+            Err(e) if cmd.name.contains("robust") => {
+                eprintln!("WARNING {}: the solver failed: {e}", cmd.name);
+                assert!(!e.kind().is_empty());
+                continue;
+            }
+            Err(e) => panic!("{}: {e}", cmd.name),
+        };
+        assert_eq!(m.method, cmd.kind().to_string());
+        let p = command::from_msg(&m).unwrap();
+        if m.method == "time-optimal" {
+            assert_eq!(m.pmp, "optimal", "{}", cmd.name);
+            // my evaluation of eq. 3.1 equals the solver's
+            let problem = Problem::from_toml_str(&text).unwrap();
+            let s = slew_solver::solve(&problem).unwrap();
+            for i in 0..400 {
+                let t = i as f64 * 0.00513;
+                assert!(
+                    (p.value_at(t) - s.command().value_at(t)).abs() < 1e-12,
+                    "{} t={t}",
+                    cmd.name
+                );
+            }
+        }
+        eprintln!(
+            "{:40} t_n = {:.4} switches = {} tail = {} pmp = {} solve = {:.0} us",
+            cmd.name,
+            m.arrival_time,
+            m.switch_times.len(),
+            m.tail_zeros_re.len(),
+            m.pmp,
+            m.solve_time_us
+        );
+    }
+}
+
+#[test]
+fn bad_requests_have_kinds() {
+    let kind = |text: &str, method: &str| solve_text(text, method, "x").unwrap_err().kind();
+    assert_eq!(kind("not toml [", ""), "parse");
+    assert_eq!(kind("", "warp"), "bad_method");
+    assert_eq!(kind(&"#".repeat(MAX_PROBLEM_BYTES + 1), ""), "too_large");
+    let unstable =
+        "[system]\npoles = [[1.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
+    assert_eq!(kind(unstable, ""), "unstable");
+    let rigid = "[system]\npoles = [[0.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
+    assert_eq!(kind(&mace_text(|p| p.motion.dy = 1.0), "step"), "step");
+    // kinds whose command the Solution message cannot carry are refused by name
+    for method in ["smooth", "sampled:0.002"] {
+        let e = solve_text(&mace_text(|_| ()), method, "x").unwrap_err();
+        assert_eq!(e.kind(), "not_playable");
+        assert!(e.to_string().contains(method), "{e}");
+    }
+    // a kind that does not apply is the design's kind
+    assert_eq!(kind(rigid, "zvd"), "not_applicable");
+}
+
+#[test]
+fn methods_parse_in_one_place_with_the_legacy_alias() {
+    assert_eq!(parse_method("").unwrap(), CommandKind::TimeOptimal);
+    assert_eq!(parse_method(" ").unwrap(), CommandKind::TimeOptimal);
+    assert_eq!(parse_method("time_optimal").unwrap(), CommandKind::TimeOptimal);
+    assert_eq!(parse_method("time-optimal").unwrap(), CommandKind::TimeOptimal);
+    assert_eq!(parse_method("step").unwrap(), CommandKind::Step);
+    // the legacy spelling is answered with the canonical one
+    let m = solve_text(&mace_text(no_zeros), "time_optimal", "x").unwrap();
+    assert_eq!(m.method, "time-optimal");
+    let e = parse_method("warp").unwrap_err();
+    assert!(e.to_string().contains("time-optimal"), "{e}");
+}
+
+#[test]
+fn shapers_and_other_step_kinds_are_served() {
+    let text = mace_text(no_zeros);
+    for method in ["zvd-conv", "ei", "no-tail"] {
+        let t0 = std::time::Instant::now();
+        let m = solve_text(&text, method, "x").unwrap_or_else(|e| panic!("{method}: {e}"));
+        assert_eq!(m.method, method);
+        assert!(m.switch_times.len() > 1, "{method}");
+        assert!(m.tail_zeros_re.is_empty(), "{method}");
+        let p = command::from_msg(&m).unwrap();
+        // the command ends at the move's final level dy / dc_gain (dc_gain = 1)
+        let end = p.value_at(m.arrival_time + 1.0);
+        assert!((end - 0.017453292519943295).abs() < 1e-9, "{method}: {end}");
+        assert!((m.final_value - end).abs() < 1e-9, "{method}");
+        eprintln!("{method}: {:.1} s", t0.elapsed().as_secs_f64());
+    }
+    let zvd = solve_text(&text, "zvd-conv", "x").unwrap();
+    assert_eq!(zvd.pmp, "not_applicable");
+    let to = solve_text(&text, "", "x").unwrap();
+    assert!(zvd.arrival_time > to.arrival_time, "a shaper is slower");
+}
+
+#[test]
+fn step_keeps_its_output() {
+    let m = solve_text(&mace_text(|_| ()), "step", "id").unwrap();
+    assert_eq!(m.method, "step");
+    assert_eq!(m.command_id, "id");
+    assert_eq!(m.switch_times, vec![0.0]);
+    assert_eq!(m.amplitudes, vec![0.017453292519943295]);
+    assert_eq!(m.final_value, 0.017453292519943295);
+    assert_eq!(m.arrival_time, 0.0);
+    assert_eq!(m.pmp, "not_applicable");
+    assert!(m.max_residual.is_nan());
+}

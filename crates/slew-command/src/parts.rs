@@ -1,0 +1,116 @@
+//! The parts a [`crate::Command`] is a sum of: steps, polynomial pieces and tail terms, and the
+//! impulses a command can be shaped by.
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+/// A step `amplitude · 1(t − time)` (a switch of the pulse train, eq. 3.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// switch time in seconds
+    pub time: f64,
+    /// step height (change of the command)
+    pub amplitude: f64,
+}
+
+/// An impulse `amplitude · δ(t − time)` of an impulse sequence (an input shaper).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Impulse {
+    /// time in seconds (>= 0)
+    pub time: f64,
+    /// amplitude (a shaper's amplitudes sum to 1)
+    pub amplitude: f64,
+}
+
+/// A polynomial piece `Σ_k coefficients[k] (t − start)^k` on `start <= t < end`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolyPiece {
+    /// start time in seconds
+    pub start: f64,
+    /// end time in seconds (exclusive)
+    pub end: f64,
+    /// coefficients in powers of `t − start`
+    pub coefficients: Vec<f64>,
+}
+
+/// `Σ_k c[k] x^k` by Horner's rule.
+pub(crate) fn horner(c: &[f64], x: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, c| acc * x + c)
+}
+
+impl PolyPiece {
+    /// Value at `t` (zero outside `[start, end)`).
+    pub fn value_at(&self, t: f64) -> f64 {
+        if t < self.start || t >= self.end {
+            return 0.0;
+        }
+        horner(&self.coefficients, t - self.start)
+    }
+
+    /// The exact integral over `[a, b) ∩ [start, end)`: `Σ_k c_k (x₁^{k+1} − x₀^{k+1})/(k+1)`,
+    /// `x = t − start`.
+    pub fn integral(&self, a: f64, b: f64) -> f64 {
+        let (t0, t1) = (a.max(self.start), b.min(self.end));
+        if t1 <= t0 {
+            return 0.0;
+        }
+        let antiderivative = |x: f64| {
+            self.coefficients
+                .iter()
+                .enumerate()
+                .rev()
+                .fold(0.0, |acc, (k, c)| acc * x + c / (k + 1) as f64)
+                * x
+        };
+        antiderivative(t1 - self.start) - antiderivative(t0 - self.start)
+    }
+}
+
+/// One term of the tail at the zeros, `coefficient · τ^power/power! · e^{zero·τ}`, τ = t − t_n,
+/// as complex numbers `[re, im]` (complex terms come in conjugate pairs, both listed, so the
+/// tail is real). Serialised as the solver's JSON has it: `power` omitted when 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TailTerm {
+    /// the zero `z` (`[re, im]`)
+    pub zero: [f64; 2],
+    /// the coefficient `c` (`[re, im]`)
+    pub coefficient: [f64; 2],
+    /// the power `k` of τ (a repeated zero)
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub power: u32,
+}
+
+fn is_zero(p: &u32) -> bool {
+    *p == 0
+}
+
+/// `x^k / k!` as the product `Π_{j=1..k} x/j` (no overflow of `x^k` or `k!` on their own).
+pub(crate) fn power_over_factorial(x: f64, k: u32) -> f64 {
+    let mut f = 1.0;
+    for j in 1..=k {
+        f *= x / f64::from(j);
+    }
+    f
+}
+
+impl TailTerm {
+    /// The zero as a complex number.
+    pub fn z(&self) -> Complex64 {
+        Complex64::new(self.zero[0], self.zero[1])
+    }
+
+    /// The coefficient as a complex number.
+    pub fn c(&self) -> Complex64 {
+        Complex64::new(self.coefficient[0], self.coefficient[1])
+    }
+
+    /// The (complex) term at `τ`: `c τ^k/k! e^{zτ}`.
+    pub fn at(&self, tau: f64) -> Complex64 {
+        self.c() * power_over_factorial(tau, self.power) * (self.z() * tau).exp()
+    }
+
+    /// Its envelope `|c| τ^k/k! e^{Re(z) τ}` (bounds `|term(τ)|`).
+    pub fn envelope(&self, tau: f64) -> f64 {
+        self.c().norm() * power_over_factorial(tau, self.power) * (self.zero[0] * tau).exp()
+    }
+}

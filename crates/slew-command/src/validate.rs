@@ -1,0 +1,225 @@
+//! A command received from a peer (the bus), checked before it is played: nothing here may
+//! panic, and the work a command can ask per setpoint is bounded.
+
+use crate::{Command, Step, TailTerm};
+
+/// Most switches a received command may have (bounded work per 2 ms tick).
+pub const MAX_SWITCHES: usize = 4096;
+/// Most tail terms a received command may have.
+pub const MAX_TAIL_TERMS: usize = 256;
+/// Highest power of τ in a received tail term.
+pub const MAX_TAIL_POWER: u32 = 16;
+/// Longest received pulse train (t_n), seconds.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// Why a command cannot be built or played.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    #[error("switch_times has {times} entries but amplitudes has {amps}")]
+    LengthMismatch { times: usize, amps: usize },
+    #[error("the tail arrays have different lengths")]
+    TailLengthMismatch,
+    #[error("the command has no switch")]
+    Empty,
+    #[error("a value of the command is not finite")]
+    NotFinite,
+    #[error("switch times must start at 0 and not decrease")]
+    Unordered,
+    #[error("a tail term does not decay (Re zero = {0} >= 0)")]
+    TailNotDecaying(f64),
+    #[error("tail power {0} is too large (at most 16)")]
+    TailPower(u32),
+    #[error("the command lasts {0} s (at most 3600 s)")]
+    TooLong(f64),
+    #[error("the command has {0} switches or tail terms (at most 4096 / 256)")]
+    TooMany(usize),
+    #[error("a command with a tail cannot be shaped (its tail starts at one time, t_n)")]
+    TailNotShapeable,
+}
+
+/// The tail of a received command as five parallel arrays (as `slew_interfaces/msg/Solution`
+/// carries it): term `i` is `(re[i] + j im[i]) τ^{p[i]}/p[i]! e^{(zre[i] + j zim[i]) τ}`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TailArrays<'a> {
+    /// real parts of the zeros
+    pub zeros_re: &'a [f64],
+    /// imaginary parts of the zeros
+    pub zeros_im: &'a [f64],
+    /// real parts of the coefficients
+    pub coefficients_re: &'a [f64],
+    /// imaginary parts of the coefficients
+    pub coefficients_im: &'a [f64],
+    /// powers of τ
+    pub powers: &'a [u32],
+}
+
+impl Command {
+    /// A pulse train `Σ_j a_j 1(t − t_j)` with its tail from t_n (the last switch time) on,
+    /// from raw arrays received from a peer, checked: equal lengths, at least one and at most
+    /// [`MAX_SWITCHES`] switches and [`MAX_TAIL_TERMS`] tail terms, every value finite, switch
+    /// times starting at 0 and not decreasing, t_n at most [`MAX_DURATION_S`], every tail term
+    /// decaying (Re z < 0) with power at most [`MAX_TAIL_POWER`]. The steps are kept as
+    /// received (not merged).
+    pub fn from_arrays(
+        switch_times: &[f64],
+        amplitudes: &[f64],
+        tail: TailArrays<'_>,
+    ) -> Result<Command, CommandError> {
+        if switch_times.len() != amplitudes.len() {
+            return Err(CommandError::LengthMismatch {
+                times: switch_times.len(),
+                amps: amplitudes.len(),
+            });
+        }
+        if switch_times.is_empty() {
+            return Err(CommandError::Empty);
+        }
+        if switch_times.len() > MAX_SWITCHES {
+            return Err(CommandError::TooMany(switch_times.len()));
+        }
+        let n = tail.zeros_re.len();
+        if n > MAX_TAIL_TERMS {
+            return Err(CommandError::TooMany(n));
+        }
+        if [
+            tail.zeros_im.len(),
+            tail.coefficients_re.len(),
+            tail.coefficients_im.len(),
+            tail.powers.len(),
+        ]
+        .iter()
+        .any(|l| *l != n)
+        {
+            return Err(CommandError::TailLengthMismatch);
+        }
+        let mut all = switch_times
+            .iter()
+            .chain(amplitudes)
+            .chain(tail.zeros_re)
+            .chain(tail.zeros_im)
+            .chain(tail.coefficients_re)
+            .chain(tail.coefficients_im);
+        if all.any(|v| !v.is_finite()) {
+            return Err(CommandError::NotFinite);
+        }
+        if switch_times[0].abs() > 1e-12 || switch_times.windows(2).any(|w| w[1] < w[0]) {
+            return Err(CommandError::Unordered);
+        }
+        let t_n = *switch_times.last().unwrap_or(&0.0);
+        if t_n > MAX_DURATION_S {
+            return Err(CommandError::TooLong(t_n));
+        }
+        let mut terms = Vec::with_capacity(n);
+        for i in 0..n {
+            if tail.zeros_re[i] >= 0.0 {
+                return Err(CommandError::TailNotDecaying(tail.zeros_re[i]));
+            }
+            if tail.powers[i] > MAX_TAIL_POWER {
+                return Err(CommandError::TailPower(tail.powers[i]));
+            }
+            terms.push(TailTerm {
+                zero: [tail.zeros_re[i], tail.zeros_im[i]],
+                coefficient: [tail.coefficients_re[i], tail.coefficients_im[i]],
+                power: tail.powers[i],
+            });
+        }
+        Ok(Command {
+            steps: switch_times
+                .iter()
+                .zip(amplitudes)
+                .map(|(&time, &amplitude)| Step { time, amplitude })
+                .collect(),
+            pieces: Vec::new(),
+            tail: terms,
+            tail_start: t_n,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: [f64; 3] = [0.0, 0.0031, 0.005];
+    const A: [f64; 3] = [1.0, -2.0, 1.0];
+
+    fn tail1(re: f64, power: u32) -> ([f64; 1], [f64; 1], [f64; 1], [f64; 1], [u32; 1]) {
+        ([re], [0.0], [0.5], [0.0], [power])
+    }
+
+    #[test]
+    fn a_good_command_is_kept_as_received() {
+        let (zr, zi, cr, ci, p) = tail1(-1.0, 2);
+        let tail = TailArrays {
+            zeros_re: &zr,
+            zeros_im: &zi,
+            coefficients_re: &cr,
+            coefficients_im: &ci,
+            powers: &p,
+        };
+        let c = Command::from_arrays(&T, &A, tail).unwrap();
+        assert_eq!(c.steps.len(), 3);
+        assert_eq!(c.tail_start, 0.005);
+        assert_eq!(c.end_time(), 0.005);
+        assert_eq!(c.tail[0].power, 2);
+    }
+
+    #[test]
+    fn bad_commands_are_rejected() {
+        let none = TailArrays::default();
+        assert!(matches!(
+            Command::from_arrays(&T, &A[..2], none),
+            Err(CommandError::LengthMismatch { times: 3, amps: 2 })
+        ));
+        let mut t = T;
+        t[1] = f64::NAN;
+        assert_eq!(
+            Command::from_arrays(&t, &A, none),
+            Err(CommandError::NotFinite)
+        );
+        let t = [0.0, 0.005, 0.0031];
+        assert_eq!(
+            Command::from_arrays(&t, &A, none),
+            Err(CommandError::Unordered)
+        );
+        assert_eq!(
+            Command::from_arrays(&[0.1], &[1.0], none),
+            Err(CommandError::Unordered)
+        );
+        let uneven = TailArrays {
+            zeros_re: &[0.1],
+            ..none
+        };
+        assert_eq!(
+            Command::from_arrays(&T, &A, uneven),
+            Err(CommandError::TailLengthMismatch)
+        );
+        assert_eq!(
+            Command::from_arrays(&[], &[], none),
+            Err(CommandError::Empty)
+        );
+        let many: Vec<f64> = (0..5000).map(f64::from).collect();
+        assert_eq!(
+            Command::from_arrays(&many, &vec![0.0; 5000], none),
+            Err(CommandError::TooMany(5000))
+        );
+        assert_eq!(
+            Command::from_arrays(&[0.0, 4000.0], &[1.0, -1.0], none),
+            Err(CommandError::TooLong(4000.0))
+        );
+        for (re, power, err) in [
+            (0.0, 0, CommandError::TailNotDecaying(0.0)),
+            (-1.0, 17, CommandError::TailPower(17)),
+        ] {
+            let (zr, zi, cr, ci, p) = tail1(re, power);
+            let tail = TailArrays {
+                zeros_re: &zr,
+                zeros_im: &zi,
+                coefficients_re: &cr,
+                coefficients_im: &ci,
+                powers: &p,
+            };
+            assert_eq!(Command::from_arrays(&T, &A, tail), Err(err));
+        }
+    }
+}

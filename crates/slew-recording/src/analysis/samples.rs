@@ -1,0 +1,182 @@
+//! Decoding the slew topics of a recording into time-stamped samples.
+//!
+//! # Time base
+//! Every sample carries its *event time* `t`: the MCAP `publish_time` (the DDS source
+//! timestamp the publishing node stamped), or the `log_time` (when the recorder received the
+//! message) where the writer left `publish_time` at 0 ([`crate::read::event_time`]). All
+//! physical timing of the analysis (t = 0 of a move, rise, settling, setpoint periods) is on
+//! event times. A sample also keeps its `log_time` (the end of the end-to-end latency) and its
+//! MCAP sequence number (continuity). Series are sorted by event time; equal times keep the
+//! order of the file.
+//!
+//! Messages that do not decode as their topic's type are counted per topic and skipped.
+
+use std::collections::BTreeMap;
+
+use crate::read::{event_time, MessageRec, Recording};
+use slew_msgs::{cdr, Float64MultiArray, JointState, PlaybackStatus, Solution};
+
+use super::AnalyzeOptions;
+
+/// When a message happened: its event time (see the module doc), receipt time and sequence.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stamp {
+    /// Event time (ns since the epoch).
+    pub t_ns: u64,
+    /// MCAP log time: receipt by the recorder (ns since the epoch).
+    pub log_ns: u64,
+    /// MCAP sequence number (0 when the writer did not set it).
+    pub sequence: u32,
+}
+
+impl Stamp {
+    fn of(m: &MessageRec) -> Stamp {
+        Stamp {
+            t_ns: event_time(m),
+            log_ns: m.log_time,
+            sequence: m.sequence,
+        }
+    }
+}
+
+/// A time series of one joint (one element of the setpoint or position arrays), sorted by
+/// event time.
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    /// Event times (ns since the epoch).
+    pub t_ns: Vec<u64>,
+    pub v: Vec<f64>,
+    /// Log (receipt) times, parallel to `t_ns`.
+    pub log_ns: Vec<u64>,
+    /// MCAP sequence numbers, parallel to `t_ns`.
+    pub sequence: Vec<u32>,
+}
+
+impl Series {
+    pub(crate) fn sorted(mut pts: Vec<(Stamp, f64)>) -> Series {
+        pts.sort_by_key(|p| p.0.t_ns);
+        Series {
+            t_ns: pts.iter().map(|p| p.0.t_ns).collect(),
+            v: pts.iter().map(|p| p.1).collect(),
+            log_ns: pts.iter().map(|p| p.0.log_ns).collect(),
+            sequence: pts.iter().map(|p| p.0.sequence).collect(),
+        }
+    }
+
+    /// Indices of the samples with `a <= t < b` (event times).
+    pub fn range(&self, a: u64, b: u64) -> std::ops::Range<usize> {
+        self.t_ns.partition_point(|&t| t < a)..self.t_ns.partition_point(|&t| t < b)
+    }
+}
+
+/// Decoded inputs of the analysis.
+#[derive(Clone, Debug, Default)]
+pub struct Decoded {
+    /// Every setpoint array (`data` of `Float64MultiArray`), sorted by event time.
+    pub setpoint_arrays: Vec<(Stamp, Vec<f64>)>,
+    /// Every joint state (`position` of `JointState`), sorted by event time.
+    pub state_arrays: Vec<(Stamp, Vec<f64>)>,
+    /// `name` of the first joint state.
+    pub joint_names: Vec<String>,
+    /// Playback statuses in file order.
+    pub statuses: Vec<PlaybackStatus>,
+    /// Solutions by command id (the last recorded one wins).
+    pub solutions: BTreeMap<String, Solution>,
+    /// Messages that failed to decode, per topic.
+    pub decode_errors: BTreeMap<String, u64>,
+}
+
+/// Decode the slew topics of a recording (the topics of `o`).
+pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
+    let mut d = Decoded::default();
+    let mut errors: BTreeMap<String, u64> = BTreeMap::new();
+    let mut fail = |topic: &str| *errors.entry(topic.to_string()).or_default() += 1;
+    for m in rec.topic_messages(&o.commands_topic) {
+        match cdr::decode::<Float64MultiArray>(&m.data) {
+            Ok(v) => d.setpoint_arrays.push((Stamp::of(m), v.data)),
+            Err(_) => fail(&o.commands_topic),
+        }
+    }
+    for m in rec.topic_messages(&o.states_topic) {
+        match cdr::decode::<JointState>(&m.data) {
+            Ok(v) => {
+                if d.joint_names.is_empty() {
+                    d.joint_names = v.name.clone();
+                }
+                d.state_arrays.push((Stamp::of(m), v.position));
+            }
+            Err(_) => fail(&o.states_topic),
+        }
+    }
+    for m in rec.topic_messages(&o.status_topic) {
+        match cdr::decode::<PlaybackStatus>(&m.data) {
+            Ok(v) => d.statuses.push(v),
+            Err(_) => fail(&o.status_topic),
+        }
+    }
+    for m in rec.topic_messages(&o.solutions_topic) {
+        match cdr::decode::<Solution>(&m.data) {
+            Ok(v) => {
+                d.solutions.insert(v.command_id.clone(), v);
+            }
+            Err(_) => fail(&o.solutions_topic),
+        }
+    }
+    d.setpoint_arrays.sort_by_key(|p| p.0.t_ns);
+    d.state_arrays.sort_by_key(|p| p.0.t_ns);
+    d.decode_errors = errors;
+    d
+}
+
+/// The driven joint: `o.joint` if given, else the element of the setpoint arrays (of the
+/// joint states when there is no setpoint) whose finite values span the widest range (ties
+/// to the lowest index); `None` without any array.
+pub fn pick_joint(d: &Decoded, o: &AnalyzeOptions) -> Option<usize> {
+    if let Some(j) = o.joint {
+        return Some(j);
+    }
+    let arrays = if d.setpoint_arrays.is_empty() {
+        &d.state_arrays
+    } else {
+        &d.setpoint_arrays
+    };
+    let width = arrays.iter().map(|a| a.1.len()).max()?;
+    let range = |j: usize| {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in arrays {
+            if let Some(x) = v.get(j).filter(|x| x.is_finite()) {
+                lo = lo.min(*x);
+                hi = hi.max(*x);
+            }
+        }
+        if hi >= lo {
+            hi - lo
+        } else {
+            -1.0
+        }
+    };
+    (0..width).max_by(|&a, &b| range(a).total_cmp(&range(b)).then(b.cmp(&a)))
+}
+
+fn column(arrays: &[(Stamp, Vec<f64>)], j: usize) -> Series {
+    Series::sorted(
+        arrays
+            .iter()
+            .filter_map(|(s, v)| v.get(j).map(|x| (*s, *x)))
+            .collect(),
+    )
+}
+
+/// The driven joint's setpoints and measured positions (arrays without element `joint` are
+/// left out).
+pub fn joint_series(d: &Decoded, joint: usize) -> (Series, Series) {
+    (
+        column(&d.setpoint_arrays, joint),
+        column(&d.state_arrays, joint),
+    )
+}
+
+/// `a - b` in seconds, exact for epoch nanoseconds.
+pub(crate) fn secs(a: u64, b: u64) -> f64 {
+    (i128::from(a) - i128::from(b)) as f64 / 1e9
+}
