@@ -13,11 +13,11 @@ use std::collections::BTreeMap;
 use ros2_client::{MessageTypeName, Publisher};
 use serde::{ser::SerializeTuple, Deserialize, Serialize};
 use slew_msgs::qos::{qos_from_offered, Durability, QosSetting, Reliability, WhenFull};
-use slew_recording::stats::Quantiles;
 use slew_recording::cli::{BusTarget, ReplayArgs};
 use slew_recording::pacing::Pacing;
 use slew_recording::read::Recording;
 use slew_recording::replay::{self, ReplayReport};
+use slew_recording::stats::Quantiles;
 use slew_recording::ReplayError;
 
 use crate::config::BusConfig;
@@ -107,11 +107,9 @@ pub fn republish(
             continue;
         }
         let ty = rec.type_of(c.id);
-        let tn = type_name(ty).ok_or_else(|| {
-            ReplayError::NotRosType {
-                topic: c.topic.clone(),
-                ty: ty.to_string(),
-            }
+        let tn = type_name(ty).ok_or_else(|| ReplayError::NotRosType {
+            topic: c.topic.clone(),
+            ty: ty.to_string(),
         })?;
         let q = dds::qos(&qos_from_offered(
             c.metadata.get("offered_qos_profiles").map(String::as_str),

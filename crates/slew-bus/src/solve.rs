@@ -103,6 +103,16 @@ pub fn solve_text(
     method: &str,
     command_id: &str,
 ) -> Result<msgs::Solution, SolveFailure> {
+    let (problem, kind) = parse_request(problem_toml, method)?;
+    solve(&problem, &kind, command_id)
+}
+
+/// The checks of [`solve_text`] before solving, in its order: the text's size, the method, a
+/// kind the Solution message carries, the problem text.
+pub fn parse_request(
+    problem_toml: &str,
+    method: &str,
+) -> Result<(Problem, CommandKind), SolveFailure> {
     if problem_toml.len() > MAX_PROBLEM_BYTES {
         return Err(SolveFailure::TooLarge {
             bytes: problem_toml.len(),
@@ -112,7 +122,7 @@ pub fn solve_text(
     if !carried_by_solution_msg(&kind) {
         return Err(SolveFailure::NotPlayable { kind });
     }
-    solve(&Problem::from_toml_str(problem_toml)?, &kind, command_id)
+    Ok((Problem::from_toml_str(problem_toml)?, kind))
 }
 
 /// The command of `kind` for `problem` as a Solution message. The time-optimal family is

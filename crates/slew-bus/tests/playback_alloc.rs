@@ -63,11 +63,7 @@ fn heap_traffic<R>(f: impl FnOnce() -> R) -> (R, u64, u64) {
     ARMED.with(|a| a.set(true));
     let r = f();
     ARMED.with(|a| a.set(false));
-    (
-        r,
-        ALLOCS.with(Cell::get) - a0,
-        FREES.with(Cell::get) - f0,
-    )
+    (r, ALLOCS.with(Cell::get) - a0, FREES.with(Cell::get) - f0)
 }
 
 /// Counts every `tracing` event and span.
@@ -254,14 +250,25 @@ fn the_loop_allocates_nothing_and_logs_nothing() {
     assert_eq!(all_allocs, 0, "allocations in Machine::step / finish");
     assert_eq!(tick_allocs, 0);
     assert_eq!(tick_frees, 0, "frees while a command plays");
-    assert_eq!(TRACING.load(Ordering::Relaxed), 0, "tracing calls in the loop");
+    assert_eq!(
+        TRACING.load(Ordering::Relaxed),
+        0,
+        "tracing calls in the loop"
+    );
     // the scenario covered what it says
     assert_eq!(report.commands, 2);
     assert_eq!(report.ticks_skipped, 12);
-    assert_eq!(report.ticks_sent + report.ticks_failed + report.ticks_skipped, 2 * n);
+    assert_eq!(
+        report.ticks_sent + report.ticks_failed + report.ticks_skipped,
+        2 * n
+    );
     assert_eq!(report.ticks_failed, 1);
     assert!(report.ticks_late >= 2);
-    assert!(out.statuses[1] >= 2 + 20, "started and progress: {:?}", out.statuses);
+    assert!(
+        out.statuses[1] >= 2 + 20,
+        "started and progress: {:?}",
+        out.statuses
+    );
     assert_eq!(out.statuses[2], 2, "two done");
     assert_eq!(out.statuses[3], 1, "one rejected");
     assert_eq!(report.idle_ticks, idle);

@@ -21,9 +21,21 @@ fn write(name: &str, text: &str) -> PathBuf {
 #[test]
 fn a_bad_scenario_is_exit_2_naming_the_key() {
     let cases = [
-        ("zeta.toml", mace().replacen("zeta = 0.22", "zeta = -0.22", 1), "plant.truth.modes[1].zeta"),
-        ("rate.toml", mace().replacen("rate_hz = 500.0", "rate = 500.0", 1), "playback.rate"),
-        ("method.toml", mace().replacen("method = \"step\"", "method = \"smooth\"", 1), "demo.commands[3].method"),
+        (
+            "zeta.toml",
+            mace().replacen("zeta = 0.22", "zeta = -0.22", 1),
+            "plant.truth.modes[1].zeta",
+        ),
+        (
+            "rate.toml",
+            mace().replacen("rate_hz = 500.0", "rate = 500.0", 1),
+            "playback.rate",
+        ),
+        (
+            "method.toml",
+            mace().replacen("method = \"step\"", "method = \"smooth\"", 1),
+            "demo.commands[3].method",
+        ),
     ];
     for (name, text, key) in cases {
         let path = write(name, &text);
@@ -35,7 +47,10 @@ fn a_bad_scenario_is_exit_2_naming_the_key() {
                 .unwrap();
             let err = String::from_utf8_lossy(&out.stderr);
             assert_eq!(out.status.code(), Some(2), "{sub} {name}: {err}");
-            let line = err.lines().find(|l| l.starts_with("slew: ")).unwrap_or_default();
+            let line = err
+                .lines()
+                .find(|l| l.starts_with("slew: "))
+                .unwrap_or_default();
             assert!(line.contains(&format!("{name}: {key}")), "{sub}: {err}");
         }
     }

@@ -286,7 +286,15 @@ fn batch_solves_every_line_in_order() {
     first["solve_time_us"] = 0.into();
     assert_eq!(first, single);
     assert!((lines[0]["arrival_time"].as_f64().unwrap() - 1.72924).abs() < 5e-5);
-    assert_eq!(lines[1]["kind"], "zvd", "{}", lines[1]);
+    // Line 2 asks for a ZVD shaper: the same JSON as `slew solve --kind zvd --json`.
+    let zvd = slew()
+        .arg("solve")
+        .arg(config_dir().join("ex4_3_complex_poles.toml"))
+        .args(["--kind", "zvd", "--json"])
+        .output()
+        .unwrap();
+    let zvd: serde_json::Value = serde_json::from_slice(&zvd.stdout).unwrap();
+    assert_eq!(lines[1], zvd);
     assert!((lines[2]["arrival_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
 
     // A bad line answers with its error, in place, and the exit status is 2.

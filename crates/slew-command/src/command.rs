@@ -21,9 +21,14 @@ pub struct Command {
     /// tail terms (conjugate pairs both listed)
     #[serde(default)]
     pub tail: Vec<TailTerm>,
-    /// where the tail starts: t_n, the end of the pulse train
-    #[serde(default)]
+    /// where the tail starts: t_n, the end of the pulse train (not written when 0, as for a
+    /// command without a tail)
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub tail_start: f64,
+}
+
+fn is_zero(t: &f64) -> bool {
+    *t == 0.0
 }
 
 impl Command {
@@ -142,7 +147,10 @@ mod tests {
         assert_eq!(c.end_time(), 0.2);
         assert_eq!(c.switches(), 2);
         let s = Command::step(0.5);
-        assert_eq!((s.value_at(0.0), s.end_time(), s.final_value()), (0.5, 0.0, 0.5));
+        assert_eq!(
+            (s.value_at(0.0), s.end_time(), s.final_value()),
+            (0.5, 0.0, 0.5)
+        );
     }
 
     #[test]

@@ -33,6 +33,16 @@ pub struct PolyPiece {
     pub coefficients: Vec<f64>,
 }
 
+/// `c` becomes the coefficients of `p(x + d)` (Taylor shift by repeated synthetic division).
+pub(crate) fn taylor_shift(c: &mut [f64], d: f64) {
+    let n = c.len();
+    for i in 0..n {
+        for j in (i..n.saturating_sub(1)).rev() {
+            c[j] += d * c[j + 1];
+        }
+    }
+}
+
 /// `Σ_k c[k] x^k` by Horner's rule.
 pub(crate) fn horner(c: &[f64], x: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, c| acc * x + c)
@@ -47,22 +57,35 @@ impl PolyPiece {
         horner(&self.coefficients, t - self.start)
     }
 
-    /// The exact integral over `[a, b) ∩ [start, end)`: `Σ_k c_k (x₁^{k+1} − x₀^{k+1})/(k+1)`,
-    /// `x = t − start`.
+    /// The exact integral over `[a, b) ∩ [t₀, t₀ + h)` of the piece: with `q_j` the Taylor
+    /// coefficients of `P` at `x₀ = t₀ − start`, `Σ_j q_j h^{j+1}/(j+1)` (no difference of two
+    /// large antiderivative values). No allocation for up to 16 coefficients.
     pub fn integral(&self, a: f64, b: f64) -> f64 {
         let (t0, t1) = (a.max(self.start), b.min(self.end));
         if t1 <= t0 {
             return 0.0;
         }
-        let antiderivative = |x: f64| {
-            self.coefficients
-                .iter()
-                .enumerate()
-                .rev()
-                .fold(0.0, |acc, (k, c)| acc * x + c / (k + 1) as f64)
-                * x
+        let (x0, h) = (t0 - self.start, t1 - t0);
+        let mut q = [0.0; 16];
+        let Some(q) = q.get_mut(..self.coefficients.len()) else {
+            // a long polynomial: the antiderivative F(x) = Σ_k c_k x^{k+1}/(k+1) at both ends
+            let f = |x: f64| {
+                self.coefficients
+                    .iter()
+                    .enumerate()
+                    .rev()
+                    .fold(0.0, |acc, (k, c)| acc * x + c / (k + 1) as f64)
+                    * x
+            };
+            return f(x0 + h) - f(x0);
         };
-        antiderivative(t1 - self.start) - antiderivative(t0 - self.start)
+        q.copy_from_slice(&self.coefficients);
+        taylor_shift(q, x0);
+        q.iter()
+            .enumerate()
+            .rev()
+            .fold(0.0, |acc, (j, c)| acc * h + c / (j + 1) as f64)
+            * h
     }
 }
 
@@ -112,5 +135,39 @@ impl TailTerm {
     /// Its envelope `|c| τ^k/k! e^{Re(z) τ}` (bounds `|term(τ)|`).
     pub fn envelope(&self, tau: f64) -> f64 {
         self.c().norm() * power_over_factorial(tau, self.power) * (self.zero[0] * tau).exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn piece_integrals_short_long_and_of_long_polynomials() {
+        // P(x) = 1 + x + x^2 on [10, 20): over [13, 13.002) the mean is P at the midpoint plus
+        // h^2/12 P''/2 ... exactly: ∫ = [x + x²/2 + x³/3] between 3 and 3.002
+        let p = PolyPiece {
+            start: 10.0,
+            end: 20.0,
+            coefficients: vec![1.0, 1.0, 1.0],
+        };
+        let f = |x: f64| x + x * x / 2.0 + x * x * x / 3.0;
+        let h: f64 = 13.002 - 13.0;
+        let want = f(3.0 + h) - f(3.0);
+        assert!((p.integral(13.0, 13.002) - want).abs() < 1e-15 * want.abs() * 1e3);
+        assert_eq!(p.integral(0.0, 10.0), 0.0);
+        assert!((p.integral(19.0, 25.0) - (f(10.0) - f(9.0))).abs() < 1e-12);
+        // 20 coefficients (beyond the fixed buffer): x^19 on [0, 2)
+        let mut c = vec![0.0; 20];
+        c[19] = 1.0;
+        let long = PolyPiece {
+            start: 0.0,
+            end: 2.0,
+            coefficients: c,
+        };
+        let want = (1.5f64.powi(20) - 1.0) / 20.0;
+        assert!((long.integral(1.0, 1.5) - want).abs() < 1e-12 * want);
+        assert_eq!(long.value_at(2.0), 0.0);
+        assert_eq!(long.value_at(1.0), 1.0);
     }
 }

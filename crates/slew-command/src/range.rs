@@ -1,7 +1,7 @@
 //! The extremes of a command: exact on the pulse train and the pieces, refined samples on the
 //! tail.
 
-use crate::parts::horner;
+use crate::parts::{horner, taylor_shift};
 use crate::{Command, PolyPiece};
 
 impl Command {
@@ -43,10 +43,16 @@ impl Command {
                 .filter(|s| s.time <= t0)
                 .map(|s| s.amplitude)
                 .sum();
-            let degree = active.iter().map(|p| p.coefficients.len()).max().unwrap_or(0);
+            let degree = active
+                .iter()
+                .map(|p| p.coefficients.len())
+                .max()
+                .unwrap_or(0);
             let mut q = vec![0.0; degree];
             for p in active {
-                for (k, c) in taylor_shift(&p.coefficients, t0 - p.start).iter().enumerate() {
+                let mut shifted = p.coefficients.clone();
+                taylor_shift(&mut shifted, t0 - p.start);
+                for (k, c) in shifted.iter().enumerate() {
                     q[k] += c;
                 }
             }
@@ -117,18 +123,6 @@ impl Command {
         }
         see(cur);
     }
-}
-
-/// The coefficients of `p(x + d)` (Taylor shift by repeated synthetic division).
-fn taylor_shift(c: &[f64], d: f64) -> Vec<f64> {
-    let mut c = c.to_vec();
-    let n = c.len();
-    for i in 0..n {
-        for j in (i..n.saturating_sub(1)).rev() {
-            c[j] += d * c[j + 1];
-        }
-    }
-    c
 }
 
 fn derivative(c: &[f64]) -> Vec<f64> {
@@ -209,7 +203,10 @@ mod tests {
             ..Command::default()
         };
         let (lo, hi) = c.range();
-        assert!((hi - 1.0).abs() < 1e-15 && (lo + 3.0).abs() < 1e-12, "{lo} {hi}");
+        assert!(
+            (hi - 1.0).abs() < 1e-15 && (lo + 3.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
         // two overlapping pieces: t + (-2 t^3) for t in [0.5, 1): the sum's maximum
         let c = Command {
             pieces: vec![
@@ -242,7 +239,9 @@ mod tests {
         for (got, want) in r.iter().zip([0.2, 0.5, 0.9]) {
             assert!((got - want).abs() < 1e-14, "{r:?}");
         }
-        assert_eq!(taylor_shift(&[0.0, 0.0, 1.0], 1.0), vec![1.0, 2.0, 1.0]);
+        let mut c = [0.0, 0.0, 1.0];
+        taylor_shift(&mut c, 1.0);
+        assert_eq!(c, [1.0, 2.0, 1.0]);
     }
 
     #[test]

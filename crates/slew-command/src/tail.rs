@@ -150,8 +150,8 @@ mod tests {
             (Complex64::new(-0.5, 10.0), 0, 0.0, 0.002),
             (Complex64::new(-0.5, 10.0), 0, 0.3, 0.002),
             (Complex64::new(-3.0, 0.0), 2, 0.1, 0.05),
-            (Complex64::new(-1.0, 40.0), 1, 0.0, 0.1),  // |w| = 4 > k + 2: recurrence
-            (Complex64::new(-2.0, 30.0), 6, 0.2, 0.1),  // |w| = 3: split
+            (Complex64::new(-1.0, 40.0), 1, 0.0, 0.1), // |w| = 4 > k + 2: recurrence
+            (Complex64::new(-2.0, 30.0), 6, 0.2, 0.1), // |w| = 3: split
             (Complex64::new(-50.0, 0.0), 16, 0.0, 0.1), // |w| = 5 < 18: split
             (Complex64::new(-5.0, 900.0), 3, 1.0, 0.02), // |w| = 18: recurrence
             (Complex64::new(-0.01, 0.0), 0, 0.0, 1e-4), // tiny |w|: series

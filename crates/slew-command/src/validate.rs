@@ -143,21 +143,38 @@ mod tests {
     const T: [f64; 3] = [0.0, 0.0031, 0.005];
     const A: [f64; 3] = [1.0, -2.0, 1.0];
 
-    fn tail1(re: f64, power: u32) -> ([f64; 1], [f64; 1], [f64; 1], [f64; 1], [u32; 1]) {
-        ([re], [0.0], [0.5], [0.0], [power])
+    /// One real tail term `0.5 τ^power e^{re τ}` as arrays.
+    struct OneTerm {
+        re: [f64; 1],
+        zero: [f64; 1],
+        c: [f64; 1],
+        power: [u32; 1],
+    }
+
+    impl OneTerm {
+        fn new(re: f64, power: u32) -> OneTerm {
+            OneTerm {
+                re: [re],
+                zero: [0.0],
+                c: [0.5],
+                power: [power],
+            }
+        }
+
+        fn arrays(&self) -> TailArrays<'_> {
+            TailArrays {
+                zeros_re: &self.re,
+                zeros_im: &self.zero,
+                coefficients_re: &self.c,
+                coefficients_im: &self.zero,
+                powers: &self.power,
+            }
+        }
     }
 
     #[test]
     fn a_good_command_is_kept_as_received() {
-        let (zr, zi, cr, ci, p) = tail1(-1.0, 2);
-        let tail = TailArrays {
-            zeros_re: &zr,
-            zeros_im: &zi,
-            coefficients_re: &cr,
-            coefficients_im: &ci,
-            powers: &p,
-        };
-        let c = Command::from_arrays(&T, &A, tail).unwrap();
+        let c = Command::from_arrays(&T, &A, OneTerm::new(-1.0, 2).arrays()).unwrap();
         assert_eq!(c.steps.len(), 3);
         assert_eq!(c.tail_start, 0.005);
         assert_eq!(c.end_time(), 0.005);
@@ -211,15 +228,8 @@ mod tests {
             (0.0, 0, CommandError::TailNotDecaying(0.0)),
             (-1.0, 17, CommandError::TailPower(17)),
         ] {
-            let (zr, zi, cr, ci, p) = tail1(re, power);
-            let tail = TailArrays {
-                zeros_re: &zr,
-                zeros_im: &zi,
-                coefficients_re: &cr,
-                coefficients_im: &ci,
-                powers: &p,
-            };
-            assert_eq!(Command::from_arrays(&T, &A, tail), Err(err));
+            let tail = OneTerm::new(re, power);
+            assert_eq!(Command::from_arrays(&T, &A, tail.arrays()), Err(err));
         }
     }
 }

@@ -307,4 +307,3 @@ fn solve_with(
         notes: sol.notes,
     })
 }
-

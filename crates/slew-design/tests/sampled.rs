@@ -19,7 +19,12 @@ fn check(name: &str, period: f64) -> f64 {
     let model = p.system.to_model().unwrap();
     let ss = model.realize();
     let d = design(&p, &CommandKind::Sampled { period }).unwrap();
-    let steps: Vec<(f64, f64)> = d.command.steps.iter().map(|s| (s.time, s.amplitude)).collect();
+    let steps: Vec<(f64, f64)> = d
+        .command
+        .steps
+        .iter()
+        .map(|s| (s.time, s.amplitude))
+        .collect();
     let (x, u) = simulate_steps(&ss, &steps, d.move_time);
     let dy = p.motion.dy;
     let (xf, _) = rest_state(&ss.a, &ss.b, &ss.c, ss.d, dy, model.rigid_body_poles() > 0).unwrap();

@@ -9,12 +9,7 @@ use slew_shaping::{convolved, joint, shaped_move, Mode, MoveSpec, ShaperKind};
 
 fn system(modes: &[(f64, f64)]) -> slew_model::Model {
     SystemSpec {
-        modes: Some(
-            modes
-                .iter()
-                .map(|&(hz, zeta)| Mode { hz, zeta })
-                .collect(),
-        ),
+        modes: Some(modes.iter().map(|&(hz, zeta)| Mode { hz, zeta }).collect()),
         dc_gain: Some(1.0),
         ..Default::default()
     }

@@ -119,13 +119,22 @@ mod tests {
         assert_eq!((d.max_iter, d.tol_feas), (100, 1e-8));
         assert!(d.iterative_refinement_enable && !d.verbose);
         let s = Accuracy::Start.settings();
-        assert_eq!((s.tol_gap_abs, s.tol_gap_rel, s.tol_feas), (1e-7, 1e-7, 1e-7));
+        assert_eq!(
+            (s.tol_gap_abs, s.tol_gap_rel, s.tol_feas),
+            (1e-7, 1e-7, 1e-7)
+        );
         assert!(s.iterative_refinement_enable);
         let b = Accuracy::Bracket.settings();
-        assert_eq!((b.tol_gap_abs, b.tol_gap_rel, b.tol_feas), (1e-7, 1e-7, 1e-7));
+        assert_eq!(
+            (b.tol_gap_abs, b.tol_gap_rel, b.tol_feas),
+            (1e-7, 1e-7, 1e-7)
+        );
         assert!(!b.iterative_refinement_enable);
         let f = Accuracy::Fine.settings();
         assert_eq!(f.max_iter, 300);
-        assert_eq!((f.tol_gap_abs, f.tol_gap_rel, f.tol_feas), (1e-10, 1e-10, 1e-10));
+        assert_eq!(
+            (f.tol_gap_abs, f.tol_gap_rel, f.tol_feas),
+            (1e-10, 1e-10, 1e-10)
+        );
     }
 }

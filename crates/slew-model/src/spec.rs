@@ -19,6 +19,12 @@ pub struct Mode {
 }
 
 impl Mode {
+    /// The mode of natural frequency `hz` (Hz) and damping ratio `zeta` (unchecked: see
+    /// [`Mode::roots`], and the shapers' check for underdamped modes).
+    pub const fn new(hz: f64, zeta: f64) -> Mode {
+        Mode { hz, zeta }
+    }
+
     /// The mode of an upper-half-plane pole `p`: `hz = |p|/2π`, `zeta = −Re p/|p|`.
     pub fn from_pole(p: Complex64) -> Mode {
         Mode {

@@ -311,7 +311,15 @@ mod tests {
         assert_eq!(r.solve_time_us, 12.0);
         assert!(r.error_kind.is_empty() && r.error_message.is_empty());
         let back = r.solution("zvd").unwrap();
-        assert_eq!(back, Solution { notes: Vec::new(), ..s });
-        assert!(SolveCommandResponse::error("parse", "x").solution("zvd").is_none());
+        assert_eq!(
+            back,
+            Solution {
+                notes: Vec::new(),
+                ..s
+            }
+        );
+        assert!(SolveCommandResponse::error("parse", "x")
+            .solution("zvd")
+            .is_none());
     }
 }

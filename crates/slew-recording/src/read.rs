@@ -191,6 +191,71 @@ fn mcap_in_dir(dir: &Path) -> Result<std::path::PathBuf, ReplayError> {
     }
 }
 
+/// Largest uncompressed chunk the reader decompresses (bytes). slew writes 1 MiB chunks and
+/// rosbag2 768 KiB ones by default; the `mcap` crate allocates (and zero-fills) the declared
+/// size before decompressing, so a corrupt size must be refused first.
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+/// Largest ratio of uncompressed to compressed chunk bytes: zstd's densest block (a 4-byte
+/// RLE block for 128 KiB) allows 32768; lz4 at most 255.
+const MAX_COMPRESSION_RATIO: u64 = 1 << 15;
+
+/// Refuse a chunk whose declared uncompressed size cannot be right: more than
+/// [`MAX_CHUNK_BYTES`], more than [`MAX_COMPRESSION_RATIO`] times its `compressed` bytes (plus
+/// a frame header's worth), or, uncompressed, different from its stored bytes. `Ok` holds the
+/// largest record the chunk can hold (its larger size).
+fn check_chunk_size(h: &mcap::records::ChunkHeader, compressed: usize) -> Result<usize, String> {
+    let (size, compressed) = (h.uncompressed_size, compressed as u64);
+    let stored = h.compression.is_empty();
+    let bound = if stored {
+        compressed
+    } else {
+        compressed
+            .saturating_add(64)
+            .saturating_mul(MAX_COMPRESSION_RATIO)
+            .min(MAX_CHUNK_BYTES)
+    };
+    if size > bound || (stored && size != compressed) {
+        return Err(format!(
+            "declared uncompressed size {size} bytes is impossible for {compressed} {} bytes (at most {bound})",
+            if stored { "stored" } else { "compressed" }
+        ));
+    }
+    Ok(size.max(compressed) as usize)
+}
+
+/// The records inside the chunk record `raw` (opcode, length, body), its CRC checked before
+/// any is returned, none longer than `limit` bytes. (`mcap::read::ChunkReader` has no length
+/// limit: a record length inside a chunk whose CRC is 0, i.e. not computed, would make it
+/// allocate that many bytes.)
+fn chunk_records(raw: &[u8], limit: usize) -> Result<Vec<Record<'static>>, String> {
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut rd = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(limit),
+    );
+    let (mut rest, mut out) = (raw, Vec::new());
+    while let Some(event) = rd.next_event() {
+        match event.map_err(|e| e.to_string())? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(rest.len());
+                rd.insert(n).copy_from_slice(&rest[..n]);
+                rd.notify_read(n);
+                rest = &rest[n..];
+            }
+            LinearReadEvent::Record { opcode, data } => out.push(
+                mcap::parse_record(opcode, data)
+                    .map_err(|e| e.to_string())?
+                    .into_owned(),
+            ),
+        }
+    }
+    Ok(out)
+}
+
 fn le_u64(b: &[u8]) -> Option<u64> {
     Some(u64::from_le_bytes(b.get(..8)?.try_into().ok()?))
 }
@@ -227,20 +292,23 @@ impl Recording {
         let mut pos = MAGIC.len();
         rec.integrity.bytes_read = pos as u64;
         loop {
-            if pos == bytes.len() {
-                // clean end without footer and magic: cut exactly between records
-                if !rec.integrity.finished {
-                    rec.integrity.truncated_at = Some(pos as u64);
+            if rec.integrity.finished {
+                let rest = &bytes[pos..];
+                if rest != MAGIC {
+                    rec.integrity.problems.push(if MAGIC.starts_with(rest) {
+                        format!("the closing magic is cut ({} of 8 bytes)", rest.len())
+                    } else {
+                        format!(
+                            "the {} bytes after the footer are not the closing magic",
+                            rest.len()
+                        )
+                    });
                 }
                 break;
             }
-            if rec.integrity.finished {
-                if &bytes[pos..] != MAGIC {
-                    rec.integrity.problems.push(format!(
-                        "{} unexpected bytes after the footer",
-                        bytes.len() - pos
-                    ));
-                }
+            if pos == bytes.len() {
+                // clean end without footer and magic: cut exactly between records
+                rec.integrity.truncated_at = Some(pos as u64);
                 break;
             }
             let Some(hdr) = bytes.get(pos..pos + 9) else {
@@ -277,7 +345,7 @@ impl Recording {
             let body = &bytes[body_start..body_start + len as usize];
             let next = body_start + len as usize;
             match mcap::parse_record(opcode, body) {
-                Ok(r) => rec.take_top_level(r, pos as u64),
+                Ok(r) => rec.take_top_level(r, pos as u64, &bytes[pos..next]),
                 Err(e) => {
                     if opcode == op::CHUNK {
                         rec.integrity.lost_chunks.push(LostChunk {
@@ -310,7 +378,9 @@ impl Recording {
         Ok(rec)
     }
 
-    fn take_top_level(&mut self, r: Record<'_>, offset: u64) {
+    /// Take a top-level record `r`, read at `offset` from the bytes `raw` (opcode, length and
+    /// body).
+    fn take_top_level(&mut self, r: Record<'_>, offset: u64, raw: &[u8]) {
         match r {
             Record::Header(h) => {
                 self.profile = h.profile;
@@ -323,24 +393,19 @@ impl Recording {
             }
             Record::Chunk { header, data } => {
                 let span = (header.message_start_time, header.message_end_time);
-                let mut inner = Vec::new();
-                let result = mcap::read::ChunkReader::new(header, &data).and_then(|rd| {
-                    for r in rd {
-                        inner.push(r?.into_owned());
-                    }
-                    Ok(())
-                });
+                let result = check_chunk_size(&header, data.len())
+                    .and_then(|limit| chunk_records(raw, limit));
                 match result {
-                    Ok(()) => {
+                    Ok(inner) => {
                         for r in inner {
                             self.take_record(r);
                         }
                     }
-                    Err(e) => self.integrity.lost_chunks.push(LostChunk {
+                    Err(reason) => self.integrity.lost_chunks.push(LostChunk {
                         offset,
                         message_start_time: Some(span.0),
                         message_end_time: Some(span.1),
-                        reason: e.to_string(),
+                        reason,
                     }),
                 }
             }

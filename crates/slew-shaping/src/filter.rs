@@ -101,9 +101,7 @@ mod tests {
     #[test]
     fn rounded_filter_on_exact_grid_equals_shaped_step() {
         // 2 Hz undamped ZVD: impulses at 0, 0.25, 0.5 s, on a 1 ms grid exactly.
-        let s = ShaperKind::Zvd
-            .design(Mode { hz: 2.0, zeta: 0.0 })
-            .unwrap();
+        let s = ShaperKind::Zvd.design(Mode::new(2.0, 0.0)).unwrap();
         let mut f = ShaperFilter::new(&s, 1e-3, DelayMode::Rounded).unwrap();
         let out: Vec<f64> = (0..600).map(|_| f.push(1.0)).collect();
         assert!((out[0] - 0.25).abs() < 1e-12);
@@ -115,9 +113,7 @@ mod tests {
 
     #[test]
     fn interpolated_filter_keeps_gain_and_centroid() {
-        let s = ShaperKind::Zv
-            .design(Mode { hz: 3.3, zeta: 0.05 })
-            .unwrap();
+        let s = ShaperKind::Zv.design(Mode::new(3.3, 0.05)).unwrap();
         let h = 2e-3;
         let mut f = ShaperFilter::new(&s, h, DelayMode::Interpolated).unwrap();
         // A ramp input is delayed by exactly the shaper centroid sum A_i t_i.

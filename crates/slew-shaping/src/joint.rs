@@ -148,7 +148,7 @@ mod tests {
 
     #[test]
     fn joint_is_no_longer_than_convolution_and_cancels() {
-        let modes = [Mode { hz: 1.0, zeta: 0.05 }, Mode { hz: 2.7, zeta: 0.1 }];
+        let modes = [Mode::new(1.0, 0.05), Mode::new(2.7, 0.1)];
         for order in [1, 2] {
             let kind = if order == 1 {
                 ShaperKind::Zv
@@ -169,7 +169,7 @@ mod tests {
 
     #[test]
     fn joint_single_mode_matches_zv_length() {
-        let m = Mode { hz: 1.0, zeta: 0.0 };
+        let m = Mode::new(1.0, 0.0);
         let j = joint(&[m], 1).unwrap();
         assert!((j.duration() - 0.5).abs() < 0.5 / GRID_PER_HALF_PERIOD + 1e-12);
     }

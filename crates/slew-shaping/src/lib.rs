@@ -3,7 +3,7 @@
 //!
 //! ```
 //! use slew_shaping::{underdamped, Mode, ShaperKind, MoveSpec, shaped_move};
-//! let mode = underdamped(Mode { hz: 1.55, zeta: 0.04 })?;
+//! let mode = underdamped(Mode::new(1.55, 0.04))?;
 //! let zvd = ShaperKind::Zvd.design(mode)?;
 //! assert!(zvd.residual_vibration(mode) < 1e-12);
 //! let spec = MoveSpec { rigid_body_poles: 0, dc_gain: 1.0, u_min: -2.0, u_max: 2.0, dy: 1.0 };
@@ -26,6 +26,7 @@ mod mode;
 mod moves;
 mod newton;
 mod sampled;
+mod sequence;
 mod shaper;
 
 pub use error::ShapingError;
@@ -34,7 +35,8 @@ pub use joint::joint;
 pub use mode::underdamped;
 pub use moves::{rigid_body_profile, shaped_move, smooth_move, MoveSpec};
 pub use sampled::{rest_state, shortest_sampled, SampledCommand, SampledPlant};
-pub use shaper::{convolved, Shaper, ShaperKind, DEFAULT_VTOL};
+pub use sequence::Shaper;
+pub use shaper::{convolved, ShaperKind, DEFAULT_VTOL};
 /// The command, impulse and mode types the shapers use (slew's one of each).
 pub use slew_command::{Command, Impulse, PolyPiece, Step};
 pub use slew_model::Mode;

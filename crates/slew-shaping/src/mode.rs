@@ -22,9 +22,9 @@ mod tests {
 
     #[test]
     fn only_underdamped_modes_are_accepted() {
-        let m = Mode { hz: 1.0, zeta: 0.1 };
+        let m = Mode::new(1.0, 0.1);
         assert_eq!(underdamped(m), Ok(m));
-        assert_eq!(underdamped(Mode { hz: 1.0, zeta: 0.0 }).map(|m| m.zeta), Ok(0.0));
+        assert_eq!(underdamped(Mode::new(1.0, 0.0)).map(|m| m.zeta), Ok(0.0));
         for (hz, zeta, err) in [
             (-1.0, 0.0, ShapingError::BadFrequency(-1.0)),
             (0.0, 0.1, ShapingError::BadFrequency(0.0)),
@@ -34,18 +34,18 @@ mod tests {
             assert_eq!(underdamped(Mode { hz, zeta }), Err(err));
         }
         assert!(matches!(
-            underdamped(Mode { hz: f64::NAN, zeta: 0.0 }),
+            underdamped(Mode::new(f64::NAN, 0.0)),
             Err(ShapingError::BadFrequency(_))
         ));
     }
 
     #[test]
     fn pole_and_mode_round_trip() {
-        let m = Mode { hz: 1.3, zeta: 0.1 };
+        let m = Mode::new(1.3, 0.1);
         let back = Mode::from_pole(m.pole());
         assert!((back.hz - 1.3).abs() < 1e-14 && (back.zeta - 0.1).abs() < 1e-14);
         assert!((m.damped_period() - 1.0 / (1.3 * (0.99f64).sqrt())).abs() < 1e-14);
         assert!((m.k() - (-0.1 * std::f64::consts::PI / 0.99f64.sqrt()).exp()).abs() < 1e-15);
-        assert_eq!(m.scaled(2.0), Mode { hz: 2.6, zeta: 0.1 });
+        assert_eq!(m.scaled(2.0), Mode::new(2.6, 0.1));
     }
 }

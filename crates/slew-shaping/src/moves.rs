@@ -280,7 +280,7 @@ mod tests {
 
     #[test]
     fn shaped_moves_stay_in_limits() {
-        let m = Mode { hz: 1.0, zeta: 0.05 };
+        let m = Mode::new(1.0, 0.05);
         for kind in [ShaperKind::Zvd, ShaperKind::UmZv] {
             let s = kind.design(m).unwrap();
             for rbp in 0..=2 {

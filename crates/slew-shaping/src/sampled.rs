@@ -11,8 +11,8 @@
 
 use crate::ShapingError;
 use nalgebra::{DMatrix, DVector, RowDVector};
-use slew_lp::{solve_boxed, Accuracy, LpError};
 use serde::{Deserialize, Serialize};
+use slew_lp::{solve_boxed, Accuracy, LpError};
 
 /// A zero-order-hold command: `u(t) = samples[k]` on `[k h, (k+1) h)`, then `final_input`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -24,17 +24,11 @@
 //! the damped mode by Newton's method with continuation in zeta from the undamped times:
 //! `sum_i A_i t_i^j exp(-p t_i) = 0` for `j = 0` (UM-ZV) or `j = 0, 1` (UM-ZVD).
 
-use crate::{newton, underdamped, Mode, ShapingError};
-use slew_command::Impulse;
+use crate::{newton, underdamped, Mode, Shaper, ShapingError};
 use nalgebra::DVector;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
-
-/// A normalised impulse sequence: times sorted, first at 0, amplitudes summing to 1.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Shaper {
-    impulses: Vec<Impulse>,
-}
+use slew_command::Impulse;
 
 /// The row of the shaper table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -246,91 +240,6 @@ fn unity_magnitude(
     Ok(times)
 }
 
-impl Shaper {
-    /// Builds a shaper from impulses: sorts them, merges equal times, shifts the first to t = 0
-    /// and divides by the amplitude sum (the only normalisation point of the crate).
-    pub fn new(mut impulses: Vec<Impulse>) -> Result<Shaper, ShapingError> {
-        for (index, imp) in impulses.iter().enumerate() {
-            if !(imp.time.is_finite() && imp.amplitude.is_finite() && imp.time >= 0.0) {
-                return Err(ShapingError::BadImpulse { index });
-            }
-        }
-        impulses.sort_by(|a, b| a.time.total_cmp(&b.time));
-        let mut merged: Vec<Impulse> = Vec::with_capacity(impulses.len());
-        for imp in impulses {
-            match merged.last_mut() {
-                Some(last) if (imp.time - last.time).abs() <= 1e-12 * (1.0 + imp.time) => {
-                    last.amplitude += imp.amplitude;
-                }
-                _ => merged.push(imp),
-            }
-        }
-        merged.retain(|i| i.amplitude != 0.0);
-        let sum: f64 = merged.iter().map(|i| i.amplitude).sum();
-        if merged.is_empty() || sum.abs() < 1e-12 {
-            return Err(ShapingError::DegenerateShaper);
-        }
-        let t0 = merged[0].time;
-        for imp in &mut merged {
-            imp.time -= t0;
-            imp.amplitude /= sum;
-        }
-        Ok(Shaper { impulses: merged })
-    }
-
-    /// The impulses (sorted, normalised).
-    pub fn impulses(&self) -> &[Impulse] {
-        &self.impulses
-    }
-
-    /// Time of the last impulse (the delay the shaper adds to a move).
-    pub fn duration(&self) -> f64 {
-        self.impulses.last().map_or(0.0, |i| i.time)
-    }
-
-    /// Convolution `D1(s) D2(s)` of two shapers (multi-mode shaping by convolution).
-    pub fn convolve(&self, other: &Shaper) -> Shaper {
-        let mut out = Vec::with_capacity(self.impulses.len() * other.impulses.len());
-        for a in &self.impulses {
-            for b in &other.impulses {
-                out.push(Impulse {
-                    time: a.time + b.time,
-                    amplitude: a.amplitude * b.amplitude,
-                });
-            }
-        }
-        // Both factors are normalised, so the product is too; `new` only sorts and merges.
-        Shaper::new(out).unwrap_or_else(|_| self.clone())
-    }
-
-    /// The percentage residual vibration of Singer & Seering (1990) for a mode, as a fraction of
-    /// the vibration an unshaped step excites:
-    /// `V = exp(-zeta w t_N) | sum_i A_i exp(zeta w t_i) exp(i w_d t_i) |`
-    /// `  = | sum_i A_i exp(-p (t_i - t_N)) |`.
-    pub fn residual_vibration(&self, mode: Mode) -> f64 {
-        let p = mode.pole();
-        let tn = self.duration();
-        self.impulses
-            .iter()
-            .map(|i| i.amplitude * (-p * (i.time - tn)).exp())
-            .sum::<Complex64>()
-            .norm()
-    }
-
-    /// Largest partial sum of the amplitudes and smallest: the range a unit step takes after
-    /// shaping (1 and 0..1 for the positive and unity-magnitude shapers).
-    pub fn partial_sum_range(&self) -> (f64, f64) {
-        let mut acc = 0.0;
-        let (mut lo, mut hi) = (0.0_f64, 0.0_f64);
-        for i in &self.impulses {
-            acc += i.amplitude;
-            lo = lo.min(acc);
-            hi = hi.max(acc);
-        }
-        (lo, hi)
-    }
-}
-
 /// One shaper for several modes by convolving the single-mode shapers of the same kind.
 pub fn convolved(kind: ShaperKind, modes: &[Mode]) -> Result<Shaper, ShapingError> {
     let mut iter = modes.iter();
@@ -362,7 +271,7 @@ mod tests {
 
     #[test]
     fn zv_zvd_undamped_closed_forms() {
-        let m = Mode { hz: 2.0, zeta: 0.0 };
+        let m = Mode::new(2.0, 0.0);
         check(
             &ShaperKind::Zv.design(m).unwrap(),
             &[0.5, 0.5],
@@ -380,7 +289,7 @@ mod tests {
 
     #[test]
     fn zv_zvd_damped_closed_forms() {
-        let m = Mode { hz: 1.3, zeta: 0.1 };
+        let m = Mode::new(1.3, 0.1);
         let k = (-0.1 * std::f64::consts::PI / (1.0_f64 - 0.01).sqrt()).exp();
         let td = 1.0 / (1.3 * (1.0_f64 - 0.01).sqrt());
         check(
@@ -400,7 +309,7 @@ mod tests {
 
     #[test]
     fn ei_undamped_hits_vtol_with_zero_slope() {
-        let m = Mode { hz: 1.0, zeta: 0.0 };
+        let m = Mode::new(1.0, 0.0);
         let v = 0.05;
         let s = ShaperKind::Ei { vtol: v }.design(m).unwrap();
         check(
@@ -418,7 +327,7 @@ mod tests {
 
     #[test]
     fn ei_damped_closed_form() {
-        let m = Mode { hz: 0.7, zeta: 0.05 };
+        let m = Mode::new(0.7, 0.05);
         let (k, td, vtol) = (m.k(), m.damped_period(), 0.1);
         let s = ShaperKind::Ei { vtol }.design(m).unwrap();
         let v = vtol * (1.0 + k).powi(2) / 4.0 / (k * k - vtol * (1.0 - k).powi(2) / 4.0);
@@ -454,7 +363,7 @@ mod tests {
 
     #[test]
     fn multi_hump_ei_widths_and_humps() {
-        let m = Mode { hz: 1.0, zeta: 0.0 };
+        let m = Mode::new(1.0, 0.0);
         let v = 0.05;
         let mut last = 0.0;
         for (kind, width) in [
@@ -489,10 +398,10 @@ mod tests {
 
     #[test]
     fn unity_magnitude_undamped_and_damped() {
-        let m = Mode { hz: 1.0, zeta: 0.0 };
+        let m = Mode::new(1.0, 0.0);
         let s = ShaperKind::UmZv.design(m).unwrap();
         check(&s, &[1.0, -1.0, 1.0], &[0.0, 1.0 / 6.0, 1.0 / 3.0]);
-        let d = Mode { hz: 1.0, zeta: 0.1 };
+        let d = Mode::new(1.0, 0.1);
         for kind in [ShaperKind::UmZv, ShaperKind::UmZvd] {
             let s = kind.design(d).unwrap();
             assert!(s.residual_vibration(d) < 1e-10, "{}", kind.name());
@@ -504,7 +413,7 @@ mod tests {
 
     #[test]
     fn convolution_cancels_both_modes() {
-        let modes = [Mode { hz: 1.0, zeta: 0.02 }, Mode { hz: 3.7, zeta: 0.1 }];
+        let modes = [Mode::new(1.0, 0.02), Mode::new(3.7, 0.1)];
         let s = convolved(ShaperKind::Zvd, &modes).unwrap();
         for m in modes {
             assert!(s.residual_vibration(m) < 1e-12);
@@ -516,14 +425,10 @@ mod tests {
     #[test]
     fn bad_inputs_are_typed_errors() {
         assert_eq!(
-            underdamped(Mode { hz: -1.0, zeta: 0.0 }),
-            Err(ShapingError::BadFrequency(-1.0))
-        );
-        assert_eq!(
-            underdamped(Mode { hz: 1.0, zeta: 1.0 }),
+            ShaperKind::Zv.design(Mode::new(1.0, 1.0)),
             Err(ShapingError::BadDamping(1.0))
         );
-        let m = Mode { hz: 1.0, zeta: 0.0 };
+        let m = Mode::new(1.0, 0.0);
         assert_eq!(
             ShaperKind::Ei { vtol: 0.0 }.design(m),
             Err(ShapingError::BadTolerance(0.0))

@@ -42,6 +42,7 @@ mod problem;
 mod solution;
 mod staircase;
 mod tail;
+mod transversality;
 
 use std::time::Instant;
 
@@ -176,10 +177,29 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
                 continue 'ladder;
             };
             let sol = assemble(&dm, &eq, &cand, problem, start);
-            let report = pmp::verify(&dm.poles_only, &cand.levels, &sol.switch_times, limits);
+            let over = limit_violation(&eq, &cand, problem.limits);
+            // With a tail-length bound (5.7) the tail is not free inside the limits: its
+            // transversality condition would need the bound's subgradient, so the test
+            // applies to the pulse train and the final state the tail needs only.
+            let tail = if settle.is_some() { &[][..] } else { &sol.tail[..] };
+            let report = pmp::verify(
+                &dm.poles_only,
+                &cand.levels,
+                &sol.switch_times,
+                tail,
+                eq.u_final,
+                limits,
+            );
             tracing::debug!(cells, round, switches = sol.switch_times.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
             let ok = report.status == PmpStatus::Optimal
                 && sol.verification.max_residual <= 1e-6 * dy.abs();
+            if over > LIMIT_TOLERANCE {
+                // never a candidate: a command outside the limits is not a solution
+                failures.push(format!(
+                    "{cells}-cell start, round {round}: the tail leaves the limits by {over:.3e}"
+                ));
+                continue 'ladder;
+            }
             if ok {
                 best = Some((sol, report));
                 break 'ladder;
@@ -219,6 +239,27 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     }
     sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
     Ok(sol)
+}
+
+/// How far (in unit-scaled command units) a returned command may overshoot a limit: the
+/// accuracy of the tail's extremum search, far below anything a servo resolves.
+const LIMIT_TOLERANCE: f64 = 1e-6;
+
+/// How far the command of `cand` leaves `[u_min, u_max]`: the largest excess of a pulse-train
+/// level or of the tail's true extrema (3.38, found by [`tail::Tail::extrema`]) over the
+/// limits; 0 when inside.
+fn limit_violation(eq: &Equations, cand: &newton::Candidate, limits: Limits) -> f64 {
+    let (hi, lo) = tail::Tail {
+        params: &eq.tail,
+        coeffs: &cand.c,
+        u_final: eq.u_final,
+    }
+    .extrema();
+    cand.levels
+        .iter()
+        .chain([hi, lo].iter())
+        .map(|&u| (u - limits.u_max).max(limits.u_min - u))
+        .fold(0.0, f64::max)
 }
 
 /// The positive staircase of 5.3 (see [`staircase`]), checked by simulation.

@@ -17,14 +17,18 @@
 //!    costate is chosen by a small LP that maximises the sign margin).
 //!
 //! For commands with a tail the test applies to the pulse train and the final
-//! state the tail needs (end of 6.2.2).
+//! state the tail needs (end of 6.2.2), with that state's transversality
+//! condition ([`crate::transversality`]): the costate must also make the tail the
+//! best one inside the limits, p_nᵀm_k = Σ_a ν_a s_a φ_k(τ_a) with ν_a >= 0 at the
+//! contacts τ_a of the tail with a limit. The unknowns of step 3 are then (p_n, ν).
 
 use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
 use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 use slew_model::{Model, StateSpace};
 
-use crate::Limits;
+use crate::transversality::Transversality;
+use crate::{Limits, TailTerm};
 
 /// Outcome of the PMP test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,8 +63,16 @@ impl PmpReport {
     }
 }
 
-/// Runs the test on levels L_0..L_{n−1} switching at `t` (t_0 = 0 .. t_n).
-pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> PmpReport {
+/// Runs the test on levels L_0..L_{n−1} switching at `t` (t_0 = 0 .. t_n), followed
+/// by `tail` (empty without zeros) that settles at `u_final`.
+pub fn verify(
+    poles_only: &Model,
+    levels: &[f64],
+    t: &[f64],
+    tail: &[TailTerm],
+    u_final: f64,
+    limits: Limits,
+) -> PmpReport {
     let ss = modal_realization(poles_only);
     let (a, b) = (&ss.a, &ss.b);
     let nx = ss.order();
@@ -78,16 +90,27 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
             };
         }
     }
-    // Step 3: null space of the switching conditions.
+    // Step 3: null space of the switching conditions and the tail's transversality,
+    // in the unknowns (p_n, ν).
+    let Some(tv) = Transversality::new(a, b, tail, u_final, limits) else {
+        return PmpReport::fail("the tail's zeros coincide with poles");
+    };
+    let na = tv.contacts.len();
     let interior = &t[1..n];
-    let rows: Vec<DVector<f64>> = interior
+    let mut rows: Vec<DVector<f64>> = interior
         .iter()
-        .map(|&tj| (a * (tn - tj)).exp() * b)
+        .map(|&tj| ((a * (tn - tj)).exp() * b).resize_vertically(nx + na, 0.0))
         .collect();
-    let basis = match null_space(&rows, nx) {
+    rows.extend(tv.rows(nx));
+    let basis = match null_space(&rows, nx + na) {
         Ok(b) => b,
         Err(e) => return PmpReport::fail(e),
     };
+    // ν of each basis vector (must combine to ν >= 0), and its costate part p_n.
+    let nus: Vec<Vec<f64>> = (0..na)
+        .map(|i| basis.iter().map(|bv| bv[nx + i]).collect())
+        .collect();
+    let basis: Vec<DVector<f64>> = basis.iter().map(|bv| bv.rows(0, nx).into_owned()).collect();
     // Switching-function samples for each basis vector.
     let fastest = poles_only
         .poles
@@ -130,11 +153,11 @@ pub fn verify(poles_only: &Model, levels: &[f64], t: &[f64], limits: Limits) -> 
     }
     let mut weights = Vec::new();
     for _round in 0..6 {
-        weights = match choose_costate(&coarse, basis.len()) {
+        weights = match choose_costate(&coarse, basis.len(), &nus) {
             Some(w) => w,
             None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
         };
-        if basis.len() == 1 {
+        if basis.len() == 1 && nus.is_empty() {
             break;
         }
         let margin =
@@ -315,9 +338,14 @@ fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, Str
     Ok(basis)
 }
 
-/// Picks weights of the null-space basis so that want·q > 0 on every sample.
-fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>> {
-    if d == 1 {
+/// Picks weights w of the null-space basis so that want·q > 0 on every sample and
+/// every contact multiplier ν_a = Σ_i w_i nus[a][i] is >= 0.
+fn choose_costate(
+    samples: &[(f64, f64, Vec<f64>)],
+    d: usize,
+    nus: &[Vec<f64>],
+) -> Option<Vec<f64>> {
+    if d == 1 && nus.is_empty() {
         let score: f64 = samples.iter().map(|(_, w, q)| w * q[0]).sum();
         return Some(vec![if score >= 0.0 { 1.0 } else { -1.0 }]);
     }
@@ -341,6 +369,19 @@ fn choose_costate(samples: &[(f64, f64, Vec<f64>)], d: usize) -> Option<Vec<f64>
         b.push(0.0);
     }
     let mut row = samples.len();
+    for nu in nus {
+        let norm = nu.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if norm == 0.0 {
+            continue;
+        }
+        for (k, &v) in nu.iter().enumerate() {
+            ri.push(row);
+            ci.push(k);
+            vv.push(-v / norm);
+        }
+        b.push(0.0);
+        row += 1;
+    }
     for k in 0..d {
         for s in [1.0, -1.0] {
             ri.push(row);

@@ -11,13 +11,14 @@
 //! LP's floor), while one that takes 1 % longer does (defect < 1e-7). `SLEW_PROPTEST_CASES` sets the case count (default 60, for CI);
 //! `SLEW_SWEEP_DUMP=DIR` writes each failing problem there as TOML.
 //!
-//! Known limitation (README): **systems with zeros** (a tail at the zeros). About
-//! 3 % of them fail: Newton does not converge from any LP start (~1 %), or the
-//! returned command is a local optimum — the PMP test passes for the final state
-//! the tail needs, but the grid LP finds a command up to ~1 % faster (~2 %; the
-//! tail is then pressed on a limit, where the test checks no transversality); a
-//! few cases of relative degree one with t_n ≪ 1 s leave the grid LP itself
-//! ill-scaled. Those failures are printed and counted but fail the test only with
+//! Known limitation (README): **systems with zeros** (a tail at the zeros). In a
+//! 10 000-case run, 317 cases (3.2 % of all cases, every one with zeros) failed:
+//! 159 local optima (PMP passes for the final state the tail needs, but the grid
+//! LP finds a command 0.1 % faster; in the case examined the tail touches a limit,
+//! where the PMP test checks no transversality), 107 unsolved (Newton or PMP),
+//! 48 where the grid LP is itself in doubt (infeasible at 1.01 t_n, or t_n ≪ 1 s
+//! with relative degree one), 3 tails beyond the actuator limits. Those are printed
+//! and counted but fail the test only with
 //! `SLEW_SWEEP_STRICT=1`; every failure of a system without zeros fails it.
 
 mod independent;
@@ -202,6 +203,11 @@ fn case() -> impl Strategy<Value = Case> {
 const LP_CELLS: usize = 200;
 const LP_EARLY: f64 = 1e-3;
 const LP_LATE: f64 = 1e-2;
+/// The defect the LP must reach at the late horizon: its numerical floor, which is
+/// not monotone in the cell count (2.6e-7, 7.8e-7 and 1e-7..2.6e-6 at 200, 400 and
+/// 800 cells on four short systems with fast poles), so not a discretisation effect.
+/// The test of optimality is the ratio: the early defect must exceed 30× the late one.
+const LP_FLOOR: f64 = 1e-6;
 
 /// Why a case failed, or `None` when it is solved and independently verified.
 fn check(case: &Case) -> Option<String> {
@@ -244,9 +250,9 @@ fn check(case: &Case) -> Option<String> {
     match (early, late) {
         // Infeasible sooner: a defect well above the LP's own floor (the defect it
         // leaves when feasible later).
-        (Some(e), Some(l)) if l < 1e-7 && e > 1e-8 && e > 30.0 * l => None,
+        (Some(e), Some(l)) if l < LP_FLOOR && e > 1e-8 && e > 30.0 * l => None,
         (e, l) => Some(format!(
-            "grid LP: defect {e:?} at 0.999 t_n (must be > 1e-8 and 30x the late one), {l:?} at 1.01 t_n (must be < 1e-7); t_n = {tn}"
+            "grid LP: defect {e:?} at 0.999 t_n (must be > 1e-8 and 30x the late one), {l:?} at 1.01 t_n (must be < {LP_FLOOR:e}); t_n = {tn}"
         )),
     }
 }
@@ -267,11 +273,18 @@ fn random_systems_are_all_solved_and_independently_verified() {
     let strategy = case();
     let start = std::time::Instant::now();
     let strict = std::env::var("SLEW_SWEEP_STRICT").is_ok_and(|v| v == "1");
+    // SLEW_SWEEP_ONLY=i,j,…: check only those cases (the others are generated, not solved).
+    let only: Option<Vec<u32>> = std::env::var("SLEW_SWEEP_ONLY")
+        .ok()
+        .map(|v| v.split(',').filter_map(|i| i.trim().parse().ok()).collect());
     let mut failed: Vec<(String, String, String)> = Vec::new();
     let mut known: Vec<(String, String, String)> = Vec::new();
     let mut seen = std::collections::BTreeMap::<String, (usize, usize)>::new();
     for i in 0..cases {
         let case = strategy.new_tree(&mut runner).expect("strategy").current();
+        if only.as_ref().is_some_and(|o| !o.contains(&i)) {
+            continue;
+        }
         let coarse = case
             .class
             .split(" order")
@@ -285,9 +298,26 @@ fn random_systems_are_all_solved_and_independently_verified() {
             let text = toml::to_string(&case.problem).unwrap_or_default();
             if let Ok(dir) = std::env::var("SLEW_SWEEP_DUMP") {
                 let _ = std::fs::create_dir_all(&dir);
-                let _ = std::fs::write(format!("{dir}/fail-{i}.toml"), &text);
+                let roots = |r: &[(C, usize)]| {
+                    r.iter()
+                        .map(|(v, m)| format!("[{:?}, {:?}, {m}]", v.re, v.im))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                let head: String = why
+                    .lines()
+                    .map(|l| format!("# {l}\n"))
+                    .chain([
+                        format!("# exact poles [re, im, multiplicity]: {}\n", roots(&case.plant.poles)),
+                        format!("# exact zeros: {}; gain {:?}\n", roots(&case.plant.zeros), case.plant.gain),
+                    ])
+                    .collect();
+                let _ = std::fs::write(
+                    format!("{dir}/fail-{i}.toml"),
+                    format!("# case {i} [{}]\n{head}{text}", case.class),
+                );
             }
-            let entry = (case.class.clone(), why, text);
+            let entry = (format!("#{i} {}", case.class), why, text);
             if case.plant.zeros.is_empty() || strict {
                 failed.push(entry);
             } else {
@@ -295,7 +325,7 @@ fn random_systems_are_all_solved_and_independently_verified() {
             }
         }
     }
-    let total = cases as usize;
+    let total: usize = seen.values().map(|e| e.0).sum();
     eprintln!(
         "random systems: {}/{total} solved and independently verified in {:.1} s ({} failures in the known class of systems with zeros)",
         total - failed.len() - known.len(),

@@ -7,7 +7,7 @@
 //! | a switch moved by 1e-4 s             | residual ≥ 1e3 × correct | passes: optimal for the state it reaches (H stays constant, q(t_j) = 0 solvable) |
 //! | a level off by 1e-3 of the limit     | residual ≥ 1e3 × correct | `NotApplicable`: not bang-bang |
 //! | a pulse dropped                      | residual ≥ 1e3 × correct | (not asserted)       |
-//! | a tail coefficient changed by 1e-3   | residual ≥ 1e3 × correct | blind (tail not seen) |
+//! | a tail coefficient changed by 1e-3   | residual ≥ 1e3 × correct | passes: the tail's transversality rows do not depend on c while it touches no limit |
 //! | a longer rest-to-rest bang-bang      | passes (rest to rest)    | `NotOptimal`         |
 //!
 //! The longer bang-bang commands are the robust commands of 5.1.1 (extra copies of
@@ -64,8 +64,17 @@ impl Command {
         simulate(&plant, &self.t, &self.a, &self.tail, u_final, p.motion.dy).max_residual
     }
 
-    fn pmp(&self, p: &Problem) -> PmpStatus {
-        verify(&poles_only(&p.system), &self.levels(), &self.t, p.limits).status
+    fn pmp(&self, p: &Problem, u_final: f64) -> PmpStatus {
+        let levels = self.levels();
+        verify(
+            &poles_only(&p.system),
+            &levels,
+            &self.t,
+            &self.tail,
+            u_final,
+            p.limits,
+        )
+        .status
     }
 }
 
@@ -93,7 +102,7 @@ fn baseline(name: &str, p: &Problem, s: &Solution) -> f64 {
         r <= 1e-12 * p.motion.dy.abs(),
         "{name}: correct residual {r}"
     );
-    assert_eq!(c.pmp(p), PmpStatus::Optimal, "{name}");
+    assert_eq!(c.pmp(p, s.final_value), PmpStatus::Optimal, "{name}");
     r.max(1e-15)
 }
 
@@ -113,7 +122,7 @@ fn a_switch_moved_by_1e_4_is_caught_by_simulation_only() {
         assert_caught_by_simulation(name, "switch moved", c.residual(&p, s.final_value), correct);
         // Bang-bang with q(t_j) = 0 solvable at the moved switch and H constant along
         // any such command: the PMP test alone cannot see where the state ends up.
-        assert_eq!(c.pmp(&p), PmpStatus::Optimal, "{name}");
+        assert_eq!(c.pmp(&p, s.final_value), PmpStatus::Optimal, "{name}");
     }
 }
 
@@ -127,7 +136,7 @@ fn a_level_off_by_1e_3_is_caught_by_both() {
         c.a[1] += 1e-3 * lim;
         c.a[2] -= 1e-3 * lim;
         assert_caught_by_simulation(name, "level off", c.residual(&p, s.final_value), correct);
-        assert_eq!(c.pmp(&p), PmpStatus::NotApplicable, "{name}");
+        assert_eq!(c.pmp(&p, s.final_value), PmpStatus::NotApplicable, "{name}");
     }
 }
 
@@ -173,8 +182,9 @@ fn a_changed_tail_coefficient_is_caught_by_simulation_not_by_pmp() {
             c.residual(&p, s.final_value),
             correct,
         );
-        // The PMP test sees the pulse train only.
-        assert_eq!(c.pmp(&p), PmpStatus::Optimal);
+        // The PMP test sees the tail only through its transversality condition, p_nᵀm_k = 0
+        // here (no contact with a limit), which does not depend on the coefficients.
+        assert_eq!(c.pmp(&p, s.final_value), PmpStatus::Optimal);
     }
 }
 
@@ -206,7 +216,7 @@ fn a_longer_rest_to_rest_bang_bang_passes_simulation_and_fails_pmp() {
         let c = Command::of(&longer);
         let r = c.residual(&p, longer.final_value);
         assert!(r <= 1e-9 * p.motion.dy.abs(), "{name}: robust residual {r}");
-        assert_eq!(c.pmp(&p), PmpStatus::NotOptimal, "{name}");
+        assert_eq!(c.pmp(&p, longer.final_value), PmpStatus::NotOptimal, "{name}");
     }
     // 4.1 (1/s, ±1, dy = 0.5): +1 for 0.3 s, −1 for 0.1 s, +1 for 0.3 s also moves
     // 0.5 rest to rest, in 0.7 s instead of 0.5 s.
@@ -217,5 +227,5 @@ fn a_longer_rest_to_rest_bang_bang_passes_simulation_and_fails_pmp() {
         tail: Vec::new(),
     };
     assert!(c.residual(&p, 0.0) <= 1e-12, "{}", c.residual(&p, 0.0));
-    assert_eq!(c.pmp(&p), PmpStatus::NotOptimal);
+    assert_eq!(c.pmp(&p, 0.0), PmpStatus::NotOptimal);
 }

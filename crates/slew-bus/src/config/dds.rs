@@ -167,8 +167,10 @@ impl Default for QosConfig {
                 depth: 32,
                 ..control.clone()
             },
+            // deep: RustDDS evicts the oldest of max(depth, 64) received requests, taken or
+            // not, so a burst deeper than that vanishes (see `crate::serve`)
             service: QosSetting {
-                depth: 8,
+                depth: 256,
                 ..control
             },
         }

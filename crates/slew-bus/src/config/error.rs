@@ -95,7 +95,11 @@ pub(crate) fn at(key: impl Into<String>, error: KeyError) -> ConfigError {
 }
 
 /// The range error for `value` at `key`, naming what is `accepted`.
-pub(crate) fn range(key: impl Into<String>, value: impl std::fmt::Debug, accepted: &str) -> ConfigError {
+pub(crate) fn range(
+    key: impl Into<String>,
+    value: impl std::fmt::Debug,
+    accepted: &str,
+) -> ConfigError {
     at(
         key,
         KeyError::Range {
@@ -157,12 +161,13 @@ fn key_in_table(table: &DeTable, at: usize) -> Option<String> {
 fn key_in_value(value: &DeValue, at: usize) -> Option<String> {
     match value {
         DeValue::Table(t) => key_in_table(t, at),
-        DeValue::Array(items) => items.iter().enumerate().find_map(|(i, item)| {
-            match key_in_value(item.get_ref(), at) {
+        DeValue::Array(items) => items
+            .iter()
+            .enumerate()
+            .find_map(|(i, item)| match key_in_value(item.get_ref(), at) {
                 Some(inner) => Some(join(&format!("[{i}]"), &inner)),
                 None => spans(&item.span(), at).then(|| format!("[{i}]")),
-            }
-        }),
+            }),
         _ => None,
     }
 }

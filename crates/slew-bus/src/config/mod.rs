@@ -13,6 +13,7 @@ mod error;
 mod plant;
 mod playback;
 mod problem;
+mod serve;
 
 use std::path::Path;
 
@@ -27,6 +28,7 @@ pub use demo::{DemoCommand, DemoConfig};
 pub use error::{ConfigError, KeyError};
 pub use plant::{PlantClock, PlantConfig};
 pub use playback::{BusyPolicy, IdleMode, PlaybackConfig, Sampling};
+pub use serve::{ServeConfig, MAX_SERVE_QUEUE, MAX_SERVE_WORKERS};
 
 use error::ensure;
 
@@ -109,20 +111,6 @@ impl JointsConfig {
     }
 }
 
-/// Solver service settings.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ServeConfig {
-    /// How many solved commands are kept (by id); the oldest is dropped first.
-    pub keep: usize,
-}
-
-impl Default for ServeConfig {
-    fn default() -> Self {
-        ServeConfig { keep: 64 }
-    }
-}
-
 /// Recorder settings.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -168,12 +156,7 @@ impl BusConfig {
         self.topics.check()?;
         self.qos.check()?;
         self.joints.check()?;
-        ensure(
-            self.serve.keep >= 1,
-            "serve.keep",
-            self.serve.keep,
-            "at least 1 kept command",
-        )?;
+        self.serve.check()?;
         self.playback.check()?;
         self.plant.check()?;
         ensure(

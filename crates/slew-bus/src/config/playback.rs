@@ -111,13 +111,7 @@ impl PlaybackConfig {
     pub(crate) fn check(&self) -> Result<(), ConfigError> {
         check_rate("playback.rate_hz", self.rate_hz)?;
         check_fifo("playback.sched_fifo_priority", self.sched_fifo_priority)?;
-        check_in(
-            "playback.hold_s",
-            self.hold_s,
-            0.0,
-            3600.0,
-            "0 to 3600 s",
-        )?;
+        check_in("playback.hold_s", self.hold_s, 0.0, 3600.0, "0 to 3600 s")?;
         check_in(
             "playback.late_threshold_us",
             self.late_threshold_us,

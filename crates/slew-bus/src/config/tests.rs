@@ -107,7 +107,10 @@ fn a_misspelt_key_in_any_table_is_named() {
     for (text, key, accepted) in cases {
         let (k, msg) = refused(&text);
         assert_eq!(k, key, "{msg}");
-        assert!(msg.contains("unknown field") && msg.contains(accepted), "{msg}");
+        assert!(
+            msg.contains("unknown field") && msg.contains(accepted),
+            "{msg}"
+        );
         assert!(msg.contains("(line "), "{msg}");
     }
 }
@@ -133,6 +136,14 @@ fn a_wrong_value_in_any_table_is_named() {
         (edit("driven = \"b\"", "driven = \"c\""), "joints.driven"),
         (edit("[\"a\", \"b\"]", "[\"b\", \"b\"]"), "joints.names[1]"),
         (format!("{MIN}[serve]\nkeep = 0\n"), "serve.keep"),
+        (format!("{MIN}[serve]\nworkers = 65\n"), "serve.workers"),
+        (format!("{MIN}[serve]\nqueue_depth = 0\n"), "serve.queue_depth"),
+        (format!("{MIN}[serve]\nbudget_s = 0.0\n"), "serve.budget_s"),
+        (format!("{MIN}[serve]\nbudget_s = nan\n"), "serve.budget_s"),
+        (format!("{MIN}[serve]\nmax_abandoned = 100\n"), "serve.max_abandoned"),
+        (format!("{MIN}[serve]\ncache = 5000\n"), "serve.cache"),
+        (format!("{MIN}[serve]\nworker_nice = 20\n"), "serve.worker_nice"),
+        (format!("{MIN}[serve]\nworkers = -1\n"), "serve.workers"),
         (format!("{MIN}[playback]\nrate_hz = 0.0\n"), "playback.rate_hz"),
         (format!("{MIN}[playback]\nrate_hz = \"fast\"\n"), "playback.rate_hz"),
         (format!("{MIN}[playback]\nstatus_every_ticks = 0\n"), "playback.status_every_ticks"),
@@ -171,14 +182,18 @@ fn a_wrong_value_in_any_table_is_named() {
     }
     // range errors say what is accepted
     let (_, msg) = refused(&edit("zeta = 0.2", "zeta = -0.2"));
-    assert!(msg.contains("-0.2 is not accepted: expected a damping ratio >= 0"), "{msg}");
+    assert!(
+        msg.contains("-0.2 is not accepted: expected a damping ratio >= 0"),
+        "{msg}"
+    );
     let (_, msg) = refused(&edit("method = \"step\"", "method = \"warp\""));
     assert!(msg.contains("time-optimal") && msg.contains("zvd"), "{msg}");
 }
 
 #[test]
 fn a_missing_table_is_named() {
-    let (key, msg) = refused(&MIN.replace("[joints]\nnames = [\"a\", \"b\"]\ndriven = \"b\"\n", ""));
+    let (key, msg) =
+        refused(&MIN.replace("[joints]\nnames = [\"a\", \"b\"]\ndriven = \"b\"\n", ""));
     assert!(msg.contains("missing field `joints`"), "{key}: {msg}");
     let (key, msg) = refused(&edit("dy = 0.5", ""));
     assert_eq!(key, "design.move", "{msg}");
@@ -189,7 +204,10 @@ fn a_missing_table_is_named() {
 fn not_toml_is_a_syntax_error_with_its_line() {
     let e = BusConfig::from_toml_str(&format!("{MIN}[playback\n")).unwrap_err();
     let last = MIN.matches('\n').count() + 1;
-    assert!(matches!(e, ConfigError::Syntax { line, .. } if line == last), "{e}");
+    assert!(
+        matches!(e, ConfigError::Syntax { line, .. } if line == last),
+        "{e}"
+    );
 }
 
 #[test]
@@ -243,4 +261,28 @@ fn shipped_configs_load() {
         }
     }
     assert!(scenarios >= 2, "mace.toml and mace-perturbed.toml");
+}
+
+#[test]
+fn serve_bounds_default_and_load() {
+    let c = BusConfig::from_toml_str(MIN).unwrap();
+    let s = &c.serve;
+    assert_eq!((s.keep, s.workers, s.queue_depth), (64, 0, 32));
+    assert_eq!((s.max_abandoned, s.cache, s.worker_nice), (1, 128, 10));
+    assert_eq!(s.budget(), std::time::Duration::from_secs(5));
+    // 0 workers: the cores but one, at least one
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert_eq!(s.worker_count(), cores.saturating_sub(1).max(1));
+    assert_eq!(c.qos.service.depth, 256, "a burst of requests fits the request reader");
+    let t = format!(
+        "{MIN}[serve]\nworkers = 3\nqueue_depth = 4\nbudget_s = 0.25\nmax_abandoned = 0\ncache = 0\nworker_nice = 0\n"
+    );
+    let s = BusConfig::from_toml_str(&t).unwrap().serve;
+    assert_eq!((s.worker_count(), s.queue_depth, s.max_abandoned, s.cache), (3, 4, 0, 0));
+    assert_eq!(s.budget(), std::time::Duration::from_millis(250));
+    let (_, msg) = refused(&format!("{MIN}[serve]\nqueue_depth = 0\n"));
+    assert!(msg.contains("1..=4096 waiting requests"), "{msg}");
+    let (key, msg) = refused(&format!("{MIN}[serve]\nbudget = 2.0\n"));
+    assert_eq!(key, "serve.budget", "{msg}");
+    assert!(msg.contains("budget_s"), "{msg}");
 }

@@ -85,7 +85,10 @@ impl Job {
 pub enum LoopMsg {
     Play(Job),
     /// A Play that could not be resolved (unknown id, solve failure): reported as aborted.
-    Reject { command_id: String, reason: String },
+    Reject {
+        command_id: String,
+        reason: String,
+    },
 }
 
 /// Why a Play is not played (the `message` of its aborted status).

@@ -27,9 +27,9 @@
 //! queue (`queue_depth` jobs) and the timing samples (`sample_capacity` values each, filled
 //! while they have room) are allocated in [`Machine::new`]; statuses are borrowed
 //! ([`Status`]). A job's id and command are freed (deallocation only) when it is done, or when
-//! it is rejected on arrival. `tests/playback_alloc.rs` counts it with a counting global allocator,
-//! and checks that the machine makes no `tracing` call. What the real publisher allocates is
-//! said at [`super::ports::DdsSink`].
+//! it is rejected on arrival. `tests/playback_alloc.rs` counts this with a counting global
+//! allocator, and checks that the machine makes no `tracing` call. What the real publisher
+//! allocates is said at [`super::ports::DdsSink`].
 
 use super::job::{Job, Queue, Reason, Rejection, MAX_START_AHEAD_NS};
 use super::ports::{Clock, Event, Inbox, Recv, Sink, Status};
@@ -272,7 +272,7 @@ impl Machine {
             self.idle_next = Some(p.t0_mono + p.k * dt_ns);
             self.status(clock, out, &p, Event::Done, queued, "");
         } else {
-            if p.k % self.s.status_every_ticks == 0 {
+            if p.k.is_multiple_of(self.s.status_every_ticks) {
                 self.status(clock, out, &p, Event::Progress, queued, "");
             }
             self.playing = Some(p);

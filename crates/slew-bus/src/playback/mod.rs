@@ -16,15 +16,15 @@
 //! or at its requested start time) or sends nothing (`idle = "silent"`). A Play that arrives
 //! while playing is queued or rejected ([`BusyPolicy`]), never interleaved.
 //!
-//! The parts: this module is the node (subscriptions, resolving a Play into a [`Job`], the loop
-//! thread); [`machine`] is the loop as a state machine, pure but for the [`ports`] it is given
-//! (clock, publisher, inbox); [`job`] the command with its length fixed, and the queue;
+//! The parts: this module is the node (subscriptions, the loop thread); `resolve` turns a Play
+//! into a [`Job`]; [`machine`] is the loop as a state machine, pure but for the [`ports`] it is
+//! given (clock, publisher, inbox); [`job`] the command with its length fixed, and the queue;
 //! [`report`] the counters; [`settings`] the loop's settings.
 //!
+//! [`Command::setpoint`]: crate::command::Command::setpoint
 //! [`IdleMode`]: crate::config::IdleMode
 //! [`BusyPolicy`]: crate::config::BusyPolicy
 
-use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
@@ -33,16 +33,17 @@ use std::time::Duration;
 use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 
-use crate::command::{self, Command};
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
 use crate::rt;
+use resolve::Resolver;
 use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution};
 
 pub mod job;
 pub mod machine;
 pub mod ports;
 pub mod report;
+mod resolve;
 pub mod settings;
 #[cfg(test)]
 mod tests;
@@ -158,91 +159,26 @@ pub async fn run(
         cfg.topics.commands
     );
 
-    let default_hold = cfg.playback.hold_s;
-    let mut known: HashMap<String, Command> = HashMap::new();
-    let mut order: VecDeque<String> = VecDeque::new();
-    // Plays naming a command not seen yet wait here (the solution may still be in flight).
-    let mut pending: Vec<(Play, tokio::time::Instant)> = Vec::new();
+    let mut resolver = Resolver::new(settings, cfg.playback.hold_s, tx);
     let mut play_stream = std::pin::pin!(plays.async_stream());
     let mut sol_stream = std::pin::pin!(solutions.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
-    let mut inline_n = 0u64;
-
-    // the command's length (its tail's settle time) is fixed here, before the loop sees it
-    let make_job = |play: &Play, profile: Command, id: String| {
-        let start = (!play.start_time.is_zero()).then(|| play.start_time.to_nanos());
-        let hold_s = if play.hold_s > 0.0 && play.hold_s.is_finite() {
-            play.hold_s.min(3600.0)
-        } else {
-            default_hold
-        };
-        Job::new(id, profile, start, hold_s, &settings)
-    };
-
     loop {
         tokio::select! {
             _ = stop.changed() => break,
             Some(r) = sol_stream.next() => match r {
-                Ok((sol, _)) => match command::from_msg(&sol) {
-                    Ok(p) => {
-                        if known.insert(sol.command_id.clone(), p).is_none() {
-                            order.push_back(sol.command_id.clone());
-                            if order.len() > 256 {
-                                if let Some(old) = order.pop_front() { known.remove(&old); }
-                            }
-                        }
-                        let mut still = Vec::new();
-                        for (play, t) in pending.drain(..) {
-                            match known.get(&play.command_id) {
-                                Some(p) => { let _ = tx.send(LoopMsg::Play(make_job(&play, p.clone(), play.command_id.clone()))); }
-                                None => still.push((play, t)),
-                            }
-                        }
-                        pending = still;
-                    }
-                    Err(e) => tracing::warn!("solution {:?} cannot be played: {e}", sol.command_id),
-                },
+                Ok((sol, _)) => resolver.on_solution(&sol),
                 Err(e) => tracing::warn!("bad solution sample: {e:?}"),
             },
             Some(r) = play_stream.next() => match r {
-                Ok((play, _)) => {
-                    if !play.command_id.is_empty() {
-                        match known.get(&play.command_id) {
-                            Some(p) => { let _ = tx.send(LoopMsg::Play(make_job(&play, p.clone(), play.command_id.clone()))); }
-                            None => pending.push((play, tokio::time::Instant::now() + Duration::from_secs(3))),
-                        }
-                    } else if !play.problem_toml.is_empty() {
-                        inline_n += 1;
-                        let id = format!("play-{}-{inline_n}", std::process::id());
-                        let (text, method, id2) = (play.problem_toml.clone(), play.method.clone(), id.clone());
-                        let r = tokio::task::spawn_blocking(move || crate::solve::solve_text(&text, &method, &id2)).await;
-                        let msg = match r {
-                            Ok(Ok(sol)) => match command::from_msg(&sol) {
-                                Ok(p) => LoopMsg::Play(make_job(&play, p, id)),
-                                Err(e) => LoopMsg::Reject { command_id: id, reason: e.to_string() },
-                            },
-                            Ok(Err(e)) => LoopMsg::Reject { command_id: id, reason: e.to_string() },
-                            Err(_) => LoopMsg::Reject { command_id: id, reason: "solver task failed".into() },
-                        };
-                        let _ = tx.send(msg);
-                    } else {
-                        let _ = tx.send(LoopMsg::Reject { command_id: String::new(), reason: "Play has neither command_id nor problem_toml".into() });
-                    }
-                }
+                Ok((play, _)) => resolver.on_play(play).await,
                 Err(e) => tracing::warn!("bad Play sample: {e:?}"),
             },
-            _ = tick.tick() => {
-                let now = tokio::time::Instant::now();
-                let (expired, keep): (Vec<_>, Vec<_>) = pending.drain(..).partition(|(_, t)| *t <= now);
-                pending = keep;
-                for (play, _) in expired {
-                    let _ = tx.send(LoopMsg::Reject { command_id: play.command_id.clone(), reason: format!("unknown command id {:?}", play.command_id) });
-                }
-            }
+            _ = tick.tick() => resolver.expire(tokio::time::Instant::now()),
         }
     }
     stop_flag.store(true, Ordering::Relaxed);
-    drop(tx);
+    drop(resolver); // closes the loop's inbox
     let report = tokio::task::spawn_blocking(move || handle.join())
         .await
         .map_err(|_| PlaybackError::Thread)?

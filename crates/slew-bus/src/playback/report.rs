@@ -67,4 +67,3 @@ pub(super) fn record(sample: &mut Vec<f32>, x: f32) {
         sample.push(x);
     }
 }
-

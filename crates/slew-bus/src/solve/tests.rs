@@ -74,7 +74,8 @@ fn bad_requests_have_kinds() {
     let unstable =
         "[system]\npoles = [[1.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
     assert_eq!(kind(unstable, ""), "unstable");
-    let rigid = "[system]\npoles = [[0.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
+    let rigid =
+        "[system]\npoles = [[0.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
     assert_eq!(kind(&mace_text(|p| p.motion.dy = 1.0), "step"), "step");
     // kinds whose command the Solution message cannot carry are refused by name
     for method in ["smooth", "sampled:0.002"] {
@@ -90,8 +91,14 @@ fn bad_requests_have_kinds() {
 fn methods_parse_in_one_place_with_the_legacy_alias() {
     assert_eq!(parse_method("").unwrap(), CommandKind::TimeOptimal);
     assert_eq!(parse_method(" ").unwrap(), CommandKind::TimeOptimal);
-    assert_eq!(parse_method("time_optimal").unwrap(), CommandKind::TimeOptimal);
-    assert_eq!(parse_method("time-optimal").unwrap(), CommandKind::TimeOptimal);
+    assert_eq!(
+        parse_method("time_optimal").unwrap(),
+        CommandKind::TimeOptimal
+    );
+    assert_eq!(
+        parse_method("time-optimal").unwrap(),
+        CommandKind::TimeOptimal
+    );
     assert_eq!(parse_method("step").unwrap(), CommandKind::Step);
     // the legacy spelling is answered with the canonical one
     let m = solve_text(&mace_text(no_zeros), "time_optimal", "x").unwrap();

@@ -59,7 +59,7 @@ pub struct Analysis {
 }
 
 /// `v · scale` with `digits` decimals, `-` for none.
-pub fn fmt_opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+fn fmt_opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map(|x| format!("{:.*}", digits, x * scale))
         .unwrap_or_else(|| "-".into())
 }

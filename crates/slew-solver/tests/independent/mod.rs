@@ -12,7 +12,9 @@
 //!   allows after T, eq. 3.1) as a Clarabel LP written here: the least scaled defect ρ
 //!   of the rest-to-rest conditions. A grid command is a special command, so
 //!   ρ(T) > 0 for every T below the true minimum time; ρ(T) ≈ 0 once T exceeds it by
-//!   the grid's resolution.
+//!   the grid's resolution. The tail's limits are kept by an exchange method: sampled
+//!   first, then wherever the LP's own tail leaves them between samples (a tail that
+//!   overshoots by 1e-3 of its swing there once "beat" optimal commands by 0.1 %).
 #![allow(dead_code)]
 
 use clarabel::algebra::CscMatrix;
@@ -422,70 +424,124 @@ impl Plant {
         };
         let nt = tail_basis.len();
         let nv = cells + nt + 1; // v, tail, ρ
-        let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut row = 0;
-        for (cv, tv, rhs) in &rows {
-            for sign in [1.0, -1.0] {
-                for (k, x) in cv.iter().enumerate() {
+        let solve_lp = |samples: &[f64]| -> Option<Vec<f64>> {
+            let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let mut row = 0;
+            for (cv, tv, rhs) in &rows {
+                for sign in [1.0, -1.0] {
+                    for (k, x) in cv.iter().enumerate() {
+                        ri.push(row);
+                        ci.push(k);
+                        vv.push(sign * x);
+                    }
+                    for (k, x) in tv.iter().enumerate() {
+                        ri.push(row);
+                        ci.push(cells + k);
+                        vv.push(sign * x);
+                    }
+                    ri.push(row);
+                    ci.push(cells + nt);
+                    vv.push(-1.0);
+                    b.push(sign * rhs);
+                    row += 1;
+                }
+            }
+            for k in 0..cells {
+                for (sign, bound) in [(1.0, u_max), (-1.0, -u_min)] {
                     ri.push(row);
                     ci.push(k);
-                    vv.push(sign * x);
+                    vv.push(sign);
+                    b.push(bound);
+                    row += 1;
                 }
-                for (k, x) in tv.iter().enumerate() {
-                    ri.push(row);
-                    ci.push(cells + k);
-                    vv.push(sign * x);
+            }
+            for &tau in samples {
+                let vals: Vec<f64> = tail_basis.iter().map(|(f, _)| f(tau)).collect();
+                for (sign, bound) in [(1.0, u_max - u_final), (-1.0, u_final - u_min)] {
+                    for (k, x) in vals.iter().enumerate() {
+                        ri.push(row);
+                        ci.push(cells + k);
+                        vv.push(sign * x);
+                    }
+                    b.push(bound);
+                    row += 1;
                 }
-                ri.push(row);
-                ci.push(cells + nt);
-                vv.push(-1.0);
-                b.push(sign * rhs);
-                row += 1;
             }
-        }
-        for k in 0..cells {
-            for (sign, bound) in [(1.0, u_max), (-1.0, -u_min)] {
-                ri.push(row);
-                ci.push(k);
-                vv.push(sign);
-                b.push(bound);
-                row += 1;
+            let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
+            let mut q = vec![0.0; nv];
+            q[cells + nt] = 1.0;
+            let p = CscMatrix::zeros((nv, nv));
+            let cones = [SupportedConeT::NonnegativeConeT(row)];
+            let settings = DefaultSettings {
+                verbose: false,
+                tol_gap_abs: 1e-11,
+                tol_gap_rel: 1e-11,
+                tol_feas: 1e-11,
+                max_iter: 400,
+                ..DefaultSettings::default()
+            };
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+            solver.solve();
+            match solver.solution.status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x.clone()),
+                _ => None,
             }
-        }
-        for &tau in &samples {
-            let vals: Vec<f64> = tail_basis.iter().map(|(f, _)| f(tau)).collect();
-            for (sign, bound) in [(1.0, u_max - u_final), (-1.0, u_final - u_min)] {
-                for (k, x) in vals.iter().enumerate() {
-                    ri.push(row);
-                    ci.push(cells + k);
-                    vv.push(sign * x);
-                }
-                b.push(bound);
-                row += 1;
-            }
-        }
-        let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
-        let mut q = vec![0.0; nv];
-        q[cells + nt] = 1.0;
-        let p = CscMatrix::zeros((nv, nv));
-        let cones = [SupportedConeT::NonnegativeConeT(row)];
-        let settings = DefaultSettings {
-            verbose: false,
-            tol_gap_abs: 1e-11,
-            tol_gap_rel: 1e-11,
-            tol_feas: 1e-11,
-            max_iter: 400,
-            ..DefaultSettings::default()
         };
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                Some(solver.solution.x[cells + nt].max(0.0))
+        // Exchange method: the tail limits hold at the samples only, so between them the
+        // LP's tail may overshoot (by ~1e-3 of its swing at 50 samples a period, enough to
+        // win 0.1 % of t_n). Add the samples where its tail leaves the limits (found on a
+        // grid 16 times finer, refined by golden section) and solve again.
+        let fine: Vec<f64> = match samples.last() {
+            Some(&end) if samples.len() > 1 => {
+                let n = 16 * samples.len();
+                (0..=n).map(|i| end * i as f64 / n as f64).collect()
             }
-            _ => None,
+            _ => Vec::new(),
+        };
+        let mut samples = samples;
+        let tol = 1e-9 * (u_max - u_min);
+        for _ in 0..12 {
+            let x = solve_lp(&samples)?;
+            let c = &x[cells..cells + nt];
+            let value = |tau: f64| -> f64 {
+                tail_basis.iter().zip(c).map(|((f, _), ck)| ck * f(tau)).sum()
+            };
+            let mut added = Vec::new();
+            for (sign, bound) in [(1.0, u_max - u_final), (-1.0, u_min - u_final)] {
+                let over = |tau: f64| sign * (value(tau) - bound);
+                for w in fine.windows(3) {
+                    let (a, m, b) = (over(w[0]), over(w[1]), over(w[2]));
+                    if m >= a && m >= b && m > -0.01 * (u_max - u_min) {
+                        let t = golden_max(&over, w[0], w[2]);
+                        if over(t) > tol {
+                            added.push(t);
+                        }
+                    }
+                }
+            }
+            // More samples only raise ρ: once it is above every threshold of the test, it is
+            // a valid lower bound already.
+            if added.is_empty() || x[cells + nt] > 1e-7 {
+                return Some(x[cells + nt].max(0.0));
+            }
+            samples.extend(added);
+        }
+        None
+    }
+}
+
+/// The maximiser of `f` on [a, b] by golden-section search.
+fn golden_max(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..80 {
+        let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+        if f(x1) > f(x2) {
+            b = x2;
+        } else {
+            a = x1;
         }
     }
+    0.5 * (a + b)
 }
 
 /// α·a + β·b, modes matched by their pole.

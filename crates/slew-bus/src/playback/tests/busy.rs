@@ -23,7 +23,11 @@ fn busy_queue_plays_the_second_on_the_same_grid_right_after_the_first() {
     let t0 = stream_then(&mut w, a);
     w.play_at(t0 + 3 * DT + 1, b); // taken after tick 4 of a
     assert_eq!(w.play_out(20), ticks(0..9));
-    assert_eq!(w.step(), Step::Started, "b starts at once, no idle tick between");
+    assert_eq!(
+        w.step(),
+        Step::Started,
+        "b starts at once, no idle tick between"
+    );
     assert_eq!(w.play_out(20), ticks(0..9));
     assert_eq!(w.step(), Step::Idle);
 
@@ -46,7 +50,10 @@ fn busy_queue_plays_the_second_on_the_same_grid_right_after_the_first() {
         assert_eq!(got[2 + k as usize].1, value(&c, INITIAL, k));
         assert_eq!(got[11 + k as usize].1, value(&c, a_last, k));
     }
-    assert_eq!(got[20].1, got[19].1, "the idle stream holds the last setpoint");
+    assert_eq!(
+        got[20].1, got[19].1,
+        "the idle stream holds the last setpoint"
+    );
 
     use Event::*;
     let (p, d) = (PlaybackStatus::STATE_PLAYING, PlaybackStatus::STATE_DONE);
@@ -130,17 +137,33 @@ fn busy_reject_aborts_the_new_play_with_the_reason_and_plays_on() {
     assert_eq!(
         w.status_summary(),
         vec![
-            (Event::Started, "a".into(), PlaybackStatus::STATE_PLAYING, 0, "".into()),
+            (
+                Event::Started,
+                "a".into(),
+                PlaybackStatus::STATE_PLAYING,
+                0,
+                "".into()
+            ),
             (Event::Rejected, "b".into(), ab, 0, busy.clone()),
             (Event::Rejected, "late".into(), ab, 0, busy),
-            (Event::Done, "a".into(), PlaybackStatus::STATE_DONE, 0, "".into()),
+            (
+                Event::Done,
+                "a".into(),
+                PlaybackStatus::STATE_DONE,
+                0,
+                "".into()
+            ),
         ]
     );
     let rejected = &w.sink.statuses[1].1;
     assert!(rejected.start_time.is_zero());
     assert_eq!(rejected.stamp.to_nanos(), t0 + 2 * DT + SYS);
     assert_eq!(
-        (rejected.progress, rejected.ticks_sent, rejected.max_lateness_us),
+        (
+            rejected.progress,
+            rejected.ticks_sent,
+            rejected.max_lateness_us
+        ),
         (0.0, 0, 0.0)
     );
     // idle again: a new Play is taken

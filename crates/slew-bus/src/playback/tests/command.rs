@@ -20,7 +20,9 @@ fn on_time_every_tick_is_sent_on_the_grid() {
     // n = ceil((5 ms + 9.9 ms) / 2 ms) + 1 = 9
     assert_eq!(w.play_out(20), ticks(0..9));
     let c = bang();
-    let expect: Vec<(u64, f64)> = (0..9).map(|k| (t0 + k * DT, value(&c, INITIAL, k))).collect();
+    let expect: Vec<(u64, f64)> = (0..9)
+        .map(|k| (t0 + k * DT, value(&c, INITIAL, k)))
+        .collect();
     assert_eq!(w.driven(0), expect);
     let hand = [1.0, 0.325, 0.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5];
     for (k, (_, v)) in w.driven(0).iter().enumerate() {
@@ -34,14 +36,22 @@ fn on_time_every_tick_is_sent_on_the_grid() {
     assert_eq!(first.state, PlaybackStatus::STATE_PLAYING);
     assert_eq!(first.command_id, "a");
     assert_eq!(first.start_time.to_nanos(), t0 + SYS);
-    assert_eq!((first.progress, first.ticks_sent, first.queued), (0.0, 0, 0));
+    assert_eq!(
+        (first.progress, first.ticks_sent, first.queued),
+        (0.0, 0, 0)
+    );
     let (e, done) = &st[1];
     assert_eq!(*e, Event::Done);
     assert_eq!(done.state, PlaybackStatus::STATE_DONE);
     assert_eq!(done.start_time, first.start_time);
     assert_eq!(done.progress, 1.0);
     assert_eq!(
-        (done.ticks_sent, done.ticks_late, done.ticks_skipped, done.ticks_failed),
+        (
+            done.ticks_sent,
+            done.ticks_late,
+            done.ticks_skipped,
+            done.ticks_failed
+        ),
         (9, 0, 0, 0)
     );
     assert_eq!(done.max_lateness_us, 0.0);
@@ -90,7 +100,11 @@ fn a_late_tick_is_sent_late_and_counted() {
     w.late(t0 + 3 * DT, 400_000);
     w.late(t0 + 4 * DT, 500_000); // at the threshold: not late
     one_command(&mut w, 0.0099);
-    assert_eq!(w.play_out(20), ticks(0..9), "late ticks are still sent, in order");
+    assert_eq!(
+        w.play_out(20),
+        ticks(0..9),
+        "late ticks are still sent, in order"
+    );
     let times: Vec<u64> = w.driven(0).iter().map(|x| x.0).collect();
     let mut expect: Vec<u64> = (0..9).map(|k| t0 + k * DT).collect();
     expect[2] += 600_000;
@@ -98,9 +112,16 @@ fn a_late_tick_is_sent_late_and_counted() {
     expect[4] += 500_000;
     assert_eq!(times, expect);
     let c = bang();
-    assert_eq!(w.driven(0)[2].1, value(&c, INITIAL, 2), "the late tick keeps its value");
+    assert_eq!(
+        w.driven(0)[2].1,
+        value(&c, INITIAL, 2),
+        "the late tick keeps its value"
+    );
     let done = &w.sink.statuses.last().unwrap().1;
-    assert_eq!((done.ticks_sent, done.ticks_late, done.ticks_skipped), (9, 1, 0));
+    assert_eq!(
+        (done.ticks_sent, done.ticks_late, done.ticks_skipped),
+        (9, 1, 0)
+    );
     assert_eq!(done.max_lateness_us, 600.0);
     let r = w.m.report();
     assert_eq!(r.ticks_late, 1);
@@ -122,10 +143,19 @@ fn a_tick_beyond_skip_after_is_skipped_and_the_loop_jumps_to_the_current_tick() 
     let c = bang();
     let d = w.driven(0);
     assert_eq!(d[2], (t0 + 2 * DT + 21_500_000, value(&c, INITIAL, 12)));
-    assert_eq!(d[3], (t0 + 13 * DT, value(&c, INITIAL, 13)), "back on the grid");
+    assert_eq!(
+        d[3],
+        (t0 + 13 * DT, value(&c, INITIAL, 13)),
+        "back on the grid"
+    );
     let done = &w.sink.statuses.last().unwrap().1;
     assert_eq!(
-        (done.ticks_sent, done.ticks_late, done.ticks_skipped, done.ticks_failed),
+        (
+            done.ticks_sent,
+            done.ticks_late,
+            done.ticks_skipped,
+            done.ticks_failed
+        ),
         (19, 1, 10, 0)
     );
     assert_eq!(done.max_lateness_us, 21_500.0);

@@ -12,8 +12,14 @@ fn idle_stream_holds_the_setpoint_on_the_500_hz_grid() {
     assert_eq!(w.driven(0), expect);
     assert!(w.sink.statuses.is_empty());
     let r = w.m.report();
-    assert_eq!((r.idle_ticks, r.idle_failed, r.idle_skipped, r.ticks_sent), (5, 0, 0, 0));
-    assert!(r.lateness_us.is_empty(), "idle ticks are not command samples");
+    assert_eq!(
+        (r.idle_ticks, r.idle_failed, r.idle_skipped, r.ticks_sent),
+        (5, 0, 0, 0)
+    );
+    assert!(
+        r.lateness_us.is_empty(),
+        "idle ticks are not command samples"
+    );
 }
 
 #[test]
@@ -29,7 +35,12 @@ fn idle_refused_and_skipped_ticks_are_counted_and_the_grid_kept() {
     // (already passed: sent at once), then T + 15 dt
     assert_eq!(
         times,
-        [T + DT, T + 2 * DT + 25_000_000, T + 2 * DT + 25_000_000, T + 15 * DT]
+        [
+            T + DT,
+            T + 2 * DT + 25_000_000,
+            T + 2 * DT + 25_000_000,
+            T + 15 * DT
+        ]
     );
     let r = w.m.report();
     assert_eq!((r.idle_ticks, r.idle_failed, r.idle_skipped), (4, 1, 11));
@@ -118,7 +129,11 @@ fn streaming_a_start_time_snaps_to_the_nearest_idle_tick() {
     let slot = |i: u64| T + i * DT;
     assert_eq!(streamed_start(slot(20)), (slot(20), 19));
     assert_eq!(streamed_start(slot(20) + 400_000), (slot(20), 19));
-    assert_eq!(streamed_start(slot(20) + 1_000_000), (slot(20), 19), "a tie: the earlier");
+    assert_eq!(
+        streamed_start(slot(20) + 1_000_000),
+        (slot(20), 19),
+        "a tie: the earlier"
+    );
     assert_eq!(streamed_start(slot(20) + 1_000_001), (slot(21), 20));
     assert_eq!(streamed_start(slot(20) - 1_000_000 + 1), (slot(20), 19));
     // in the past, or before the next slot: the next slot after the Play is taken (T + 2 dt)
@@ -147,7 +162,13 @@ fn a_start_time_more_than_60_s_ahead_is_rejected() {
                 0,
                 "start_time is more than 60 s ahead".into()
             ),
-            (Event::Started, "ok".into(), PlaybackStatus::STATE_PLAYING, 0, "".into()),
+            (
+                Event::Started,
+                "ok".into(),
+                PlaybackStatus::STATE_PLAYING,
+                0,
+                "".into()
+            ),
         ]
     );
     assert_eq!(

@@ -31,7 +31,10 @@ fn the_tail_is_streamed_until_its_envelope_is_below_the_tolerance() {
     assert_eq!(w.job("t", c.clone(), None, 0.2).n_ticks(), 152);
     // the cap: at most 50 ms after arrival, n = ceil(0.151 / 0.002) + 1 = 77
     s.tail_cap_s = 0.05;
-    assert_eq!(Job::new("t".into(), c.clone(), None, 0.01, &s).n_ticks(), 77);
+    assert_eq!(
+        Job::new("t".into(), c.clone(), None, 0.01, &s).n_ticks(),
+        77
+    );
 
     let j = w.job("t", c.clone(), None, 0.01);
     w.play_at(T, j);
@@ -44,10 +47,17 @@ fn the_tail_is_streamed_until_its_envelope_is_below_the_tolerance() {
     }
     // where the stream stops, the tail left out is below the tolerance
     let tau_end = 117.0 * 0.002 - 0.101;
-    assert!(c.tail_envelope(tau_end) < 1e-3, "{}", c.tail_envelope(tau_end));
+    assert!(
+        c.tail_envelope(tau_end) < 1e-3,
+        "{}",
+        c.tail_envelope(tau_end)
+    );
     assert!(c.tail_envelope(tau_end - 0.02) > 1e-3);
     let done = &w.sink.statuses.last().unwrap().1;
-    assert_eq!((done.state, done.ticks_sent), (PlaybackStatus::STATE_DONE, 117));
+    assert_eq!(
+        (done.state, done.ticks_sent),
+        (PlaybackStatus::STATE_DONE, 117)
+    );
 }
 
 #[test]

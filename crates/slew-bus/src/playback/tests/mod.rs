@@ -178,7 +178,11 @@ impl Sink for FakeSink {
         }
     }
     fn publish_status(&mut self, s: &Status<'_>) -> Result<(), Refused> {
-        assert_eq!(s.stamp_ns, self.now.get() + SYS, "a status is stamped when it is sent");
+        assert_eq!(
+            s.stamp_ns,
+            self.now.get() + SYS,
+            "a status is stamped when it is sent"
+        );
         self.statuses.push((s.event, s.to_msg()));
         Ok(())
     }
@@ -239,7 +243,8 @@ impl World {
     }
 
     fn step(&mut self) -> Step {
-        self.m.step(&mut self.clock, &mut self.inbox, &mut self.sink)
+        self.m
+            .step(&mut self.clock, &mut self.inbox, &mut self.sink)
     }
 
     /// Steps until the running command is done (at most `max`), returning them.
@@ -262,7 +267,15 @@ impl World {
         self.sink
             .statuses
             .iter()
-            .map(|(e, s)| (*e, s.command_id.clone(), s.state, s.queued, s.message.clone()))
+            .map(|(e, s)| {
+                (
+                    *e,
+                    s.command_id.clone(),
+                    s.state,
+                    s.queued,
+                    s.message.clone(),
+                )
+            })
             .collect()
     }
 
