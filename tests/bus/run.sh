@@ -11,6 +11,7 @@
 #    `--user --map-root-user`), brings `lo` up with multicast on, and there runs:
 #    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, SLEW_BUS_TESTS=1), which start
 #      `slew serve|play|plant|record` as separate processes;
+#    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
 #      (crates/slew-bus/tests/replay_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
@@ -32,6 +33,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     cargo build -p slew-bus --bins
     cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
     cargo test -p slew-bus --test bus --no-run
+    cargo test -p slew-bus --test flood --no-run
     cargo test -p slew-bus --test replay_roundtrip --no-run
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
@@ -75,6 +77,9 @@ trap cleanup EXIT INT TERM
 
 echo "== multi-process tests"
 cargo test --offline -p slew-bus --test bus -- --test-threads=1
+
+echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
+cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
 SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-bus --test replay_roundtrip -- --nocapture --test-threads=1

@@ -20,6 +20,7 @@ use crate::cli::BenchArgs;
 use crate::config::{BusConfig, DemoCommand};
 use crate::dds::{self, DdsError};
 use crate::demo::{analyze_recording, AnalysisError};
+use crate::seconds::{self, BadSeconds};
 use slew_msgs::{Play, PlaybackStatus};
 use slew_recording::analysis::MoveReport;
 
@@ -36,6 +37,19 @@ pub enum BenchError {
     Analysis(#[from] AnalysisError),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    #[error(transparent)]
+    Seconds(#[from] BadSeconds),
+}
+
+/// The longest `--duration` stream, seconds: the longest hold a Play may ask of the playback.
+pub const MAX_STREAM_S: f64 = 3600.0;
+
+/// `clap` parser of `bench-bus --duration SECONDS`: finite, 0 to [`MAX_STREAM_S`].
+pub fn parse_stream_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    seconds::duration("--duration", v, MAX_STREAM_S)
+        .map(|_| v)
+        .map_err(|e| e.to_string())
 }
 
 /// The figures.
@@ -162,6 +176,8 @@ impl Drop for Children {
 
 /// Run the benchmark.
 pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, BenchError> {
+    // checked before any node is started (`--duration` is checked when parsed, too)
+    let limit = seconds::duration("--duration", a.duration, MAX_STREAM_S)? + Duration::from_secs(60);
     let exe = std::env::current_exe().map_err(|e| BenchError::Spawn("current exe".into(), e))?;
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from(
@@ -245,7 +261,6 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
         .publish(play)
         .map_err(|e| BenchError::Run(format!("Play publish failed: {e:?}")))?;
     let mut statuses = std::pin::pin!(status_sub.async_stream());
-    let limit = Duration::from_secs_f64(a.duration + 60.0);
     let done = tokio::time::timeout(limit, async {
         while let Some(r) = statuses.next().await {
             if let Ok((s, _)) = r {

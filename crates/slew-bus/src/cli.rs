@@ -23,8 +23,8 @@ pub struct NodeArgs {
     #[arg(long, default_value = "config/mace.toml")]
     pub config: PathBuf,
     /// Stop after this many seconds (default: run until SIGINT/SIGTERM).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    #[arg(long, value_parser = crate::seconds::parse_run_seconds)]
+    pub duration: Option<Duration>,
 }
 
 /// Options of the real-time nodes.
@@ -84,8 +84,8 @@ pub struct DemoArgs {
 pub struct BenchArgs {
     #[arg(long, default_value = "config/mace.toml")]
     pub config: PathBuf,
-    /// Stream length in seconds.
-    #[arg(long, default_value_t = 60.0)]
+    /// Stream length in seconds (the hold of the played command: 0 to 3600).
+    #[arg(long, default_value_t = 60.0, value_parser = crate::bench::parse_stream_seconds)]
     pub duration: f64,
     /// SCHED_FIFO priority for the playback and plant processes (0 = normal scheduler).
     #[arg(long, default_value_t = 80)]
@@ -259,7 +259,7 @@ fn run_node<R, E, F>(
     what: &'static str,
     cfg: Arc<BusConfig>,
     fifo: Option<i32>,
-    duration: Option<f64>,
+    duration: Option<Duration>,
     node: impl FnOnce(Arc<BusConfig>, Context, watch::Receiver<bool>) -> F,
     report: impl FnOnce(R),
 ) -> Result<(), ExitCode>
@@ -346,8 +346,8 @@ fn runtime() -> Result<tokio::runtime::Runtime, ExitCode> {
         })
 }
 
-/// Resolves on SIGINT or SIGTERM, or after `duration` seconds.
-pub async fn shutdown_signal(duration: Option<f64>) {
+/// Resolves on SIGINT or SIGTERM, or after `duration`.
+pub async fn shutdown_signal(duration: Option<Duration>) {
     use tokio::signal::unix::{signal, SignalKind};
     let mut term = match signal(SignalKind::terminate()) {
         Ok(s) => Some(s),
@@ -366,10 +366,8 @@ pub async fn shutdown_signal(duration: Option<f64>) {
     };
     let dur = async {
         match duration {
-            Some(d) if d.is_finite() && d >= 0.0 => {
-                tokio::time::sleep(Duration::from_secs_f64(d)).await
-            }
-            _ => std::future::pending::<()>().await,
+            Some(d) => tokio::time::sleep(d).await,
+            None => std::future::pending::<()>().await,
         }
     };
     tokio::select! {

@@ -8,7 +8,7 @@
 
 use std::time::Duration;
 
-use ros2_client::service::CallServiceError;
+use ros2_client::service::{CallServiceError, RmwRequestId};
 use ros2_client::{Client, Node};
 use slew_msgs::{SolveCommandRequest, SolveCommandResponse};
 
@@ -48,6 +48,24 @@ impl SolveCaller {
             .async_call_service(SolveRequest(request))
             .await
             .map(|r| r.0)
+    }
+
+    /// Send a request without waiting for its reply (for many requests in flight on one
+    /// client: `call` takes every reply off the reader and keeps only its own).
+    pub async fn send(
+        &self,
+        request: SolveCommandRequest,
+    ) -> Result<RmwRequestId, ros2_client::WriteError<()>> {
+        self.0.async_send_request(SolveRequest(request)).await
+    }
+
+    /// The next reply on the reader, of any request of this client (`None`: none yet).
+    pub fn try_receive(
+        &self,
+    ) -> Result<Option<(RmwRequestId, SolveCommandResponse)>, ros2_client::ReadError> {
+        self.0
+            .receive_response()
+            .map(|r| r.map(|(id, SolveResponse(resp))| (id, resp)))
     }
 }
 

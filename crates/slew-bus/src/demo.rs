@@ -13,7 +13,7 @@ use crate::client::SolveClient;
 use crate::command;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::{plant, playback, recorder, serve};
+use crate::{plant, playback, recorder, seconds, serve};
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
 use slew_recording::read::Recording;
@@ -191,6 +191,18 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             resp.tail_zeros_re.len(),
             resp.pmp
         );
+        // the service is a peer: its arrival time bounds the wait, so it is checked first
+        let arrival = match seconds::duration(
+            "the response's arrival_time",
+            resp.arrival_time,
+            slew_command::MAX_DURATION_S,
+        ) {
+            Ok(t) => t,
+            Err(e) => {
+                failures.push((cmd.name.clone(), e.to_string()));
+                continue;
+            }
+        };
         if let Some(sol) = resp.solution(&cmd.kind().to_string()) {
             profiles.push((resp.command_id.clone(), sol));
         }
@@ -203,7 +215,8 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             failures.push((cmd.name.clone(), "Play publish refused".into()));
             continue;
         }
-        let limit = Duration::from_secs_f64(resp.arrival_time + cfg.demo.settle_s + 10.0);
+        // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
+        let limit = arrival + Duration::from_secs_f64(cfg.demo.settle_s) + Duration::from_secs(10);
         let waited = tokio::time::timeout(limit, async {
             while let Some(r) = statuses.next().await {
                 if let Ok((s, _)) = r {

@@ -29,5 +29,6 @@ pub mod playback;
 pub mod recorder;
 pub mod republish;
 pub mod rt;
+pub mod seconds;
 pub mod serve;
 pub mod solve;

@@ -9,6 +9,7 @@
 //! recorded log time of each message when asked. Pacing: [`slew_recording::replay::run_paced`].
 
 use std::collections::BTreeMap;
+use std::time::Duration;
 
 use ros2_client::{MessageTypeName, Publisher};
 use serde::{ser::SerializeTuple, Deserialize, Serialize};
@@ -82,8 +83,12 @@ impl BusTarget for Bus {
     }
 }
 
+/// The longest `--wait` for subscribers before republishing, seconds.
+pub const MAX_WAIT_S: f64 = 60.0;
+
 /// Republish `rec` (the `topics`, or all) onto the bus of `cfg`, paced by `pacing`, after
-/// waiting `wait_s` for subscribers to match; with `clock`, also `/clock`.
+/// waiting `wait_s` for subscribers to match (at most [`MAX_WAIT_S`]; NaN or negative is
+/// `BadNumber`); with `clock`, also `/clock`.
 pub fn republish(
     rec: &Recording,
     topics: &[String],
@@ -92,6 +97,13 @@ pub fn republish(
     clock: bool,
     wait_s: f64,
 ) -> Result<ReplayReport, ReplayError> {
+    let wait = crate::seconds::duration("--wait", wait_s, f64::MAX)
+        .map_err(|_| ReplayError::BadNumber {
+            option: "--wait",
+            value: wait_s,
+            expected: "a finite time >= 0 s",
+        })?
+        .min(Duration::from_secs_f64(MAX_WAIT_S));
     let msgs = replay::select(rec, topics);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -145,7 +157,7 @@ pub fn republish(
         None
     };
     dds::spawn_spinner(&mut node).map_err(bus_err)?;
-    std::thread::sleep(std::time::Duration::from_secs_f64(wait_s.clamp(0.0, 60.0)));
+    std::thread::sleep(wait);
     let mut failed = 0u64;
     let (n, passes, late, wall) = replay::run_paced(&msgs, pacing, |m, _| {
         if let Some(c) = &clock_pub {
@@ -167,7 +179,7 @@ pub fn republish(
         Ok(())
     })?;
     // let reliable writers deliver the tail before the participant goes away
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(300));
     drop(clock_pub);
     drop(pubs);
     drop(node);

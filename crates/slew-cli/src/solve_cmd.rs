@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
+use serde::Serialize;
 use serde_json::json;
 use slew_solver::{solve, Problem, Solution, SolveError};
 
@@ -57,40 +58,49 @@ pub fn run(args: &SolveArgs) -> ExitCode {
         .and_then(|text| Problem::from_toml_str(&text))
         .and_then(|p| solve(&p));
     match result {
+        Ok(sol) if args.json => print_json(&sol, "solution"),
         Ok(sol) => {
-            if args.json {
-                match serde_json::to_string_pretty(&sol) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("slew: cannot encode the solution: {e}");
-                        return ExitCode::from(1);
-                    }
-                }
-            } else {
-                let label = match std::fs::read_to_string(problem)
-                    .ok()
-                    .and_then(|t| Problem::from_toml_str(&t).ok())
-                {
-                    Some(p) if p.design.staircase => "positive-staircase",
-                    Some(p) if p.design.tail_settle.is_some() => "tail-limited time-efficient",
-                    Some(p) if !p.design.robust.is_empty() => "robust time-optimal",
-                    _ => "time-optimal",
-                };
-                print!("{}", table(&sol, label));
-            }
+            let label = match std::fs::read_to_string(problem)
+                .ok()
+                .and_then(|t| Problem::from_toml_str(&t).ok())
+            {
+                Some(p) if p.design.staircase => "positive-staircase",
+                Some(p) if p.design.tail_settle.is_some() => "tail-limited time-efficient",
+                Some(p) if !p.design.robust.is_empty() => "robust time-optimal",
+                _ => "time-optimal",
+            };
+            print!("{}", table(&sol, label));
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(args.json, e.kind(), e.to_string()),
+    }
+}
+
+/// Prints `value` as pretty JSON: success, or exit status 1 if the `what` cannot be encoded.
+fn print_json(value: &impl Serialize, what: &str) -> ExitCode {
+    match serde_json::to_string_pretty(value) {
+        Ok(s) => {
+            println!("{s}");
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("slew: {e}");
-            if args.json {
-                println!(
-                    "{}",
-                    json!({ "error": { "kind": e.kind(), "message": e.to_string() } })
-                );
-            }
-            ExitCode::from(2)
+            eprintln!("slew: cannot encode the {what}: {e}");
+            ExitCode::from(1)
         }
     }
+}
+
+/// Reports a failure of `kind` on stderr (and, with `--json`, as
+/// `{"error": {"kind", "message"}}` on stdout): exit status 2.
+fn fail(json: bool, kind: &str, message: String) -> ExitCode {
+    eprintln!("slew: {message}");
+    if json {
+        println!(
+            "{}",
+            json!({ "error": { "kind": kind, "message": message } })
+        );
+    }
+    ExitCode::from(2)
 }
 
 /// A readable rendering of a solution.
@@ -149,52 +159,33 @@ pub fn table(s: &Solution, label: &str) -> String {
 
 /// `--kind K` other than time-optimal: designed by slew-design.
 fn run_kind(args: &SolveArgs, path: &Path, kind: &str) -> ExitCode {
-    let fail = |kind: &str, message: String| {
-        eprintln!("slew: {message}");
-        if args.json {
-            println!(
-                "{}",
-                json!({ "error": { "kind": kind, "message": message } })
-            );
-        }
-        ExitCode::from(2)
-    };
     let kind: slew_design::CommandKind = match kind.parse() {
         Ok(k) => k,
-        Err(e) => return fail("kind", format!("{e}")),
+        Err(e) => return fail(args.json, "kind", format!("{e}")),
     };
     let problem = match slew_design::cli::load(path) {
         Ok(p) => p,
-        Err(e) => return fail("parse", e.to_string()),
+        Err(e) => return fail(args.json, "parse", e.to_string()),
     };
     match slew_design::design(&problem, &kind) {
+        Ok(d) if args.json => print_json(&d, "command"),
         Ok(d) => {
-            if args.json {
-                match serde_json::to_string_pretty(&d) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("slew: cannot encode the command: {e}");
-                        return ExitCode::from(1);
-                    }
-                }
-            } else {
-                println!(
-                    "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
-                    d.kind,
-                    d.command.steps.len(),
-                    d.move_time,
-                    d.peak_command()
-                );
-                println!("{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
-                for (j, s) in d.command.steps.iter().enumerate() {
-                    println!("{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
-                }
-                for n in &d.notes {
-                    println!("note: {n}");
-                }
+            println!(
+                "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
+                d.kind,
+                d.command.steps.len(),
+                d.move_time,
+                d.peak_command()
+            );
+            println!("{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
+            for (j, s) in d.command.steps.iter().enumerate() {
+                println!("{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
+            }
+            for n in &d.notes {
+                println!("note: {n}");
             }
             ExitCode::SUCCESS
         }
-        Err(e) => fail("design", e.to_string()),
+        Err(e) => fail(args.json, "design", e.to_string()),
     }
 }

@@ -2,11 +2,29 @@
 //! and every kind of bad input gives exit status 2, one line on stderr and a
 //! JSON error with the right kind.
 
+use std::ffi::{OsStr, OsString};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn slew() -> Command {
     Command::new(env!("CARGO_BIN_EXE_slew"))
+}
+
+/// Runs `slew ARGS`, expects exit status 0 (else fails with its stderr) and returns stdout.
+fn slew_ok<S: AsRef<OsStr>>(args: impl IntoIterator<Item = S>) -> Vec<u8> {
+    let args: Vec<OsString> = args.into_iter().map(|a| a.as_ref().to_owned()).collect();
+    let out = slew().args(&args).output().expect("runs");
+    assert!(
+        out.status.success(),
+        "slew {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// [`slew_ok`] with its stdout parsed as one JSON value.
+fn slew_json<S: AsRef<OsStr>>(args: impl IntoIterator<Item = S>) -> serde_json::Value {
+    serde_json::from_slice(&slew_ok(args)).expect("json")
 }
 
 fn config_dir() -> PathBuf {
@@ -35,19 +53,7 @@ fn every_shipped_problem_solves_with_a_pmp_proof() {
         "expected the thesis and MACE problem files, found {files:?}"
     );
     for f in files {
-        let out = slew()
-            .arg("solve")
-            .arg(&f)
-            .arg("--json")
-            .output()
-            .expect("runs");
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            f.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let v = slew_json([OsStr::new("solve"), f.as_os_str(), OsStr::new("--json")]);
         assert_eq!(v["verification"]["pmp"], "optimal", "{}", f.display());
         let dy = std::fs::read_to_string(&f).unwrap();
         let dy: f64 = dy
@@ -70,13 +76,11 @@ fn every_shipped_problem_solves_with_a_pmp_proof() {
 
 #[test]
 fn the_table_is_readable() {
-    let out = slew()
-        .arg("solve")
-        .arg(config_dir().join("spring_mass.toml"))
-        .output()
-        .expect("runs");
-    assert!(out.status.success());
-    let s = String::from_utf8(out.stdout).unwrap();
+    let out = slew_ok([
+        OsStr::new("solve"),
+        config_dir().join("spring_mass.toml").as_os_str(),
+    ]);
+    let s = String::from_utf8(out).unwrap();
     assert!(s.contains("arrival t_n = 1.72924"), "{s}");
     assert!(s.contains("tail after t_n"), "{s}");
     assert!(s.contains("PMP Optimal"), "{s}");
@@ -210,18 +214,7 @@ fn non_minimum_phase_zeros_are_dropped_with_a_note() {
         ),
     )
     .unwrap();
-    let out = slew()
-        .arg("solve")
-        .arg(&path)
-        .arg("--json")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = slew_json([OsStr::new("solve"), path.as_os_str(), OsStr::new("--json")]);
     let notes = v["notes"].as_array().unwrap();
     assert!(
         notes
@@ -257,43 +250,34 @@ fn batch_solves_every_line_in_order() {
     ];
     let path = dir.join("good.jsonl");
     std::fs::write(&path, format!("{}\n\n{}\n{}\n", good[0], good[1], good[2])).unwrap();
-    let out = slew()
-        .args(["solve", "--batch"])
-        .arg(&path)
-        .output()
-        .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+    let out = slew_ok([OsStr::new("solve"), OsStr::new("--batch"), path.as_os_str()]);
+    let lines: Vec<serde_json::Value> = String::from_utf8(out)
         .unwrap()
         .lines()
         .map(|l| serde_json::from_str(l).expect("one JSON answer per line"))
         .collect();
     assert_eq!(lines.len(), 3, "{lines:?}");
     // Line 1 is the spring-mass: the same answer as `slew solve --json` but its timing.
-    let single = slew()
-        .arg("solve")
-        .arg(config_dir().join("spring_mass.toml"))
-        .arg("--json")
-        .output()
-        .unwrap();
-    let mut single: serde_json::Value = serde_json::from_slice(&single.stdout).unwrap();
+    let spring_mass = config_dir().join("spring_mass.toml");
+    let mut single = slew_json([
+        OsStr::new("solve"),
+        spring_mass.as_os_str(),
+        OsStr::new("--json"),
+    ]);
     let mut first = lines[0].clone();
     single["solve_time_us"] = 0.into();
     first["solve_time_us"] = 0.into();
     assert_eq!(first, single);
     assert!((lines[0]["arrival_time"].as_f64().unwrap() - 1.72924).abs() < 5e-5);
     // Line 2 asks for a ZVD shaper: the same JSON as `slew solve --kind zvd --json`.
-    let zvd = slew()
-        .arg("solve")
-        .arg(config_dir().join("ex4_3_complex_poles.toml"))
-        .args(["--kind", "zvd", "--json"])
-        .output()
-        .unwrap();
-    let zvd: serde_json::Value = serde_json::from_slice(&zvd.stdout).unwrap();
+    let complex_poles = config_dir().join("ex4_3_complex_poles.toml");
+    let zvd = slew_json([
+        OsStr::new("solve"),
+        complex_poles.as_os_str(),
+        OsStr::new("--kind"),
+        OsStr::new("zvd"),
+        OsStr::new("--json"),
+    ]);
     assert_eq!(lines[1], zvd);
     assert!((lines[2]["arrival_time"].as_f64().unwrap() - 0.5).abs() < 1e-12);
 

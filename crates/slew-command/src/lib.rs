@@ -31,7 +31,7 @@ mod tail;
 mod validate;
 
 pub use command::Command;
-pub use parts::{Impulse, PolyPiece, Step, TailTerm};
+pub use parts::{derivative, Impulse, PolyPiece, Step, TailTerm};
 pub use sample::Sampling;
 pub use validate::{
     CommandError, TailArrays, MAX_DURATION_S, MAX_SWITCHES, MAX_TAIL_POWER, MAX_TAIL_TERMS,

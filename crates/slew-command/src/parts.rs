@@ -43,6 +43,15 @@ pub(crate) fn taylor_shift(c: &mut [f64], d: f64) {
     }
 }
 
+/// The coefficients of `p'` for the polynomial `p(x) = Σ_k c[k] x^k`.
+pub fn derivative(c: &[f64]) -> Vec<f64> {
+    c.iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, v)| v * k as f64)
+        .collect()
+}
+
 /// `Σ_k c[k] x^k` by Horner's rule.
 pub(crate) fn horner(c: &[f64], x: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, c| acc * x + c)

@@ -1,7 +1,7 @@
 //! The extremes of a command: exact on the pulse train and the pieces, refined samples on the
 //! tail.
 
-use crate::parts::{horner, taylor_shift};
+use crate::parts::{derivative, horner, taylor_shift};
 use crate::{Command, PolyPiece};
 
 impl Command {
@@ -123,14 +123,6 @@ impl Command {
         }
         see(cur);
     }
-}
-
-fn derivative(c: &[f64]) -> Vec<f64> {
-    c.iter()
-        .enumerate()
-        .skip(1)
-        .map(|(k, v)| v * k as f64)
-        .collect()
 }
 
 /// The real roots of the polynomial `c` in the open interval `(lo, hi)`, ascending: the

@@ -5,7 +5,7 @@
 
 use crate::residual::Atom;
 use num_complex::Complex64;
-use slew_command::Command;
+use slew_command::{derivative, Command};
 
 /// The atoms of `command`, whose sum is `u(t)`.
 pub fn of(command: &Command) -> Vec<Atom> {
@@ -41,12 +41,7 @@ pub fn of(command: &Command) -> Vec<Atom> {
                 root: real(0.0),
                 power: k as u32,
             });
-            deriv = deriv
-                .iter()
-                .enumerate()
-                .skip(1)
-                .map(|(i, c)| c * i as f64)
-                .collect();
+            deriv = derivative(&deriv);
         }
     }
     atoms.extend(command.tail.iter().map(|t| Atom {

@@ -224,21 +224,11 @@ mod tests {
             "time_optimal".parse::<CommandKind>().unwrap().to_string(),
             "time-optimal"
         );
-        assert!(matches!(
-            "zx".parse::<CommandKind>(),
-            Err(AnalysisError::BadKind(_))
-        ));
-        assert!(matches!(
-            "ei:2".parse::<CommandKind>(),
-            Err(AnalysisError::BadKind(_))
-        ));
-        assert!(matches!(
-            "zv:1".parse::<CommandKind>(),
-            Err(AnalysisError::BadKind(_))
-        ));
-        assert!(matches!(
-            "sampled:-1".parse::<CommandKind>(),
-            Err(AnalysisError::BadKind(_))
-        ));
+        for bad in ["zx", "ei:2", "zv:1", "sampled:-1"] {
+            assert!(
+                matches!(bad.parse::<CommandKind>(), Err(AnalysisError::BadKind(_))),
+                "{bad}"
+            );
+        }
     }
 }

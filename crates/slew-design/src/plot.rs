@@ -3,6 +3,7 @@
 use crate::insensitivity::{Curve, WIDTH_THRESHOLD_PERCENT};
 use crate::residual::Response;
 use crate::{AnalysisError, Designed};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use slew_model::Model;
 use std::path::Path;
@@ -25,6 +26,39 @@ fn color(i: usize) -> RGBColor {
         RGBColor(23, 190, 207),
     ];
     C[i % C.len()]
+}
+
+/// A panel of `f64` against `f64` drawn into an SVG file.
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws one series as a 2 px line in palette colour `i`, with a legend entry `label`.
+fn draw_labelled(
+    chart: &mut Chart,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    i: usize,
+    label: String,
+) -> Result<(), AnalysisError> {
+    let col = color(i);
+    chart
+        .draw_series(LineSeries::new(points, col.stroke_width(2)))
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    Ok(())
+}
+
+/// Draws the legend of the labelled series at `position`, on a translucent white box.
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+) -> Result<(), AnalysisError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
 }
 
 /// The time window shown for commands: the longest move plus three periods of the slowest
@@ -113,22 +147,9 @@ pub fn plot_commands(
             .draw()
             .map_err(err)?;
         for (i, (series, c)) in data.iter().zip(cmds).enumerate() {
-            let col = color(i);
-            chart
-                .draw_series(LineSeries::new(series.iter().copied(), col.stroke_width(2)))
-                .map_err(err)?
-                .label(c.kind.to_string())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
+            draw_labelled(&mut chart, series.iter().copied(), i, c.kind.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     }
     root.present().map_err(err)
 }
@@ -186,28 +207,14 @@ pub fn plot_curves(
             ))
             .map_err(err)?;
         for (i, (name, c)) in curves.iter().enumerate() {
-            let col = color(i);
-            chart
-                .draw_series(LineSeries::new(
-                    c.ratios
-                        .iter()
-                        .copied()
-                        .zip(c.residual_percent.iter().map(|v| v.min(ymax))),
-                    col.stroke_width(2),
-                ))
-                .map_err(err)?
-                .label(name.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
+            let points = c
+                .ratios
+                .iter()
+                .copied()
+                .zip(c.residual_percent.iter().map(|v| v.min(ymax)));
+            draw_labelled(&mut chart, points, i, name.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperMiddle)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperMiddle)?;
     }
     root.present().map_err(err)
 }

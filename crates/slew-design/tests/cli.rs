@@ -2,6 +2,7 @@
 
 use clap::Parser;
 use slew_design::cli::{run, AnalysisCommand};
+use std::path::Path;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -18,6 +19,14 @@ fn cmd(args: &[&str]) -> AnalysisCommand {
 
 fn config(name: &str) -> String {
     format!("{}/../../config/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Runs `args --out OUT`, expects success and returns the SVG written to `out`.
+fn run_to_svg(args: &[&str], out: &Path) -> String {
+    let mut args = args.to_vec();
+    args.extend(["--out", out.to_str().unwrap()]);
+    assert_eq!(run(cmd(&args)), ExitCode::SUCCESS);
+    std::fs::read_to_string(out).unwrap()
 }
 
 #[test]
@@ -49,39 +58,28 @@ fn bad_input_exits_2() {
 fn insensitivity_and_plot_write_svg() {
     let dir = std::env::temp_dir().join(format!("slew-design-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let curves = dir.join("curves.svg");
     let sm = config("spring_mass.toml");
-    let code = run(cmd(&[
-        "insensitivity",
-        &sm,
-        "--kind",
-        "time-optimal",
-        "--kind",
-        "no-tail",
-        "--points",
-        "21",
-        "--json",
-        "--out",
-        curves.to_str().unwrap(),
-    ]));
-    assert_eq!(code, ExitCode::SUCCESS);
-    let svg = std::fs::read_to_string(&curves).unwrap();
+    let svg = run_to_svg(
+        &[
+            "insensitivity",
+            &sm,
+            "--kind",
+            "time-optimal",
+            "--kind",
+            "no-tail",
+            "--points",
+            "21",
+            "--json",
+        ],
+        &dir.join("curves.svg"),
+    );
     assert!(
         svg.contains("<svg") && svg.contains("residual [% of move]") && svg.contains("no-tail")
     );
-    let plot = dir.join("plot.svg");
-    let code = run(cmd(&[
-        "plot",
-        &sm,
-        "--kind",
-        "time-optimal",
-        "--kind",
-        "pulse",
-        "--out",
-        plot.to_str().unwrap(),
-    ]));
-    assert_eq!(code, ExitCode::SUCCESS);
-    let svg = std::fs::read_to_string(&plot).unwrap();
+    let svg = run_to_svg(
+        &["plot", &sm, "--kind", "time-optimal", "--kind", "pulse"],
+        &dir.join("plot.svg"),
+    );
     assert!(svg.contains("time [s]") && svg.contains("pulse"));
     std::fs::remove_dir_all(&dir).ok();
 }

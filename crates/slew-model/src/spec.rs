@@ -147,8 +147,26 @@ fn check_poly(what: &'static str, c: &[f64]) -> Result<Vec<f64>, ModelError> {
             what,
             problem: "is all zero".into(),
         }),
-        Some(i) => Ok(c[i..].to_vec()),
+        // the roots are those of the monic polynomial: c_k / c_0 must not overflow (an
+        // infinite companion matrix never balances)
+        Some(i) => match c[i..].iter().find(|x| !(*x / c[i]).is_finite()) {
+            Some(x) => Err(ModelError::Polynomial {
+                what,
+                problem: format!(
+                    "coefficient {x} over the leading coefficient {} is not finite",
+                    c[i]
+                ),
+            }),
+            None => Ok(c[i..].to_vec()),
+        },
     }
+}
+
+/// The checked coefficients `c` of `what`; a form error naming the partner `other` (which
+/// was given) if they are missing.
+fn given_poly(what: &'static str, c: Option<&[f64]>, other: &str) -> Result<Vec<f64>, ModelError> {
+    let c = c.ok_or_else(|| ModelError::Form(format!("{what} is missing ({other} given)")))?;
+    check_poly(what, c)
 }
 
 fn pairs_to_roots(kind: &'static str, v: &[[f64; 2]]) -> Result<Vec<Root>, ModelError> {
@@ -184,6 +202,21 @@ fn push_all(into: &mut Vec<Root>, more: Vec<Root>) {
     }
 }
 
+/// The modal form's roots (poles or zeros): each mode's pair, then the real values named
+/// `kind` in errors, equal roots merged into one of summed multiplicity.
+fn modal_roots(
+    modes: Option<&[Mode]>,
+    kind: &'static str,
+    reals: Option<&[f64]>,
+) -> Result<Vec<Root>, ModelError> {
+    let mut out = Vec::new();
+    for m in modes.unwrap_or(&[]) {
+        push_all(&mut out, m.roots()?);
+    }
+    push_all(&mut out, reals_to_roots(kind, reals.unwrap_or(&[]))?);
+    Ok(out)
+}
+
 impl SystemSpec {
     /// Interprets the table as a [`Model`], with a message naming the offending key.
     pub fn to_model(&self) -> Result<Model, ModelError> {
@@ -211,18 +244,8 @@ impl SystemSpec {
                     "dc_gain does not go with num/den; the coefficients fix the gain".into(),
                 ));
             }
-            let num = check_poly(
-                "num",
-                self.num
-                    .as_deref()
-                    .ok_or_else(|| ModelError::Form("num is missing (den given)".into()))?,
-            )?;
-            let den = check_poly(
-                "den",
-                self.den
-                    .as_deref()
-                    .ok_or_else(|| ModelError::Form("den is missing (num given)".into()))?,
-            )?;
+            let num = given_poly("num", self.num.as_deref(), "den")?;
+            let den = given_poly("den", self.den.as_deref(), "num")?;
             if num.len() > den.len() {
                 return Err(ModelError::Improper {
                     zeros: num.len() - 1,
@@ -250,25 +273,19 @@ impl SystemSpec {
                 (None, None) => Model::new(poles, zeros, 1.0),
             };
         }
-        let mut poles = Vec::new();
-        for m in self.modes.as_deref().unwrap_or(&[]) {
-            push_all(&mut poles, m.roots()?);
-        }
-        push_all(
-            &mut poles,
-            reals_to_roots("real pole", self.real_poles.as_deref().unwrap_or(&[]))?,
-        );
+        let mut poles = modal_roots(
+            self.modes.as_deref(),
+            "real pole",
+            self.real_poles.as_deref(),
+        )?;
         if let Some(k) = self.rigid_body_poles.filter(|&k| k > 0) {
             push_all(&mut poles, vec![Root::new(Complex64::new(0.0, 0.0), k)]);
         }
-        let mut zeros = Vec::new();
-        for m in self.zero_modes.as_deref().unwrap_or(&[]) {
-            push_all(&mut zeros, m.roots()?);
-        }
-        push_all(
-            &mut zeros,
-            reals_to_roots("real zero", self.real_zeros.as_deref().unwrap_or(&[]))?,
-        );
+        let zeros = modal_roots(
+            self.zero_modes.as_deref(),
+            "real zero",
+            self.real_zeros.as_deref(),
+        )?;
         if zeros.iter().any(|z| z.is_origin()) {
             return Err(ModelError::Parameter("real_zeros holds 0; the modal form keeps DC gain and cannot have zeros at the origin (use num/den)".into()));
         }
@@ -314,50 +331,54 @@ mod tests {
         assert!((m.eval(Complex64::new(0.0, 0.0)).re - 2.5).abs() < 1e-12);
     }
 
+    /// A transfer-function spec with numerator `num` and denominator `den`.
+    fn tf(num: Vec<f64>, den: Vec<f64>) -> SystemSpec {
+        SystemSpec {
+            num: Some(num),
+            den: Some(den),
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn bad_forms_are_rejected_with_the_reason() {
-        let mixed = SystemSpec {
-            num: Some(vec![1.0]),
-            modes: Some(vec![]),
-            ..Default::default()
-        };
-        assert!(matches!(mixed.to_model(), Err(ModelError::Form(_))));
-        let improper = SystemSpec {
-            num: Some(vec![1.0, 0.0, 1.0]),
-            den: Some(vec![1.0, 1.0]),
-            ..Default::default()
-        };
-        assert!(matches!(
-            improper.to_model(),
-            Err(ModelError::Improper { zeros: 2, poles: 1 })
-        ));
-        let zero = SystemSpec {
-            num: Some(vec![0.0, 0.0]),
-            den: Some(vec![1.0, 1.0]),
-            ..Default::default()
-        };
-        assert!(matches!(
-            zero.to_model(),
-            Err(ModelError::Polynomial { what: "num", .. })
-        ));
-        let empty = SystemSpec {
-            num: Some(vec![]),
-            den: Some(vec![1.0, 1.0]),
-            ..Default::default()
-        };
-        assert!(matches!(
-            empty.to_model(),
-            Err(ModelError::Polynomial { what: "num", .. })
-        ));
-        let unpaired = SystemSpec {
-            poles: Some(vec![[-1.0, 2.0]]),
-            ..Default::default()
-        };
-        assert!(matches!(
-            unpaired.to_model(),
-            Err(ModelError::Unpaired { .. })
-        ));
-        let none = SystemSpec::default();
-        assert!(matches!(none.to_model(), Err(ModelError::Form(_))));
+        type Expected = fn(&ModelError) -> bool;
+        let cases: [(&str, SystemSpec, Expected); 6] = [
+            (
+                "mixed",
+                SystemSpec {
+                    num: Some(vec![1.0]),
+                    modes: Some(vec![]),
+                    ..Default::default()
+                },
+                |e| matches!(e, ModelError::Form(_)),
+            ),
+            ("improper", tf(vec![1.0, 0.0, 1.0], vec![1.0, 1.0]), |e| {
+                matches!(e, ModelError::Improper { zeros: 2, poles: 1 })
+            }),
+            ("zero", tf(vec![0.0, 0.0], vec![1.0, 1.0]), |e| {
+                matches!(e, ModelError::Polynomial { what: "num", .. })
+            }),
+            ("empty", tf(vec![], vec![1.0, 1.0]), |e| {
+                matches!(e, ModelError::Polynomial { what: "num", .. })
+            }),
+            (
+                "unpaired",
+                SystemSpec {
+                    poles: Some(vec![[-1.0, 2.0]]),
+                    ..Default::default()
+                },
+                |e| matches!(e, ModelError::Unpaired { .. }),
+            ),
+            ("none", SystemSpec::default(), |e| {
+                matches!(e, ModelError::Form(_))
+            }),
+        ];
+        for (name, spec, expected) in cases {
+            match spec.to_model() {
+                Err(e) => assert!(expected(&e), "{name}: {e:?}"),
+                Ok(_) => panic!("{name}: accepted"),
+            }
+        }
     }
 }

@@ -32,6 +32,7 @@
 //! ```
 
 pub mod analysis;
+pub mod checks;
 pub mod cli;
 pub mod error;
 pub mod info;

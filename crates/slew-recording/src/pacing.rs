@@ -151,20 +151,38 @@ mod tests {
 
     const S: u64 = 1_000_000_000;
 
+    /// The default pacing with `rate`.
+    fn at_rate(rate: f64) -> Pacing {
+        Pacing {
+            rate,
+            ..Default::default()
+        }
+    }
+
+    /// The default pacing from `start_s`.
+    fn from_start(start_s: f64) -> Pacing {
+        Pacing {
+            start_s,
+            ..Default::default()
+        }
+    }
+
+    /// Looping pacing for `passes` passes (`None`: forever).
+    fn looping(passes: Option<u64>) -> Pacing {
+        Pacing {
+            looping: true,
+            passes,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn deadlines_are_absolute_and_scaled() {
         let t = [10 * S, 10 * S + 2_000_000, 10 * S + 4_000_000, 11 * S];
         let s = Schedule::new(&t, &Pacing::default()).unwrap();
         let d: Vec<u64> = s.iter().map(|d| d.deadline_ns).collect();
         assert_eq!(d, vec![0, 2_000_000, 4_000_000, S]);
-        let fast = Schedule::new(
-            &t,
-            &Pacing {
-                rate: 2.0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let fast = Schedule::new(&t, &at_rate(2.0)).unwrap();
         let d: Vec<u64> = fast.iter().map(|d| d.deadline_ns).collect();
         assert_eq!(d, vec![0, 1_000_000, 2_000_000, S / 2]);
     }
@@ -172,28 +190,14 @@ mod tests {
     #[test]
     fn start_skips_and_rebases() {
         let t = [0, S / 2, S, 2 * S];
-        let s = Schedule::new(
-            &t,
-            &Pacing {
-                start_s: 0.75,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let s = Schedule::new(&t, &from_start(0.75)).unwrap();
         let v: Vec<Due> = s.iter().collect();
         assert_eq!(v.len(), 2);
         assert_eq!(v[0].message, 2);
         assert_eq!(v[0].deadline_ns, S / 4);
         assert_eq!(v[1].deadline_ns, S + S / 4);
         assert_eq!(
-            Schedule::new(
-                &t,
-                &Pacing {
-                    start_s: 3.0,
-                    ..Default::default()
-                }
-            )
-            .unwrap_err(),
+            Schedule::new(&t, &from_start(3.0)).unwrap_err(),
             PacingError::NothingAfterStart {
                 start_s: 3.0,
                 span_s: 2.0
@@ -204,28 +208,13 @@ mod tests {
     #[test]
     fn looping_repeats_with_one_mean_gap() {
         let t = [0, S, 2 * S];
-        let s = Schedule::new(
-            &t,
-            &Pacing {
-                looping: true,
-                passes: Some(3),
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let s = Schedule::new(&t, &looping(Some(3))).unwrap();
         assert_eq!(s.period_ns(), 3 * S);
         let v: Vec<Due> = s.iter().collect();
         assert_eq!(v.len(), 9);
         assert_eq!((v[3].message, v[3].pass, v[3].deadline_ns), (0, 1, 3 * S));
         assert_eq!(v[8].deadline_ns, 8 * S);
-        let forever = Schedule::new(
-            &t,
-            &Pacing {
-                looping: true,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let forever = Schedule::new(&t, &looping(None)).unwrap();
         assert_eq!(forever.total(), None);
         assert_eq!(forever.get(3_000_000).unwrap().pass, 1_000_000);
     }
@@ -235,24 +224,12 @@ mod tests {
         let t = [0, 1];
         for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert!(matches!(
-                Schedule::new(
-                    &t,
-                    &Pacing {
-                        rate: r,
-                        ..Default::default()
-                    }
-                ),
+                Schedule::new(&t, &at_rate(r)),
                 Err(PacingError::BadRate(_))
             ));
         }
         assert!(matches!(
-            Schedule::new(
-                &t,
-                &Pacing {
-                    start_s: -1.0,
-                    ..Default::default()
-                }
-            ),
+            Schedule::new(&t, &from_start(-1.0)),
             Err(PacingError::BadStart(_))
         ));
         assert_eq!(

@@ -7,6 +7,7 @@ use serde::Serialize;
 use crate::analysis::{self, AnalyzeOptions, Series};
 use crate::error::ReplayError;
 use crate::read::Recording;
+use crate::writer::create_parent_dir;
 
 /// What was drawn.
 #[derive(Clone, Debug, Serialize)]
@@ -134,12 +135,10 @@ fn draw(
 ) -> Result<(), ReplayError> {
     use plotters::prelude::*;
     let perr = |e: &dyn std::fmt::Display| ReplayError::Plot(e.to_string());
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| ReplayError::Write {
-            path: out.to_path_buf(),
-            source,
-        })?;
-    }
+    create_parent_dir(out).map_err(|source| ReplayError::Write {
+        path: out.to_path_buf(),
+        source,
+    })?;
     let n = moves.len().max(1);
     let root = SVGBackend::new(out, (1000, 260 * n as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| perr(&e))?;
@@ -178,19 +177,16 @@ fn draw(
             .y_desc("position")
             .draw()
             .map_err(|e| perr(&e))?;
-        if sp.is_some() {
+        let lines = [
+            (sp.is_some(), spv, BLUE, "setpoint", &o.commands_topic),
+            (ys.is_some(), yv, RED, "measured", &o.states_topic),
+        ];
+        for (_, points, color, what, topic) in lines.into_iter().filter(|l| l.0) {
             chart
-                .draw_series(LineSeries::new(spv, &BLUE))
+                .draw_series(LineSeries::new(points, &color))
                 .map_err(|e| perr(&e))?
-                .label(format!("setpoint {}", o.commands_topic))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE));
-        }
-        if ys.is_some() {
-            chart
-                .draw_series(LineSeries::new(yv, &RED))
-                .map_err(|e| perr(&e))?
-                .label(format!("measured {}", o.states_topic))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED));
+                .label(format!("{what} {topic}"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
         }
         chart
             .configure_series_labels()

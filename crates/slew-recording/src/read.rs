@@ -15,6 +15,7 @@ use std::path::Path;
 use mcap::records::{op, Record};
 use serde::Serialize;
 
+use crate::checks;
 use crate::error::ReplayError;
 
 /// The 8 magic bytes at both ends of an MCAP file.
@@ -99,12 +100,16 @@ pub struct Integrity {
 }
 
 impl Integrity {
-    /// `true` when nothing was lost: finished file, no cut, no lost chunk, no problem.
+    /// `true` when nothing was lost: finished file, no cut, no lost chunk, no problem (a CRC
+    /// that does not match is one), and as many messages read as the statistics count.
     pub fn is_intact(&self) -> bool {
         self.finished
             && self.truncated_at.is_none()
             && self.lost_chunks.is_empty()
             && self.problems.is_empty()
+            && self
+                .statistics_message_count
+                .is_none_or(|n| n == self.messages_read)
     }
 
     /// Bytes after the last complete record (what the cut cost).
@@ -189,71 +194,6 @@ fn mcap_in_dir(dir: &Path) -> Result<std::path::PathBuf, ReplayError> {
             dir.display()
         ))),
     }
-}
-
-/// Largest uncompressed chunk the reader decompresses (bytes). slew writes 1 MiB chunks and
-/// rosbag2 768 KiB ones by default; the `mcap` crate allocates (and zero-fills) the declared
-/// size before decompressing, so a corrupt size must be refused first.
-pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
-
-/// Largest ratio of uncompressed to compressed chunk bytes: zstd's densest block (a 4-byte
-/// RLE block for 128 KiB) allows 32768; lz4 at most 255.
-const MAX_COMPRESSION_RATIO: u64 = 1 << 15;
-
-/// Refuse a chunk whose declared uncompressed size cannot be right: more than
-/// [`MAX_CHUNK_BYTES`], more than [`MAX_COMPRESSION_RATIO`] times its `compressed` bytes (plus
-/// a frame header's worth), or, uncompressed, different from its stored bytes. `Ok` holds the
-/// largest record the chunk can hold (its larger size).
-fn check_chunk_size(h: &mcap::records::ChunkHeader, compressed: usize) -> Result<usize, String> {
-    let (size, compressed) = (h.uncompressed_size, compressed as u64);
-    let stored = h.compression.is_empty();
-    let bound = if stored {
-        compressed
-    } else {
-        compressed
-            .saturating_add(64)
-            .saturating_mul(MAX_COMPRESSION_RATIO)
-            .min(MAX_CHUNK_BYTES)
-    };
-    if size > bound || (stored && size != compressed) {
-        return Err(format!(
-            "declared uncompressed size {size} bytes is impossible for {compressed} {} bytes (at most {bound})",
-            if stored { "stored" } else { "compressed" }
-        ));
-    }
-    Ok(size.max(compressed) as usize)
-}
-
-/// The records inside the chunk record `raw` (opcode, length, body), its CRC checked before
-/// any is returned, none longer than `limit` bytes. (`mcap::read::ChunkReader` has no length
-/// limit: a record length inside a chunk whose CRC is 0, i.e. not computed, would make it
-/// allocate that many bytes.)
-fn chunk_records(raw: &[u8], limit: usize) -> Result<Vec<Record<'static>>, String> {
-    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
-    let mut rd = LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_skip_start_magic(true)
-            .with_skip_end_magic(true)
-            .with_prevalidate_chunk_crcs(true)
-            .with_record_length_limit(limit),
-    );
-    let (mut rest, mut out) = (raw, Vec::new());
-    while let Some(event) = rd.next_event() {
-        match event.map_err(|e| e.to_string())? {
-            LinearReadEvent::ReadRequest(need) => {
-                let n = need.min(rest.len());
-                rd.insert(n).copy_from_slice(&rest[..n]);
-                rd.notify_read(n);
-                rest = &rest[n..];
-            }
-            LinearReadEvent::Record { opcode, data } => out.push(
-                mcap::parse_record(opcode, data)
-                    .map_err(|e| e.to_string())?
-                    .into_owned(),
-            ),
-        }
-    }
-    Ok(out)
 }
 
 fn le_u64(b: &[u8]) -> Option<u64> {
@@ -345,7 +285,12 @@ impl Recording {
             let body = &bytes[body_start..body_start + len as usize];
             let next = body_start + len as usize;
             match mcap::parse_record(opcode, body) {
-                Ok(r) => rec.take_top_level(r, pos as u64, &bytes[pos..next]),
+                Ok(r) => {
+                    if let Some(p) = checks::section_crc(&r, bytes, pos) {
+                        rec.integrity.problems.push(p);
+                    }
+                    rec.take_top_level(r, pos as u64, &bytes[pos..next])
+                }
                 Err(e) => {
                     if opcode == op::CHUNK {
                         rec.integrity.lost_chunks.push(LostChunk {
@@ -393,8 +338,8 @@ impl Recording {
             }
             Record::Chunk { header, data } => {
                 let span = (header.message_start_time, header.message_end_time);
-                let result = check_chunk_size(&header, data.len())
-                    .and_then(|limit| chunk_records(raw, limit));
+                let result = checks::chunk_size(&header, data.len())
+                    .and_then(|limit| checks::chunk_records(raw, limit));
                 match result {
                     Ok(inner) => {
                         for r in inner {

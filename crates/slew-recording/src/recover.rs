@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::error::ReplayError;
 use crate::read::{Integrity, MessageRec, Recording};
+use crate::writer::create_file;
 
 /// What a recovery wrote.
 #[derive(Clone, Debug, Serialize)]
@@ -30,13 +31,7 @@ fn create_writer(
     rec: &Recording,
     out: &Path,
 ) -> Result<mcap::Writer<BufWriter<File>>, ReplayError> {
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| ReplayError::Write {
-            path: out.to_path_buf(),
-            source,
-        })?;
-    }
-    let f = File::create(out).map_err(|source| ReplayError::Write {
+    let f = create_file(out).map_err(|source| ReplayError::Write {
         path: out.to_path_buf(),
         source,
     })?;

@@ -81,13 +81,7 @@ impl RecorderOptions {
 
     /// Create the file (and its parent directory) and write the MCAP header.
     pub fn create(&self, path: &Path) -> Result<Recorder, RecorderError> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| RecorderError::Create {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        }
-        let f = File::create(path).map_err(|source| RecorderError::Create {
+        let f = create_file(path).map_err(|source| RecorderError::Create {
             path: path.to_path_buf(),
             source,
         })?;
@@ -214,6 +208,20 @@ impl Recorder {
                 .collect(),
         })
     }
+}
+
+/// Creates the directory `path` is to be written in, if it names one that is missing.
+pub(crate) fn create_parent_dir(path: &Path) -> std::io::Result<()> {
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::create_dir_all(dir),
+        None => Ok(()),
+    }
+}
+
+/// Creates (or truncates) the file `path`, and its parent directory first.
+pub(crate) fn create_file(path: &Path) -> std::io::Result<File> {
+    create_parent_dir(path)?;
+    File::create(path)
 }
 
 impl Drop for Recorder {

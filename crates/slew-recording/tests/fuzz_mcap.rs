@@ -120,8 +120,7 @@ fn regions(b: &[u8]) -> (Vec<(Class, Range<usize>)>, Vec<Range<usize>>) {
 fn shipped() -> &'static File {
     static FILE: OnceLock<File> = OnceLock::new();
     FILE.get_or_init(|| {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings/mace-demo.mcap");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings/mace-demo.mcap");
         let bytes = std::fs::read(path).unwrap();
         let full = Recording::from_bytes(&bytes).unwrap();
         assert!(full.integrity.is_intact(), "{}", full.integrity.describe());
@@ -200,9 +199,15 @@ fn cut_in_every_class() {
     for cut in 0..MAGIC.len() {
         check_cut(f, cut).unwrap();
     }
-    let s = (prop::sample::select(&CLASSES[..]), any::<Index>(), any::<Index>());
+    let s = (
+        prop::sample::select(&CLASSES[..]),
+        any::<Index>(),
+        any::<Index>(),
+    );
     runner(cases())
-        .run(&s, |(c, which, at)| check_cut(f, offset_in(f, c, which, at).0))
+        .run(&s, |(c, which, at)| {
+            check_cut(f, offset_in(f, c, which, at).0)
+        })
         .unwrap();
 }
 

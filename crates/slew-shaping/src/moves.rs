@@ -3,7 +3,7 @@
 
 use crate::{Shaper, ShapingError};
 use serde::{Deserialize, Serialize};
-use slew_command::{Command, PolyPiece, Step};
+use slew_command::{derivative, Command, PolyPiece, Step};
 
 /// The plant data a move needs: number of rigid-body poles, static gain of the non-rigid part
 /// (`lim s^rbp G(s)`, s -> 0), actuator limits and the output change.
@@ -171,6 +171,9 @@ pub fn shaped_move(spec: &MoveSpec, shaper: &Shaper) -> Result<Command, ShapingE
     })
 }
 
+/// The minimum-jerk position profile `s(x) = 10x^3 - 15x^4 + 6x^5`, in powers of `x`.
+const MINIMUM_JERK: [f64; 6] = [0.0, 0.0, 0.0, 10.0, -15.0, 6.0];
+
 /// The smooth (s-curve) baseline of Fig. 7.3: the minimum-jerk position profile
 /// `s(x) = 10x^3 - 15x^4 + 6x^5`, `x = t/T`, differentiated once per rigid-body pole:
 /// `u(t) = D s^(rbp)(t/T) / T^rbp`, `D = dy/dc`. `T` is the larger of `min_duration` and the
@@ -185,45 +188,38 @@ pub fn smooth_move(spec: &MoveSpec, min_duration: f64) -> Result<Command, Shapin
         });
     }
     let d = spec.distance();
-    let (coeffs, t) = match spec.rigid_body_poles {
+    let rbp = spec.rigid_body_poles;
+    let t = match rbp {
         0 => {
             rigid_body_profile(spec, 1.0)?;
-            let t = min_duration;
-            let c = vec![
-                0.0,
-                0.0,
-                0.0,
-                10.0 * d / t.powi(3),
-                -15.0 * d / t.powi(4),
-                6.0 * d / t.powi(5),
-            ];
-            (c, t)
+            min_duration
         }
         1 => {
             let (u, _) = spec.levels(1.0)?;
-            let t = min_duration.max(15.0 / 8.0 * d / u);
-            let c = vec![
-                0.0,
-                0.0,
-                30.0 * d / t.powi(3),
-                -60.0 * d / t.powi(4),
-                30.0 * d / t.powi(5),
-            ];
-            (c, t)
+            min_duration.max(15.0 / 8.0 * d / u)
         }
         _ => {
             let (ua, ud) = spec.levels(1.0)?;
             let u = ua.abs().min(ud.abs());
-            let t = min_duration.max((10.0 / 3f64.sqrt() * d.abs() / u).sqrt());
-            let c = vec![
-                0.0,
-                60.0 * d / t.powi(3),
-                -180.0 * d / t.powi(4),
-                120.0 * d / t.powi(5),
-            ];
-            (c, t)
+            min_duration.max((10.0 / 3f64.sqrt() * d.abs() / u).sqrt())
         }
     };
+    // D s^(rbp)(t/T) / T^rbp in powers of t: sigma_k D / T^(k + rbp), sigma = s^(rbp)
+    let mut sigma = MINIMUM_JERK.to_vec();
+    for _ in 0..rbp {
+        sigma = derivative(&sigma);
+    }
+    let coeffs = sigma
+        .iter()
+        .enumerate()
+        .map(|(k, &c)| {
+            if c == 0.0 {
+                0.0
+            } else {
+                c * d / t.powi((k + rbp) as i32)
+            }
+        })
+        .collect();
     let mut cmd = Command::default();
     if spec.rigid_body_poles == 0 {
         cmd.steps.push(Step {

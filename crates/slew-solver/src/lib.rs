@@ -181,7 +181,11 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
             // With a tail-length bound (5.7) the tail is not free inside the limits: its
             // transversality condition would need the bound's subgradient, so the test
             // applies to the pulse train and the final state the tail needs only.
-            let tail = if settle.is_some() { &[][..] } else { &sol.tail[..] };
+            let tail = if settle.is_some() {
+                &[][..]
+            } else {
+                &sol.tail[..]
+            };
             let report = pmp::verify(
                 &dm.poles_only,
                 &cand.levels,

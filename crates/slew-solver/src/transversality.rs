@@ -163,6 +163,11 @@ fn contacts(tail: &[TailTerm], u_final: f64, limits: Limits, tol: f64) -> Vec<(f
         if f(0.0) >= -tol {
             out.push((0.0, sign));
         }
+        // A peak inside the first cell is no sampled maximum: search [0, 2·step] itself.
+        let (t, v) = refine(&f, 0.0, 2.0 * step);
+        if v >= -tol && t > 1e-9 * step && t < step {
+            out.push((t, sign));
+        }
         let (mut prev, mut cur) = (f(0.0), f(step));
         let mut k = 2usize;
         loop {

@@ -7,19 +7,22 @@
 //! nothing with the solver (tests/independent): the output after t_n by residues
 //! of G(s)·U(s) on the exact roots the case was generated from, the command inside
 //! the limits, and optimality by a grid LP — no piecewise-constant command (with a
-//! tail at the zeros) reaches rest 0.1 % sooner (defect > 1e-8 and > 30× the
-//! LP's floor), while one that takes 1 % longer does (defect < 1e-7). `SLEW_PROPTEST_CASES` sets the case count (default 60, for CI);
-//! `SLEW_SWEEP_DUMP=DIR` writes each failing problem there as TOML.
+//! tail at the zeros, its limits kept by an exchange method) reaches rest 0.1 %
+//! sooner (defect > 1e-8 and > 30× the LP's floor), while one that takes 1 % longer
+//! does (defect < [`LP_FLOOR`]). `SLEW_PROPTEST_CASES` sets the case count (default
+//! 60, for CI); `SLEW_SWEEP_DUMP=DIR` writes each failing problem there as TOML
+//! (with the reason and the exact roots as comments); `SLEW_SWEEP_ONLY=i,j,…` checks
+//! only those cases of the seeded sequence.
 //!
-//! Known limitation (README): **systems with zeros** (a tail at the zeros). In a
-//! 10 000-case run, 317 cases (3.2 % of all cases, every one with zeros) failed:
-//! 159 local optima (PMP passes for the final state the tail needs, but the grid
-//! LP finds a command 0.1 % faster; in the case examined the tail touches a limit,
-//! where the PMP test checks no transversality), 107 unsolved (Newton or PMP),
-//! 48 where the grid LP is itself in doubt (infeasible at 1.01 t_n, or t_n ≪ 1 s
-//! with relative degree one), 3 tails beyond the actuator limits. Those are printed
-//! and counted but fail the test only with
-//! `SLEW_SWEEP_STRICT=1`; every failure of a system without zeros fails it.
+//! Known limitation (docs/solver.md, "Property sweep"): **systems with zeros** (a tail
+//! at the zeros). In a 2000-case run, 25 cases (1.25 %, every one with zeros) fail:
+//! 16 Newton non-convergence from every LP start, 7 with no candidate passing the PMP
+//! test (5 of them correct commands that the tail-transversality test rejects with a
+//! wrong-sign switching function, cause open; a typed error, never a wrong command),
+//! 1 local optimum, 1 where the grid LP cannot decide (t_n ≈ 1e-6 s). Before the
+//! transversality condition (same seeds): 64, of which 37 local optima. Those are
+//! printed and counted but fail the test only with `SLEW_SWEEP_STRICT=1`; every
+//! failure of a system without zeros fails it.
 
 mod independent;
 
@@ -308,8 +311,15 @@ fn random_systems_are_all_solved_and_independently_verified() {
                     .lines()
                     .map(|l| format!("# {l}\n"))
                     .chain([
-                        format!("# exact poles [re, im, multiplicity]: {}\n", roots(&case.plant.poles)),
-                        format!("# exact zeros: {}; gain {:?}\n", roots(&case.plant.zeros), case.plant.gain),
+                        format!(
+                            "# exact poles [re, im, multiplicity]: {}\n",
+                            roots(&case.plant.poles)
+                        ),
+                        format!(
+                            "# exact zeros: {}; gain {:?}\n",
+                            roots(&case.plant.zeros),
+                            case.plant.gain
+                        ),
                     ])
                     .collect();
                 let _ = std::fs::write(

@@ -69,7 +69,10 @@ fn never_over_the_limits(name: &str, plant: &Plant) -> bool {
     };
     let cmd = Cmd::from_solution(&s);
     let peak = plant.peak_ratio(&cmd, u_min, u_max);
-    assert!(peak <= 1.0 + 1e-9, "{name}: command reaches {peak} of the limit");
+    assert!(
+        peak <= 1.0 + 1e-9,
+        "{name}: command reaches {peak} of the limit"
+    );
     let residual = plant.residual(&cmd, dy);
     assert!(residual <= 1e-6 * dy.abs(), "{name}: residual {residual:e}");
     let tn = s.arrival_time;
@@ -95,7 +98,10 @@ fn plant_of(name: &str) -> Plant {
 #[test]
 fn tail_beyond_the_limits_case_1128_solves_inside_them() {
     let name = "tail_over_limits_1128";
-    assert!(never_over_the_limits(name, &plant_of(name)), "{name} solves");
+    assert!(
+        never_over_the_limits(name, &plant_of(name)),
+        "{name} solves"
+    );
 }
 
 /// Sweep case 5444 (two undamped modes among ten poles, two zero pairs): the tail reached

@@ -216,7 +216,11 @@ fn a_longer_rest_to_rest_bang_bang_passes_simulation_and_fails_pmp() {
         let c = Command::of(&longer);
         let r = c.residual(&p, longer.final_value);
         assert!(r <= 1e-9 * p.motion.dy.abs(), "{name}: robust residual {r}");
-        assert_eq!(c.pmp(&p, longer.final_value), PmpStatus::NotOptimal, "{name}");
+        assert_eq!(
+            c.pmp(&p, longer.final_value),
+            PmpStatus::NotOptimal,
+            "{name}"
+        );
     }
     // 4.1 (1/s, ±1, dy = 0.5): +1 for 0.3 s, −1 for 0.1 s, +1 for 0.3 s also moves
     // 0.5 rest to rest, in 0.7 s instead of 0.5 s.

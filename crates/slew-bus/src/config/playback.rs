@@ -82,13 +82,14 @@ impl Default for PlaybackConfig {
     }
 }
 
-/// Check a node's loop rate: `0 < rate <= 10 kHz`.
+/// Check a node's loop rate: `1 Hz <= rate <= 10 kHz` (a period of at most 1 s keeps the tick
+/// arithmetic in ns far from overflow; a denormal rate would make the period infinite).
 pub(crate) fn check_rate(key: &str, rate_hz: f64) -> Result<(), ConfigError> {
     ensure(
-        rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0,
+        rate_hz.is_finite() && (1.0..=10_000.0).contains(&rate_hz),
         key,
         rate_hz,
-        "a rate 0 < rate_hz <= 10000 (Hz)",
+        "a rate 1 <= rate_hz <= 10000 (Hz)",
     )
 }
 

@@ -273,12 +273,18 @@ fn serve_bounds_default_and_load() {
     // 0 workers: the cores but one, at least one
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     assert_eq!(s.worker_count(), cores.saturating_sub(1).max(1));
-    assert_eq!(c.qos.service.depth, 256, "a burst of requests fits the request reader");
+    assert_eq!(
+        c.qos.service.depth, 256,
+        "a burst of requests fits the request reader"
+    );
     let t = format!(
         "{MIN}[serve]\nworkers = 3\nqueue_depth = 4\nbudget_s = 0.25\nmax_abandoned = 0\ncache = 0\nworker_nice = 0\n"
     );
     let s = BusConfig::from_toml_str(&t).unwrap().serve;
-    assert_eq!((s.worker_count(), s.queue_depth, s.max_abandoned, s.cache), (3, 4, 0, 0));
+    assert_eq!(
+        (s.worker_count(), s.queue_depth, s.max_abandoned, s.cache),
+        (3, 4, 0, 0)
+    );
     assert_eq!(s.budget(), std::time::Duration::from_millis(250));
     let (_, msg) = refused(&format!("{MIN}[serve]\nqueue_depth = 0\n"));
     assert!(msg.contains("1..=4096 waiting requests"), "{msg}");

@@ -37,7 +37,7 @@ impl Job {
         let settle_s = command.tail_settle_time(s.tail_tolerance, s.tail_cap_s);
         let after = hold_s.max(0.0).max(settle_s);
         let arrival_s = command.end_time();
-        let n_ticks = ((arrival_s + after) / s.dt).ceil() as u64 + 1;
+        let n_ticks = (((arrival_s + after) / s.dt).ceil() as u64).saturating_add(1);
         Job {
             command_id,
             command,

@@ -42,6 +42,7 @@ use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution};
 pub mod job;
 pub mod machine;
 pub mod ports;
+mod inline;
 pub mod report;
 mod resolve;
 pub mod settings;
@@ -159,7 +160,9 @@ pub async fn run(
         cfg.topics.commands
     );
 
-    let mut resolver = Resolver::new(settings, cfg.playback.hold_s, tx);
+    let (solved_tx, mut solved_rx) = tokio::sync::mpsc::unbounded_channel();
+    let budget = cfg.serve.budget();
+    let mut resolver = Resolver::new(settings, cfg.playback.hold_s, tx, budget, solved_tx);
     let mut play_stream = std::pin::pin!(plays.async_stream());
     let mut sol_stream = std::pin::pin!(solutions.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
@@ -171,9 +174,10 @@ pub async fn run(
                 Err(e) => tracing::warn!("bad solution sample: {e:?}"),
             },
             Some(r) = play_stream.next() => match r {
-                Ok((play, _)) => resolver.on_play(play).await,
+                Ok((play, _)) => resolver.on_play(play),
                 Err(e) => tracing::warn!("bad Play sample: {e:?}"),
             },
+            Some(s) = solved_rx.recv() => resolver.on_inline_solved(s),
             _ = tick.tick() => resolver.expire(tokio::time::Instant::now()),
         }
     }

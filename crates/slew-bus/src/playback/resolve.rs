@@ -2,13 +2,20 @@
 //! solutions seen on `/slew/solutions`; a Play naming one not seen yet waits up to
 //! [`PENDING_WAIT`] for it), or by solving its inline problem. What cannot be resolved goes to
 //! the loop as [`LoopMsg::Reject`], to be reported aborted in order with the rest.
+//!
+//! Inline problems are solved off this loop ([`super::inline`]); Plays that arrive while one
+//! is solving are held back and sent after it, so the loop gets Plays in their order of
+//! arrival (but for those waiting for their solution, as before). At most `queue_depth`
+//! inline problems are in hand; one more is rejected.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
+use tokio::sync::Semaphore;
 use tokio::time::Instant;
 
+use super::inline::{self, InlineSolved};
 use super::job::{Job, LoopMsg};
 use super::settings::LoopSettings;
 use crate::command::{self, Command};
@@ -32,13 +39,24 @@ pub(super) struct Resolver {
     /// Plays naming a command not seen yet (its solution may still be in flight), until when.
     pending: Vec<(Play, Instant)>,
     inline_n: u64,
+    /// Inline solving: its budget, the one solver slot, where outcomes come back.
+    budget: Duration,
+    slot: Arc<Semaphore>,
+    solved: tokio::sync::mpsc::UnboundedSender<InlineSolved>,
+    /// Messages in arrival order from the first inline problem still solving (`None`) on.
+    ordered: VecDeque<(u64, Option<LoopMsg>)>,
+    next_seq: u64,
 }
 
 impl Resolver {
+    /// `budget`: how long an inline problem may take to solve; outcomes come back on
+    /// `solved`, to be handed to [`Resolver::on_inline_solved`].
     pub(super) fn new(
         settings: LoopSettings,
         default_hold_s: f64,
         tx: mpsc::Sender<LoopMsg>,
+        budget: Duration,
+        solved: tokio::sync::mpsc::UnboundedSender<InlineSolved>,
     ) -> Resolver {
         Resolver {
             settings,
@@ -48,6 +66,11 @@ impl Resolver {
             order: VecDeque::new(),
             pending: Vec::new(),
             inline_n: 0,
+            budget,
+            slot: Arc::new(Semaphore::new(1)),
+            solved,
+            ordered: VecDeque::new(),
+            next_seq: 0,
         }
     }
 
@@ -70,6 +93,16 @@ impl Resolver {
 
     fn reject(&self, command_id: String, reason: String) {
         self.send(LoopMsg::Reject { command_id, reason });
+    }
+
+    /// Send `m` now, or after the inline problems that arrived before it.
+    fn in_order(&mut self, m: LoopMsg) {
+        if self.ordered.is_empty() {
+            self.send(m);
+        } else {
+            self.ordered.push_back((self.next_seq, Some(m)));
+            self.next_seq += 1;
+        }
     }
 
     /// A solution seen on the bus: remember it, and play the Plays that waited for it.
@@ -103,14 +136,14 @@ impl Resolver {
         self.pending = still;
     }
 
-    /// A Play: by command id (now, or pending), or with an inline problem, solved on a blocking
-    /// task (id `play-<pid>-<n>`).
-    pub(super) async fn on_play(&mut self, play: Play) {
+    /// A Play: by command id (now, or pending), or with an inline problem, solved off this
+    /// loop (id `play-<pid>-<n>`; its outcome comes back to [`Resolver::on_inline_solved`]).
+    pub(super) fn on_play(&mut self, play: Play) {
         if !play.command_id.is_empty() {
             match self.known.get(&play.command_id) {
                 Some(c) => {
                     let job = self.job(&play, c.clone(), play.command_id.clone());
-                    self.send(LoopMsg::Play(job));
+                    self.in_order(LoopMsg::Play(job));
                 }
                 None => self.pending.push((play, Instant::now() + PENDING_WAIT)),
             }
@@ -118,22 +151,55 @@ impl Resolver {
         }
         if play.problem_toml.is_empty() {
             let reason = "Play has neither command_id nor problem_toml";
-            self.reject(String::new(), reason.into());
+            self.in_order(LoopMsg::Reject {
+                command_id: String::new(),
+                reason: reason.into(),
+            });
             return;
         }
         self.inline_n += 1;
         let id = format!("play-{}-{}", std::process::id(), self.inline_n);
-        let (text, method, id2) = (play.problem_toml.clone(), play.method.clone(), id.clone());
-        let solved =
-            tokio::task::spawn_blocking(move || crate::solve::solve_text(&text, &method, &id2))
-                .await;
-        match solved {
-            Ok(Ok(sol)) => match command::from_msg(&sol) {
-                Ok(c) => self.send(LoopMsg::Play(self.job(&play, c, id))),
-                Err(e) => self.reject(id, e.to_string()),
+        let solving = self.ordered.iter().filter(|(_, m)| m.is_none()).count();
+        if solving >= self.settings.queue_depth {
+            let reason = format!(
+                "busy: {solving} inline problems are being solved (playback.queue_depth)"
+            );
+            self.in_order(LoopMsg::Reject {
+                command_id: id,
+                reason,
+            });
+            return;
+        }
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.ordered.push_back((seq, None));
+        let (slot, done) = (self.slot.clone(), self.solved.clone());
+        inline::spawn_solve(slot, self.budget, done, seq, play, id);
+    }
+
+    /// An inline problem's outcome: its job (or reject) takes its place in arrival order; the
+    /// messages from the front that are ready go to the loop.
+    pub(super) fn on_inline_solved(&mut self, s: InlineSolved) {
+        let m = match s.result {
+            Ok(sol) => match command::from_msg(&sol) {
+                Ok(c) => LoopMsg::Play(self.job(&s.play, c, s.id)),
+                Err(e) => LoopMsg::Reject {
+                    command_id: s.id,
+                    reason: e.to_string(),
+                },
             },
-            Ok(Err(e)) => self.reject(id, e.to_string()),
-            Err(_) => self.reject(id, "solver task failed".into()),
+            Err(reason) => LoopMsg::Reject {
+                command_id: s.id,
+                reason,
+            },
+        };
+        if let Some(entry) = self.ordered.iter_mut().find(|(q, _)| *q == s.seq) {
+            entry.1 = Some(m);
+        }
+        while matches!(self.ordered.front(), Some((_, Some(_)))) {
+            if let Some((_, Some(m))) = self.ordered.pop_front() {
+                self.send(m);
+            }
         }
     }
 
@@ -147,5 +213,101 @@ impl Resolver {
             let reason = format!("unknown command id {:?}", play.command_id);
             self.reject(play.command_id, reason);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{BusyPolicy, IdleMode, Sampling};
+
+    fn resolver() -> (Resolver, mpsc::Receiver<LoopMsg>) {
+        let s = LoopSettings {
+            dt: 0.002,
+            sampling: Sampling::Area,
+            busy: BusyPolicy::Queue,
+            queue_depth: 4,
+            late_threshold_ns: 500_000,
+            skip_after_ns: 20_000_000,
+            status_every_ticks: 25,
+            tail_tolerance: 1e-5,
+            tail_cap_s: 30.0,
+            fifo_priority: None,
+            idle: IdleMode::Stream,
+            joints: 1,
+            driven: 0,
+            initial: 0.0,
+            sample_capacity: 16,
+        };
+        let (tx, rx) = mpsc::channel();
+        let (solved, _) = tokio::sync::mpsc::unbounded_channel();
+        let r = Resolver::new(s, 0.199, tx, Duration::from_secs(5), solved);
+        (r, rx)
+    }
+
+    fn solution(id: &str) -> Solution {
+        Solution {
+            command_id: id.into(),
+            switch_times: vec![0.0, 0.01],
+            amplitudes: vec![1.0, -0.5],
+            ..Default::default()
+        }
+    }
+
+    fn summary(m: LoopMsg) -> (String, Result<u64, String>) {
+        match m {
+            LoopMsg::Play(j) => (j.command_id().to_string(), Ok(j.n_ticks())),
+            LoopMsg::Reject { command_id, reason } => (command_id, Err(reason)),
+        }
+    }
+
+    #[tokio::test]
+    async fn plays_by_id_now_later_or_never() {
+        let (mut r, rx) = resolver();
+        r.on_solution(&solution("a"));
+        // known: played at once, with its hold (10 ms + 0.499 s: n = ceil(254.5) + 1)
+        let hold = |id: &str, hold_s: f64| Play {
+            command_id: id.into(),
+            hold_s,
+            ..Default::default()
+        };
+        r.on_play(hold("a", 0.499));
+        assert_eq!(summary(rx.try_recv().unwrap()), ("a".into(), Ok(256)));
+        // hold 0, negative or not finite: the default 0.199 s (n = ceil(104.5) + 1)
+        for h in [0.0, -1.0, f64::NAN] {
+            r.on_play(hold("a", h));
+            assert_eq!(summary(rx.try_recv().unwrap()), ("a".into(), Ok(106)));
+        }
+        // unknown: waits for its solution
+        r.on_play(hold("b", 0.499));
+        r.on_play(hold("c", 0.499));
+        assert!(rx.try_recv().is_err());
+        r.on_solution(&solution("b"));
+        assert_eq!(summary(rx.try_recv().unwrap()), ("b".into(), Ok(256)));
+        assert!(rx.try_recv().is_err());
+        // ... at most PENDING_WAIT
+        r.expire(Instant::now());
+        assert!(rx.try_recv().is_err());
+        r.expire(Instant::now() + PENDING_WAIT);
+        assert_eq!(
+            summary(rx.try_recv().unwrap()),
+            ("c".into(), Err("unknown command id \"c\"".into()))
+        );
+        // neither id nor problem
+        r.on_play(Play::default());
+        assert_eq!(
+            summary(rx.try_recv().unwrap()),
+            (
+                String::new(),
+                Err("Play has neither command_id nor problem_toml".into())
+            )
+        );
+        // a solution that cannot be played is not remembered
+        r.on_solution(&Solution {
+            command_id: "bad".into(),
+            ..Default::default()
+        });
+        r.on_play(hold("bad", 0.499));
+        assert!(rx.try_recv().is_err());
     }
 }

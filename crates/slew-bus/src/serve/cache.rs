@@ -107,9 +107,9 @@ impl SolutionCache {
             aliases: Vec::new(),
         };
         if let Some(old) = self.entries.insert(key.clone(), entry) {
-            self.entries
-                .get_mut(&key)
-                .map(|e| e.aliases = old.aliases);
+            if let Some(e) = self.entries.get_mut(&key) {
+                e.aliases = old.aliases;
+            }
         }
         self.alias(&key, method, text);
         while self.entries.len() > self.capacity {

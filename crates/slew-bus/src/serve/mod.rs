@@ -92,11 +92,7 @@ pub struct ServeReport {
 }
 
 /// What a solver task hands back to the receive loop.
-type Done = (
-    RmwRequestId,
-    String,
-    Finished<Result<Solved, SolveFailure>>,
-);
+type Done = (RmwRequestId, String, Finished<Result<Solved, SolveFailure>>);
 
 /// The pool's bounds from `[serve]`.
 pub fn limits(cfg: &BusConfig) -> Limits {
@@ -147,7 +143,8 @@ pub async fn run(
         prefix: format!("{:x}", std::process::id()),
     };
     // every admitted request sends exactly one message: in flight at most queue + solving
-    let (done_tx, mut done_rx) = mpsc::channel::<Done>(l.queue_depth + l.workers + l.max_abandoned + 1);
+    let (done_tx, mut done_rx) =
+        mpsc::channel::<Done>(l.queue_depth + l.workers + l.max_abandoned + 1);
     let nice = cfg.serve.worker_nice;
     let mut requests = Box::pin(server.receive_request_stream());
     loop {
@@ -255,7 +252,10 @@ impl Serving {
                 self.report.failed += 1;
                 self.report.busy += 1;
                 tracing::info!("request {id} refused: {busy}");
-                (id, Some(SolveCommandResponse::error("busy", busy.to_string())))
+                (
+                    id,
+                    Some(SolveCommandResponse::error("busy", busy.to_string())),
+                )
             }
         }
     }

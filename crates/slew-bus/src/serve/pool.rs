@@ -182,7 +182,11 @@ impl Pool {
         c.admitted.fetch_add(1, Ordering::Relaxed);
         c.waiting_peak.fetch_max(before + 1, Ordering::Relaxed);
         let slot = Slot(c.clone());
-        let (workers, abandon, budget) = (self.workers.clone(), self.abandon.clone(), self.limits.budget);
+        let (workers, abandon, budget) = (
+            self.workers.clone(),
+            self.abandon.clone(),
+            self.limits.budget,
+        );
         Ok(async move {
             let deadline = received + budget;
             let permit = match tokio::time::timeout_at(deadline, workers.acquire_owned()).await {

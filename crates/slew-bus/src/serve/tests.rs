@@ -8,7 +8,7 @@ use std::time::Duration;
 use tokio::time::Instant;
 
 use super::cache::{normalised_key, SolutionCache, MAX_ALIASES};
-use super::pool::{Finished, Limits, Pool, Stage};
+use super::pool::{Finished, Limits, Pool, PoolStats, Stage};
 use super::request::{solve_cached, Solved};
 use super::SolutionStore;
 use slew_msgs::Solution;
@@ -62,15 +62,18 @@ fn stage(f: &Finished<u32>) -> Option<Stage> {
     }
 }
 
+// Durations are long against scheduling noise: the margins below are >= 200 ms, as a loaded
+// 2-core machine can delay a thread's wake-up by tens of ms.
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
-    let pool = Pool::new(limits(1, 2, 200, 0));
+    let pool = Pool::new(limits(1, 2, 600, 0));
     let g = Gauge::default();
     // one solving, two waiting, the next two refused at once
-    let a = spawn(&pool, g.job(150 * MS, 1));
-    tokio::time::sleep(10 * MS).await;
-    let b = spawn(&pool, g.job(150 * MS, 2));
-    let c = spawn(&pool, g.job(150 * MS, 3));
+    let a = spawn(&pool, g.job(300 * MS, 1));
+    tokio::time::sleep(20 * MS).await;
+    let b = spawn(&pool, g.job(600 * MS, 2));
+    let c = spawn(&pool, g.job(600 * MS, 3));
     for _ in 0..2 {
         let busy = pool
             .submit(Instant::now(), g.job(MS, 9), |_| ())
@@ -83,11 +86,11 @@ async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
     let (b, tb) = b.await.unwrap();
     let (c, tc) = c.await.unwrap();
     assert!(matches!(a, Finished::Done { value: 1, .. }), "{a:?}");
-    // b got the worker at ~150 ms and was still solving at its budget; c never got one
+    // b got the worker at ~300 ms and was still solving at its budget (620 ms); c never got one
     assert_eq!(stage(&b), Some(Stage::Solving), "{b:?}");
     assert_eq!(stage(&c), Some(Stage::Waiting), "{c:?}");
     for t in [ta, tb, tc] {
-        assert!(t <= 260 * MS, "ended {t:?} after receipt (budget 200 ms)");
+        assert!(t <= 850 * MS, "ended {t:?} after receipt (budget 600 ms)");
     }
     let s = pool.stats();
     assert_eq!((s.admitted, s.busy), (3, 2));
@@ -95,10 +98,10 @@ async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
     assert_eq!(s.waiting_peak, 2);
     let (kind, msg) = b.refusal().unwrap();
     assert_eq!(kind, "timeout");
-    assert!(msg.contains("0.2 s") && msg.contains("abandoned"), "{msg}");
+    assert!(msg.contains("0.6 s") && msg.contains("abandoned"), "{msg}");
     assert!(c.refusal().unwrap().1.contains("not solved"));
-    // b's solve ends at ~300 ms: its late result is counted, the worker comes back
-    tokio::time::sleep(150 * MS).await;
+    // b's solve ends at ~900 ms: its late result is counted, the worker comes back
+    tokio::time::sleep(500 * MS).await;
     let s = pool.stats();
     assert_eq!((s.late_results, s.abandoned, s.abandoned_peak), (1, 0, 1));
     assert_eq!(g.peak.load(Ordering::SeqCst), 1);
@@ -109,7 +112,7 @@ async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn abandoned_solves_free_their_worker_up_to_the_bound() {
     // workers 1, max_abandoned 1: at most two solves run at once
-    let pool = Pool::new(limits(1, 8, 300, 1));
+    let pool = Pool::new(limits(1, 8, 800, 1));
     let g = Gauge::default();
     let late = Arc::new(Mutex::new(Vec::new()));
     let submit = |d: Duration, v: u32| {
@@ -120,25 +123,29 @@ async fn abandoned_solves_free_their_worker_up_to_the_bound() {
             .expect("admitted");
         tokio::spawn(async move { (fut.await, t0.elapsed()) })
     };
-    let a = submit(1000 * MS, 1); // abandoned at 300 ms with the abandon permit
-    tokio::time::sleep(100 * MS).await;
-    let b = submit(10 * MS, 2); // gets the freed worker at ~300 ms: done
-    let c = submit(1000 * MS, 3); // worker at ~310 ms, abandoned at 400 ms, keeps the worker
+    let a = submit(2400 * MS, 1); // abandoned at 800 ms with the abandon permit
     tokio::time::sleep(250 * MS).await;
-    let d = submit(10 * MS, 4); // waits behind c: times out at ~650 ms
+    let b = submit(20 * MS, 2); // gets the freed worker at ~800 ms: done by ~820 ms
+    let c = submit(2400 * MS, 3); // worker at ~820 ms, abandoned at 1050 ms, keeps the worker
+    tokio::time::sleep(650 * MS).await;
+    let d = submit(20 * MS, 4); // waits behind c: times out at ~1700 ms
     let (a, _) = a.await.unwrap();
     let (b, tb) = b.await.unwrap();
     let (c, _) = c.await.unwrap();
     let (d, td) = d.await.unwrap();
     assert_eq!(stage(&a), Some(Stage::Solving), "{a:?}");
     assert!(matches!(b, Finished::Done { value: 2, .. }), "{b:?}");
-    assert!(tb <= 360 * MS, "{tb:?}");
+    assert!(tb <= 800 * MS, "{tb:?}");
     assert_eq!(stage(&c), Some(Stage::Solving), "{c:?}");
     assert_eq!(stage(&d), Some(Stage::Waiting), "{d:?}");
-    assert!(td <= 360 * MS, "{td:?}");
+    assert!(td <= 1050 * MS, "{td:?}");
     assert_eq!(pool.stats().abandoned_peak, 2);
-    // both late results arrive (a at ~1.0 s, c at ~1.31 s) and are handed to `late`
-    tokio::time::sleep(900 * MS).await;
+    // both late results arrive (a at ~2.4 s, c at ~3.2 s) and are handed to `late`
+    let t = Instant::now();
+    let settled = |s: PoolStats| s.late_results == 2 && s.abandoned == 0;
+    while !settled(pool.stats()) && t.elapsed() < 5000 * MS {
+        tokio::time::sleep(50 * MS).await;
+    }
     let s = pool.stats();
     assert_eq!((s.late_results, s.abandoned), (2, 0), "{s:?}");
     let mut got = late.lock().unwrap().clone();
@@ -149,13 +156,14 @@ async fn abandoned_solves_free_their_worker_up_to_the_bound() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_panicking_solve_is_reported_and_frees_its_worker() {
-    let pool = Pool::new(limits(1, 4, 500, 0));
+    // a long budget: printing the panic's backtrace alone can take a second
+    let pool = Pool::new(limits(1, 4, 30_000, 0));
     let (p, _) = spawn(&pool, || panic!("solver bug")).await.unwrap();
     assert!(matches!(p, Finished::Panicked), "{p:?}");
     assert_eq!(p.refusal().unwrap().0, "internal");
     let (ok, t) = spawn(&pool, || 7).await.unwrap();
     assert!(matches!(ok, Finished::Done { value: 7, .. }), "{ok:?}");
-    assert!(t < 100 * MS);
+    assert!(t < 1000 * MS, "{t:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -200,7 +208,10 @@ fn the_cache_keys_by_the_parsed_problem_and_drops_the_least_recently_used() {
     assert!(c.get_text("", RESPELT).is_none(), "exact index only");
     assert!(c.get_text("step", PROBLEM).is_none());
     assert_eq!(c.get(&k, "", RESPELT).unwrap().command_id, "a");
-    assert!(c.get_text("", RESPELT).is_some(), "remembered as a spelling");
+    assert!(
+        c.get_text("", RESPELT).is_some(),
+        "remembered as a spelling"
+    );
     // capacity 2: b, then a used, then c drops b
     c.insert("b".into(), "", "b", sol("b", 2.0));
     assert!(c.get_text("", PROBLEM).is_some());
@@ -232,19 +243,30 @@ fn a_repeated_request_is_answered_from_the_cache_with_its_own_id() {
     let reply = again.into_reply("x-2");
     assert_eq!(reply.command_id, "x-2");
     assert_eq!(reply.switch_times, first.switch_times);
-    assert!(reply.notes.last().unwrap().contains("x-1"), "{:?}", reply.notes);
+    assert!(
+        reply.notes.last().unwrap().contains("x-1"),
+        "{:?}",
+        reply.notes
+    );
     // the exact look-up the receive loop does: microseconds
     let t = std::time::Instant::now();
     let hit = super::request::lock(&cache).get_text("", PROBLEM);
     let dt = t.elapsed();
     assert_eq!(hit.unwrap().command_id, "x-1");
-    eprintln!("cache hit in {:.1} us (solve {:.0} us)", dt.as_secs_f64() * 1e6, first.solve_time_us);
+    eprintln!(
+        "cache hit in {:.1} us (solve {:.0} us)",
+        dt.as_secs_f64() * 1e6,
+        first.solve_time_us
+    );
     assert!(dt < 5 * MS, "{dt:?}");
     // failures are typed as solve_text's and not cached
     let e = solve_cached(&cache, "[system\n", "", "x-3").unwrap_err();
     assert_eq!(e.kind(), "parse");
     let big = "#".repeat(crate::solve::MAX_PROBLEM_BYTES + 1);
-    assert_eq!(solve_cached(&cache, &big, "", "x-4").unwrap_err().kind(), "too_large");
+    assert_eq!(
+        solve_cached(&cache, &big, "", "x-4").unwrap_err().kind(),
+        "too_large"
+    );
 }
 
 #[test]

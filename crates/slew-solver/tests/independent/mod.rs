@@ -483,7 +483,9 @@ impl Plant {
             let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
             solver.solve();
             match solver.solution.status {
-                SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x.clone()),
+                SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                    Some(solver.solution.x.clone())
+                }
                 _ => None,
             }
         };
@@ -504,7 +506,11 @@ impl Plant {
             let x = solve_lp(&samples)?;
             let c = &x[cells..cells + nt];
             let value = |tau: f64| -> f64 {
-                tail_basis.iter().zip(c).map(|((f, _), ck)| ck * f(tau)).sum()
+                tail_basis
+                    .iter()
+                    .zip(c)
+                    .map(|((f, _), ck)| ck * f(tau))
+                    .sum()
             };
             let mut added = Vec::new();
             for (sign, bound) in [(1.0, u_max - u_final), (-1.0, u_min - u_final)] {
