@@ -16,10 +16,12 @@ if [[ ! -x .venv/bin/python ]]; then
     python3 -m venv .venv
 fi
 .venv/bin/pip install -q --disable-pip-version-check -r tests/bus/requirements.txt
-export SLEW_REQUIRE_VENV=1
 
 echo "== cargo test --workspace"
 cargo test --workspace --locked
+
+echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
+cargo test --locked -p slew-recording --test foreign -- --ignored
 
 if [[ -f tests/bus/run.sh ]]; then
     echo "== bus and interop tests (private network namespace)"

@@ -9,11 +9,12 @@
 # 2. creates .venv with `python3 -m venv` and installs tests/bus/requirements.txt (pinned);
 # 3. re-executes itself in a private network namespace (`unshare --net`; as non-root also
 #    `--user --map-root-user`), brings `lo` up with multicast on, and there runs:
-#    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, SLEW_BUS_TESTS=1), which start
+#    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, `#[ignore]`d, run here with
+#      --ignored), which start
 #      `slew serve|play|plant|record` as separate processes;
 #    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
-#      (crates/slew-bus/tests/replay_roundtrip.rs, SLEW_REPLAY_BUS_TEST=1);
+#      (crates/slew-bus/tests/replay_roundtrip.rs, likewise --ignored);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
@@ -62,7 +63,7 @@ export SLEW_BIN
 echo "using $SLEW_BIN"
 
 OUT="$(mktemp -d /tmp/slew-bus-tests.XXXXXX)"
-export SLEW_BUS_OUT="$OUT" SLEW_BUS_TESTS=1
+export SLEW_BUS_OUT="$OUT"
 # Cyclone DDS (the Python peer) on loopback only.
 export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
 
@@ -76,13 +77,13 @@ cleanup() {
 trap cleanup EXIT INT TERM
 
 echo "== multi-process tests"
-cargo test --offline -p slew-bus --test bus -- --test-threads=1
+cargo test --offline -p slew-bus --test bus -- --ignored --test-threads=1
 
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
 cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-bus --test replay_roundtrip -- --nocapture --test-threads=1
+cargo test --offline -p slew-bus --test replay_roundtrip -- --ignored --nocapture --test-threads=1
 
 echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
 "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &

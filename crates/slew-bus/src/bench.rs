@@ -177,7 +177,8 @@ impl Drop for Children {
 /// Run the benchmark.
 pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, BenchError> {
     // checked before any node is started (`--duration` is checked when parsed, too)
-    let limit = seconds::duration("--duration", a.duration, MAX_STREAM_S)? + Duration::from_secs(60);
+    let limit =
+        seconds::duration("--duration", a.duration, MAX_STREAM_S)? + Duration::from_secs(60);
     let exe = std::env::current_exe().map_err(|e| BenchError::Spawn("current exe".into(), e))?;
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from(

@@ -37,6 +37,27 @@ pub struct RtArgs {
     pub fifo_priority: Option<i32>,
 }
 
+impl RtArgs {
+    /// The node's configuration with `--fifo-priority` written into its loop priority (the
+    /// field `priority` picks) and the other overrides applied by `edit`, and the priority
+    /// the process takes (see [`process_fifo`]); a bad file is exit code 2.
+    fn load(
+        &self,
+        priority: fn(&mut BusConfig) -> &mut i32,
+        edit: impl FnOnce(&mut BusConfig),
+    ) -> Result<(Arc<BusConfig>, Option<i32>), ExitCode> {
+        let mut fifo = 0;
+        let cfg = load(&self.node.config, |c| {
+            if let Some(p) = self.fifo_priority {
+                *priority(c) = p;
+            }
+            edit(c);
+            fifo = *priority(c);
+        })?;
+        Ok((cfg, Some(fifo)))
+    }
+}
+
 /// Options of `slew plant`.
 #[derive(Args, Debug, Clone)]
 pub struct PlantArgs {
@@ -155,12 +176,7 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
             },
         ),
         BusCommand::Play(a) => {
-            let cfg = load(&a.node.config, |c| {
-                if let Some(p) = a.fifo_priority {
-                    c.playback.sched_fifo_priority = p;
-                }
-            })?;
-            let fifo = Some(cfg.playback.sched_fifo_priority);
+            let (cfg, fifo) = a.load(|c| &mut c.playback.sched_fifo_priority, |_| ())?;
             run_node(
                 "play",
                 cfg,
@@ -171,18 +187,17 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
             )
         }
         BusCommand::Plant(a) => {
-            let cfg = load(&a.rt.node.config, |c| {
-                if let Some(p) = a.rt.fifo_priority {
-                    c.plant.sched_fifo_priority = p;
-                }
-                if let Some(seed) = a.seed {
-                    c.plant.noise_seed = seed;
-                }
-                if let Some(clock) = a.clock {
-                    c.plant.clock = clock;
-                }
-            })?;
-            let fifo = Some(cfg.plant.sched_fifo_priority);
+            let (cfg, fifo) = a.rt.load(
+                |c| &mut c.plant.sched_fifo_priority,
+                |c| {
+                    if let Some(seed) = a.seed {
+                        c.plant.noise_seed = seed;
+                    }
+                    if let Some(clock) = a.clock {
+                        c.plant.clock = clock;
+                    }
+                },
+            )?;
             run_node(
                 "plant",
                 cfg,

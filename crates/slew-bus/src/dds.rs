@@ -15,7 +15,7 @@ use ros2_client::{
 use rustdds::DomainParticipantBuilder;
 
 use serde::{Deserialize, Serialize};
-use slew_msgs::{RosType, SolveCommandRequest, SolveCommandResponse};
+use slew_msgs::{Play, PlaybackStatus, RosType, SolveCommandRequest, SolveCommandResponse};
 
 use crate::config::{self, BusConfig, QosSetting, ServiceMappingSetting};
 
@@ -30,6 +30,15 @@ pub enum DdsError {
     Name { name: String, reason: String },
     #[error(transparent)]
     Config(#[from] config::ConfigError),
+}
+
+/// Maps a ros2-client / RustDDS error in creating `what` (`node /slew/x`, `publisher /y`, …)
+/// to [`DdsError::Create`].
+fn create_failed<E: std::fmt::Debug>(what: String) -> impl FnOnce(E) -> DdsError {
+    move |e| DdsError::Create {
+        what,
+        reason: format!("{e:?}"),
+    }
 }
 
 /// The ros2-client QoS of a configured profile.
@@ -90,19 +99,13 @@ pub fn node(ctx: &Context, name: &str) -> Result<Node, DdsError> {
         reason: format!("{e:?}"),
     })?;
     ctx.new_node(nn, NodeOptions::new().enable_rosout(false))
-        .map_err(|e| DdsError::Create {
-            what: format!("node {name}"),
-            reason: format!("{e:?}"),
-        })
+        .map_err(create_failed(format!("node {name}")))
 }
 
 /// Start the node's spinner on the current tokio runtime (without it, matching and services
 /// never complete). It stops when the node is dropped.
 pub fn spawn_spinner(node: &mut Node) -> Result<(), DdsError> {
-    let sp = node.spinner().map_err(|e| DdsError::Create {
-        what: "spinner".into(),
-        reason: format!("{e:?}"),
-    })?;
+    let sp = node.spinner().map_err(create_failed("spinner".into()))?;
     tokio::spawn(async move {
         if let Err(e) = sp.spin().await {
             tracing::warn!("spinner ended: {e:?}");
@@ -138,10 +141,7 @@ fn topic_of<M: RosType>(
     let qp = qos(q);
     let t = node
         .create_topic(&ros_name(topic)?, type_name::<M>(), &qp)
-        .map_err(|e| DdsError::Create {
-            what: format!("topic {topic}"),
-            reason: format!("{e:?}"),
-        })?;
+        .map_err(create_failed(format!("topic {topic}")))?;
     Ok((t, qp))
 }
 
@@ -153,10 +153,7 @@ pub fn publisher<M: RosType + serde::Serialize>(
 ) -> Result<Publisher<M>, DdsError> {
     let (t, qp) = topic_of::<M>(node, topic, q)?;
     node.create_publisher(&t, Some(qp))
-        .map_err(|e| DdsError::Create {
-            what: format!("publisher {topic}"),
-            reason: format!("{e:?}"),
-        })
+        .map_err(create_failed(format!("publisher {topic}")))
 }
 
 /// A subscription to `M` on `topic` with QoS `q`.
@@ -167,10 +164,19 @@ pub fn subscription<M: RosType>(
 ) -> Result<Subscription<M>, DdsError> {
     let (t, qp) = topic_of::<M>(node, topic, q)?;
     node.create_subscription(&t, Some(qp))
-        .map_err(|e| DdsError::Create {
-            what: format!("subscription {topic}"),
-            reason: format!("{e:?}"),
-        })
+        .map_err(create_failed(format!("subscription {topic}")))
+}
+
+/// What a node that plays commands needs besides the solver: a [`Play`] publisher and a
+/// [`PlaybackStatus`] subscription, on the configured topics and QoS.
+pub fn player_endpoints(
+    node: &mut Node,
+    cfg: &BusConfig,
+) -> Result<(Publisher<Play>, Subscription<PlaybackStatus>), DdsError> {
+    Ok((
+        publisher::<Play>(node, &cfg.topics.play, &cfg.qos.play)?,
+        subscription::<PlaybackStatus>(node, &cfg.topics.status, &cfg.qos.status)?,
+    ))
 }
 
 #[cfg(test)]

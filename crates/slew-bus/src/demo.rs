@@ -140,13 +140,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         node,
         client,
         extra: (play_pub, status_sub),
-    } = SolveClient::connect(&cfg, "demo", |node| {
-        Ok((
-            dds::publisher::<Play>(node, &cfg.topics.play, &cfg.qos.play)?,
-            dds::subscription::<PlaybackStatus>(node, &cfg.topics.status, &cfg.qos.status)?,
-        ))
-    })
-    .await?;
+    } = SolveClient::connect(&cfg, "demo", |node| dds::player_endpoints(node, &cfg)).await?;
     tokio::time::timeout(
         Duration::from_secs(5),
         play_pub.wait_for_subscription(&node),

@@ -43,7 +43,15 @@ mod tests {
     fn only_finite_times_in_range_are_durations() {
         assert_eq!(duration("t", 1.5, 10.0), Ok(Duration::from_millis(1500)));
         assert_eq!(duration("t", 0.0, 10.0), Ok(Duration::ZERO));
-        for v in [f64::NAN, -f64::NAN, -1.0, -0.0 - 1e-300, 10.5, f64::INFINITY, 1e300] {
+        for v in [
+            f64::NAN,
+            -f64::NAN,
+            -1.0,
+            -0.0 - 1e-300,
+            10.5,
+            f64::INFINITY,
+            1e300,
+        ] {
             let e = duration("peer.field", v, 10.0).unwrap_err();
             assert_eq!(e.what, "peer.field");
             assert!(e.to_string().starts_with("peer.field = "), "{e}");

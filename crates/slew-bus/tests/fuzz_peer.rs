@@ -49,8 +49,12 @@ fn runner(cases: u32) -> TestRunner {
 }
 
 fn config_text(name: &str) -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config").join(name))
-        .unwrap()
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config")
+            .join(name),
+    )
+    .unwrap()
 }
 
 // ---------------------------------------------------------------- the wire
@@ -146,7 +150,9 @@ fn wire_decoding() {
         problem_toml: config_text("mace_4mode.toml"),
         method: "zvd".into(),
     }));
-    wire(SolveResponse(SolveCommandResponse::from_solution(&a_solution())));
+    wire(SolveResponse(SolveCommandResponse::from_solution(
+        &a_solution(),
+    )));
 }
 
 // ---------------------------------------------------------------- commands from peers
@@ -215,6 +221,12 @@ fn solutions_from_peers() {
                     return Ok(());
                 }
             };
+            // the hold as the node passes it (`make_job` in `playback::run`)
+            let hold_s = if hold_s > 0.0 && hold_s.is_finite() {
+                hold_s.min(3600.0)
+            } else {
+                0.2
+            };
             let job = Job::new("id".into(), c.clone(), None, hold_s, &s);
             let n = job.n_ticks();
             prop_assert!(n >= 1);
@@ -262,7 +274,12 @@ fn solved_or_refused(text: &str, method: &str) -> Result<(), TestCaseError> {
             let _ = command::from_msg(&sol);
         }
         Err(e) => {
-            prop_assert!(SOLVE_KINDS.contains(&e.kind()), "kind {:?}: {}", e.kind(), e);
+            prop_assert!(
+                SOLVE_KINDS.contains(&e.kind()),
+                "kind {:?}: {}",
+                e.kind(),
+                e
+            );
             prop_assert!(!e.to_string().is_empty());
         }
     }
@@ -291,13 +308,28 @@ fn solve_text_on_arbitrary_text() {
         .unwrap();
     // too large
     let big = "#".repeat(solve::MAX_PROBLEM_BYTES + 1);
-    assert_eq!(solve::solve_text(&big, "", "x").unwrap_err().kind(), "too_large");
+    assert_eq!(
+        solve::solve_text(&big, "", "x").unwrap_err().kind(),
+        "too_large"
+    );
 }
 
 /// Values a number of a TOML file is replaced with.
 const EDGE: [&str; 14] = [
-    "nan", "-inf", "inf", "0", "-0.0", "-1", "1e308", "1e-308", "5e-324", "1e9", "4294967296",
-    "-9223372036854775809", "\"x\"", "[]",
+    "nan",
+    "-inf",
+    "inf",
+    "0",
+    "-0.0",
+    "-1",
+    "1e308",
+    "1e-308",
+    "5e-324",
+    "1e9",
+    "4294967296",
+    "-9223372036854775809",
+    "\"x\"",
+    "[]",
 ];
 
 /// `t` with its `which`-th number replaced by an edge value, or its `line`-th line dropped.
@@ -317,12 +349,13 @@ fn mutate(t: &str, which: Index, value: Index, drop_line: Option<Index>) -> Stri
     let mut nums = Vec::new();
     let mut i = 0;
     while i < b.len() {
-        let starts = b[i].is_ascii_digit()
-            || (b[i] == b'-' && b.get(i + 1).is_some_and(u8::is_ascii_digit));
+        let starts =
+            b[i].is_ascii_digit() || (b[i] == b'-' && b.get(i + 1).is_some_and(u8::is_ascii_digit));
         if starts && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')) {
             let s = i;
             i += 1;
-            while i < b.len() && (b[i].is_ascii_alphanumeric() || matches!(b[i], b'.' | b'-' | b'+'))
+            while i < b.len()
+                && (b[i].is_ascii_alphanumeric() || matches!(b[i], b'.' | b'-' | b'+'))
             {
                 i += 1;
             }
@@ -335,7 +368,12 @@ fn mutate(t: &str, which: Index, value: Index, drop_line: Option<Index>) -> Stri
         return t.to_string();
     }
     let r = nums[which.index(nums.len())].clone();
-    format!("{}{}{}", &t[..r.start], EDGE[value.index(EDGE.len())], &t[r.end..])
+    format!(
+        "{}{}{}",
+        &t[..r.start],
+        EDGE[value.index(EDGE.len())],
+        &t[r.end..]
+    )
 }
 
 fn mutation() -> impl Strategy<Value = (Index, Index, Option<Index>)> {
@@ -414,8 +452,8 @@ fn seconds_are_checked_before_they_become_durations() {
         ("rate_hz = 500.0", "playback.rate_hz"),
     ] {
         for v in ["nan", "-nan", "-1.0", "inf", "1e300", "5e-324"] {
-            if key == "playback.rate_hz" && v == "1e300" {
-                continue; // (caught as well, by the upper bound)
+            if key == "playback.wait_subscribers_s" && v == "5e-324" {
+                continue; // a (very short) wait
             }
             let (k, value) = line.split_once(" = ").unwrap();
             assert!(base.contains(line));
@@ -433,11 +471,11 @@ fn seconds_are_checked_before_they_become_durations() {
     }
     for args in [
         &["serve", "--duration", "nan"][..],
-        &["play", "--duration", "-1"],
+        &["play", "--duration=-1"],
         &["plant", "--duration", "1e300"],
         &["record", "--duration", "inf"],
         &["bench-bus", "--duration", "nan"],
-        &["bench-bus", "--duration", "-5"],
+        &["bench-bus", "--duration=-5"],
         &["bench-bus", "--duration", "7200"],
     ] {
         let e = Cli::try_parse_from(std::iter::once("slew").chain(args.iter().copied()))
@@ -461,8 +499,7 @@ fn seconds_are_checked_before_they_become_durations() {
     }
     // a peer's arrival time (the demo waits for the command this long)
     for v in [f64::NAN, -0.5, 1e300, f64::INFINITY] {
-        let e = slew_bus::seconds::duration("the response's arrival_time", v, 3600.0)
-            .unwrap_err();
+        let e = slew_bus::seconds::duration("the response's arrival_time", v, 3600.0).unwrap_err();
         assert!(e.to_string().contains("arrival_time"), "{e}");
     }
 }

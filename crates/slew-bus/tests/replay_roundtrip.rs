@@ -12,14 +12,14 @@
 //!    ones bit for bit (positions, velocities, names; header stamps are wall-clock). This holds
 //!    because the plant's simulated time is the setpoint count (`[plant] clock = "setpoints"`).
 //!
-//! They use DDS, so they run only when `SLEW_REPLAY_BUS_TEST=1`, and only inside a private
+//! They use DDS, so they are `#[ignore]`d and run (`--ignored`) only inside a private
 //! network namespace (tests/bus/run.sh does this):
 //!
 //! ```sh
 //! cargo test -p slew-bus --test replay_roundtrip --no-run
 //! unshare --net sh -c 'ip link set lo up; ip link set lo multicast on; \
-//!   SLEW_REPLAY_BUS_TEST=1 cargo test --offline -p slew-bus --test replay_roundtrip \
-//!   -- --test-threads=1'
+//!   cargo test --offline -p slew-bus --test replay_roundtrip \
+//!   -- --ignored --test-threads=1'
 //! ```
 
 use std::collections::BTreeMap;
@@ -47,12 +47,8 @@ struct Bench {
     >,
 }
 
-/// `None` (skipped) unless `SLEW_REPLAY_BUS_TEST=1`.
+/// The recorder node and the shipped recording, ready to replay.
 fn bench(out: &Path) -> Option<Bench> {
-    if std::env::var("SLEW_REPLAY_BUS_TEST").as_deref() != Ok("1") {
-        eprintln!("skipped: set SLEW_REPLAY_BUS_TEST=1 inside `unshare --net` to run");
-        return None;
-    }
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let rec = Recording::read(&root.join("recordings/mace-demo.mcap")).unwrap();
     let cfg = Arc::new(slew_bus::config::BusConfig::load(&root.join("config/mace.toml")).unwrap());
@@ -80,6 +76,7 @@ fn bench(out: &Path) -> Option<Bench> {
 }
 
 #[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn republished_demo_is_recorded_again_byte_for_byte() {
     let out = std::env::temp_dir().join(format!("slew-recording-rt-{}.mcap", std::process::id()));
     let Some(Bench {
@@ -184,6 +181,7 @@ fn same_state(a: &JointState, b: &JointState) -> bool {
 }
 
 #[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
     let out =
         std::env::temp_dir().join(format!("slew-recording-plant-{}.mcap", std::process::id()));

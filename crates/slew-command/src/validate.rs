@@ -11,6 +11,13 @@ pub const MAX_TAIL_TERMS: usize = 256;
 pub const MAX_TAIL_POWER: u32 = 16;
 /// Longest received pulse train (t_n), seconds.
 pub const MAX_DURATION_S: f64 = 3600.0;
+/// Largest magnitude of a received amplitude or tail coefficient (command units): far beyond
+/// any servo, small enough that the sum of [`MAX_SWITCHES`] steps and a tail term
+/// `|c| τ^16 / 16!` over hours stay finite, so every setpoint is a number.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+/// Largest real or imaginary part of a received tail zero (rad/s): `Im z τ` stays finite, so
+/// the tail's cosines are numbers.
+pub const MAX_TAIL_RATE: f64 = 1e9;
 
 /// Why a command cannot be built or played.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -23,6 +30,8 @@ pub enum CommandError {
     Empty,
     #[error("a value of the command is not finite")]
     NotFinite,
+    #[error("a value of magnitude {0} is too large (amplitudes and tail coefficients at most 1e12, tail zeros 1e9 rad/s)")]
+    TooLarge(f64),
     #[error("switch times must start at 0 and not decrease")]
     Unordered,
     #[error("a tail term does not decay (Re zero = {0} >= 0)")]
@@ -101,6 +110,17 @@ impl Command {
             .chain(tail.coefficients_im);
         if all.any(|v| !v.is_finite()) {
             return Err(CommandError::NotFinite);
+        }
+        let mut levels = amplitudes
+            .iter()
+            .chain(tail.coefficients_re)
+            .chain(tail.coefficients_im);
+        if let Some(v) = levels.find(|v| v.abs() > MAX_MAGNITUDE) {
+            return Err(CommandError::TooLarge(*v));
+        }
+        let mut rates = tail.zeros_re.iter().chain(tail.zeros_im);
+        if let Some(v) = rates.find(|v| v.abs() > MAX_TAIL_RATE) {
+            return Err(CommandError::TooLarge(*v));
         }
         if switch_times[0].abs() > 1e-12 || switch_times.windows(2).any(|w| w[1] < w[0]) {
             return Err(CommandError::Unordered);
@@ -223,6 +243,11 @@ mod tests {
         assert_eq!(
             Command::from_arrays(&[0.0, 4000.0], &[1.0, -1.0], none),
             Err(CommandError::TooLong(4000.0))
+        );
+        // f64::MAX twice would sum to infinity
+        assert_eq!(
+            Command::from_arrays(&[0.0, 0.1], &[f64::MAX, f64::MAX], none),
+            Err(CommandError::TooLarge(f64::MAX))
         );
         for (re, power, err) in [
             (0.0, 0, CommandError::TailNotDecaying(0.0)),

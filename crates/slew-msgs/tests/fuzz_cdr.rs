@@ -156,20 +156,22 @@ impl Sample for PlaybackStatus {
             (any::<u64>(), any::<u64>(), any::<u64>(), any::<u64>()),
             (any::<f64>(), time(), any::<u32>(), text()),
         )
-            .prop_map(|((stamp, command_id, state, progress), t, m)| PlaybackStatus {
-                stamp,
-                command_id,
-                state,
-                progress,
-                ticks_sent: t.0,
-                ticks_late: t.1,
-                ticks_skipped: t.2,
-                ticks_failed: t.3,
-                max_lateness_us: m.0,
-                start_time: m.1,
-                queued: m.2,
-                message: m.3,
-            })
+            .prop_map(
+                |((stamp, command_id, state, progress), t, m)| PlaybackStatus {
+                    stamp,
+                    command_id,
+                    state,
+                    progress,
+                    ticks_sent: t.0,
+                    ticks_late: t.1,
+                    ticks_skipped: t.2,
+                    ticks_failed: t.3,
+                    max_lateness_us: m.0,
+                    start_time: m.1,
+                    queued: m.2,
+                    message: m.3,
+                },
+            )
             .boxed()
     }
 }
@@ -177,8 +179,18 @@ impl Sample for Solution {
     fn strategy() -> BoxedStrategy<Self> {
         (
             (text(), text(), floats(), floats(), floats(), floats()),
-            (floats(), floats(), prop::collection::vec(any::<u32>(), 0..4)),
-            (any::<f64>(), any::<f64>(), text(), any::<f64>(), any::<f64>()),
+            (
+                floats(),
+                floats(),
+                prop::collection::vec(any::<u32>(), 0..4),
+            ),
+            (
+                any::<f64>(),
+                any::<f64>(),
+                text(),
+                any::<f64>(),
+                any::<f64>(),
+            ),
             (any::<f64>(), prop::collection::vec(text(), 0..3)),
         )
             .prop_map(|(a, b, c, d)| Solution {
@@ -386,7 +398,10 @@ fn a_huge_length_prefix_allocates_nothing_large() {
     r[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
     let before = LARGEST.load(Ordering::Relaxed);
     assert_eq!(cdr::decode::<JointState>(&p), Err(CdrError::Truncated));
-    assert_eq!(cdr::decode::<Float64MultiArray>(&q), Err(CdrError::Truncated));
+    assert_eq!(
+        cdr::decode::<Float64MultiArray>(&q),
+        Err(CdrError::Truncated)
+    );
     assert_eq!(
         cdr::decode::<SolveCommandRequest>(&r),
         Err(CdrError::Truncated)

@@ -1,7 +1,7 @@
 //! Recordings written by other tools: the Python `mcap` writer (mcap-ros2-support) and
 //! `rosbags` (a rosbag2 directory with MCAP storage), made by `tests/fixtures/foreign.py` with
-//! the project's venv (`/work/main/.venv`, i.e. `<workspace>/.venv`). Skipped, with a note on
-//! stderr, when the venv is missing.
+//! the project's venv (`<workspace>/.venv`). `#[ignore]`d: tests/run.sh creates the venv and then
+//! runs it with `--ignored`, where a missing venv is a failure.
 
 mod common;
 
@@ -12,23 +12,15 @@ use slew_recording::analysis::{analyze, AnalyzeOptions};
 use slew_recording::read::Recording;
 
 #[test]
+#[ignore = "needs the project's .venv (Python mcap writer, rosbags): tests/run.sh creates it and runs this with --ignored"]
 fn files_from_python_mcap_and_rosbags_read_analyse_and_replay() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let python = root.join(".venv/bin/python");
-    if !python.exists() {
-        // tests/run.sh creates the venv first and sets SLEW_REQUIRE_VENV: there a
-        // missing venv is a failure, not a skip.
-        assert!(
-            std::env::var_os("SLEW_REQUIRE_VENV").is_none(),
-            "SLEW_REQUIRE_VENV is set but {} is missing",
-            python.display()
-        );
-        eprintln!(
-            "skipped: no venv at {} (foreign writers unavailable)",
-            python.display()
-        );
-        return;
-    }
+    assert!(
+        python.exists(),
+        "{} is missing: run tests/run.sh, which creates the venv",
+        python.display()
+    );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/foreign.py");
     let a = common::tmp("foreign-mcap-python.mcap");
     let bag = common::tmp("foreign-rosbags");

@@ -53,10 +53,13 @@ const CLASSES: [Class; 10] = [
     Class::EndMagic,
 ];
 
+/// The bytes of each class, in file order.
+type Regions = Vec<(Class, Range<usize>)>;
+
 struct File {
     bytes: Vec<u8>,
     full: Recording,
-    regions: Vec<(Class, Range<usize>)>,
+    regions: Regions,
     /// Start offsets of the top-level records.
     records: Vec<Range<usize>>,
 }
@@ -81,7 +84,7 @@ fn u64_at(b: &[u8], at: usize) -> usize {
 }
 
 /// The file's bytes by class, walked record by record (opcode u8, length u64, body).
-fn regions(b: &[u8]) -> (Vec<(Class, Range<usize>)>, Vec<Range<usize>>) {
+fn regions(b: &[u8]) -> (Regions, Vec<Range<usize>>) {
     let mut out = vec![(Class::Magic, 0..8)];
     let mut records = Vec::new();
     let mut pos = 8;

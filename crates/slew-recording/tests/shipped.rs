@@ -5,23 +5,18 @@ use std::path::{Path, PathBuf};
 use slew_recording::analysis::{analyze, AnalyzeOptions};
 use slew_recording::read::Recording;
 
-fn sample(name: &str) -> Option<PathBuf> {
+/// A committed sample recording (its absence is a failure, not a skip).
+fn sample(name: &str) -> PathBuf {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../recordings")
         .join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: {} is missing", p.display());
-        None
-    }
+    assert!(p.exists(), "{} is missing", p.display());
+    p
 }
 
 #[test]
 fn the_demo_recording_analyses_like_the_demo_table() {
-    let Some(p) = sample("mace-demo.mcap") else {
-        return;
-    };
+    let p = sample("mace-demo.mcap");
     let rec = Recording::read(&p).unwrap();
     assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());
     assert_eq!(rec.messages.len(), 17625);
@@ -50,9 +45,7 @@ fn the_demo_recording_analyses_like_the_demo_table() {
 
 #[test]
 fn the_killed_recording_is_read_and_recovered() {
-    let Some(p) = sample("mace-demo-killed.mcap") else {
-        return;
-    };
+    let p = sample("mace-demo-killed.mcap");
     let rec = Recording::read(&p).unwrap();
     let g = &rec.integrity;
     assert!(!g.finished && g.truncated_at.is_some());

@@ -8,6 +8,8 @@
 
 use std::time::Instant;
 
+use slew_recording::stats;
+
 mod common;
 
 use common::{config, modes_problem, SHIPPED};
@@ -24,9 +26,10 @@ fn percentiles(p: &Problem, runs: usize) -> (f64, f64) {
             s.elapsed().as_secs_f64() * 1e6
         })
         .collect();
-    t.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let q = |f: f64| t[((t.len() - 1) as f64 * f).round() as usize];
-    (q(0.5), q(0.99))
+    // the one percentile definition of slew (nearest rank, slew_recording::stats)
+    stats::sort(&mut t);
+    let q = |p: f64| stats::percentile(&t, p).unwrap_or(f64::NAN);
+    (q(50.0), q(99.0))
 }
 
 fn main() {

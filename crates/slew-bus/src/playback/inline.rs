@@ -1,21 +1,30 @@
-//! A Play's inline problem, solved off the node's message loop: on a blocking task, one at a
-//! time, within the service's budget (`serve.budget_s`, from the Play's receipt). The loop
-//! keeps taking Plays and solutions meanwhile; the 500 Hz thread is never involved.
+//! A Play's inline problem, solved off the node's message loop: by one solver task, in order of
+//! arrival, one problem at a time on a blocking thread, within the service's budget
+//! (`serve.budget_s`, from the Play's receipt). The loop keeps taking Plays and solutions
+//! meanwhile; the 500 Hz thread is never involved.
 //!
-//! A solve that does not finish by the budget is answered with a reject naming it; it cannot be
-//! stopped midway, so it goes on holding the one solver slot (later inline problems then wait,
-//! and time out by their own budgets) and its result is dropped.
+//! A solve that does not finish by its budget is answered with a reject naming it; it cannot be
+//! stopped midway, so it is abandoned and its result dropped, and the next problem waits for it
+//! to end (at most one solver thread), each until its own budget.
 
-use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::sync::{mpsc, Semaphore};
+use tokio::sync::mpsc;
 use tokio::time::Instant;
 
 use slew_msgs::{Play, Solution};
 
-/// An inline problem's outcome, back on the node's loop: the Play, its id, its arrival number
-/// (for ordering) and the solution or why there is none.
+/// An inline problem for the solver task: its arrival number (for ordering), the Play, its id.
+#[derive(Debug)]
+pub(super) struct InlineRequest {
+    pub seq: u64,
+    pub play: Play,
+    pub id: String,
+    pub received: Instant,
+}
+
+/// An inline problem's outcome, back on the node's loop: the request's fields and the
+/// solution or why there is none.
 #[derive(Debug)]
 pub(super) struct InlineSolved {
     pub seq: u64,
@@ -24,43 +33,64 @@ pub(super) struct InlineSolved {
     pub result: Result<Solution, String>,
 }
 
-/// Solve `play`'s inline problem as command `id` on a blocking task holding `slot`, and send
-/// the outcome on `done` by `received + budget` at the latest.
-pub(super) fn spawn_solve(
-    slot: Arc<Semaphore>,
+type Solving = tokio::task::JoinHandle<Result<Solution, crate::solve::SolveFailure>>;
+
+/// Start the solver task (on the current tokio runtime): requests in, outcomes on `done`, each
+/// by `received + budget`. It ends when the request sender is dropped.
+pub(super) fn spawn_solver(
     budget: Duration,
     done: mpsc::UnboundedSender<InlineSolved>,
-    seq: u64,
-    play: Play,
-    id: String,
-) {
-    let received = Instant::now();
-    let (text, method, id2) = (play.problem_toml.clone(), play.method.clone(), id.clone());
+) -> mpsc::UnboundedSender<InlineRequest> {
+    let (tx, mut rx) = mpsc::unbounded_channel::<InlineRequest>();
     tokio::spawn(async move {
-        let solve = async move {
-            let permit = slot.acquire_owned().await;
-            tokio::task::spawn_blocking(move || {
-                let _slot = permit;
-                crate::solve::solve_text(&text, &method, &id2)
-            })
-            .await
-        };
-        let result = match tokio::time::timeout_at(received + budget, solve).await {
-            Ok(Ok(Ok(sol))) => Ok(sol),
-            Ok(Ok(Err(e))) => Err(e.to_string()),
-            Ok(Err(_)) => Err("solver task failed".into()),
-            Err(_) => Err(format!(
-                "timeout: the inline problem was not solved within the budget of {} s \
-                 (serve.budget_s)",
-                budget.as_secs_f64()
-            )),
-        };
-        // the node's loop is gone only when it stops
-        let _ = done.send(InlineSolved {
-            seq,
-            play,
-            id,
-            result,
-        });
+        // an abandoned solve still running
+        let mut running: Option<Solving> = None;
+        while let Some(r) = rx.recv().await {
+            let deadline = r.received + budget;
+            let timeout = || {
+                Err(format!(
+                    "timeout: the inline problem was not solved within the budget of {} s \
+                     (serve.budget_s)",
+                    budget.as_secs_f64()
+                ))
+            };
+            // wait for an abandoned solve to end, at most until this one's budget
+            let blocked = match running.as_mut() {
+                Some(h) => tokio::time::timeout_at(deadline, h).await.is_err(),
+                None => false,
+            };
+            let result = if blocked {
+                timeout()
+            } else {
+                let (text, method, id) = (
+                    r.play.problem_toml.clone(),
+                    r.play.method.clone(),
+                    r.id.clone(),
+                );
+                let mut h = tokio::task::spawn_blocking(move || {
+                    crate::solve::solve_text(&text, &method, &id)
+                });
+                running = None;
+                match tokio::time::timeout_at(deadline, &mut h).await {
+                    // (a result polled ready after its deadline is late all the same)
+                    Ok(Ok(_)) if tokio::time::Instant::now() > deadline => timeout(),
+                    Ok(Ok(Ok(sol))) => Ok(sol),
+                    Ok(Ok(Err(e))) => Err(e.to_string()),
+                    Ok(Err(_)) => Err("solver task failed".into()),
+                    Err(_) => {
+                        running = Some(h);
+                        timeout()
+                    }
+                }
+            };
+            // the node's loop is gone only when it stops
+            let _ = done.send(InlineSolved {
+                seq: r.seq,
+                play: r.play,
+                id: r.id,
+                result,
+            });
+        }
     });
+    tx
 }

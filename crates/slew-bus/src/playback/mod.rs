@@ -17,7 +17,8 @@
 //! while playing is queued or rejected ([`BusyPolicy`]), never interleaved.
 //!
 //! The parts: this module is the node (subscriptions, the loop thread); `resolve` turns a Play
-//! into a [`Job`]; [`machine`] is the loop as a state machine, pure but for the [`ports`] it is
+//! into a [`Job`] (`inline` solves a Play's inline problem off the node's loop, within
+//! `serve.budget_s`); [`machine`] is the loop as a state machine, pure but for the [`ports`] it is
 //! given (clock, publisher, inbox); [`job`] the command with its length fixed, and the queue;
 //! [`report`] the counters; [`settings`] the loop's settings.
 //!
@@ -39,10 +40,10 @@ use crate::rt;
 use resolve::Resolver;
 use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution};
 
+mod inline;
 pub mod job;
 pub mod machine;
 pub mod ports;
-mod inline;
 pub mod report;
 mod resolve;
 pub mod settings;

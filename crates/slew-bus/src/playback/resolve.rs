@@ -9,13 +9,12 @@
 //! inline problems are in hand; one more is rejected.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::{mpsc, Arc};
+use std::sync::mpsc;
 use std::time::Duration;
 
-use tokio::sync::Semaphore;
 use tokio::time::Instant;
 
-use super::inline::{self, InlineSolved};
+use super::inline::{self, InlineRequest, InlineSolved};
 use super::job::{Job, LoopMsg};
 use super::settings::LoopSettings;
 use crate::command::{self, Command};
@@ -39,10 +38,8 @@ pub(super) struct Resolver {
     /// Plays naming a command not seen yet (its solution may still be in flight), until when.
     pending: Vec<(Play, Instant)>,
     inline_n: u64,
-    /// Inline solving: its budget, the one solver slot, where outcomes come back.
-    budget: Duration,
-    slot: Arc<Semaphore>,
-    solved: tokio::sync::mpsc::UnboundedSender<InlineSolved>,
+    /// The inline solver task ([`inline::spawn_solver`]).
+    solver: tokio::sync::mpsc::UnboundedSender<InlineRequest>,
     /// Messages in arrival order from the first inline problem still solving (`None`) on.
     ordered: VecDeque<(u64, Option<LoopMsg>)>,
     next_seq: u64,
@@ -50,7 +47,8 @@ pub(super) struct Resolver {
 
 impl Resolver {
     /// `budget`: how long an inline problem may take to solve; outcomes come back on
-    /// `solved`, to be handed to [`Resolver::on_inline_solved`].
+    /// `solved`, to be handed to [`Resolver::on_inline_solved`]. Starts the inline solver task
+    /// on the current tokio runtime.
     pub(super) fn new(
         settings: LoopSettings,
         default_hold_s: f64,
@@ -66,9 +64,7 @@ impl Resolver {
             order: VecDeque::new(),
             pending: Vec::new(),
             inline_n: 0,
-            budget,
-            slot: Arc::new(Semaphore::new(1)),
-            solved,
+            solver: inline::spawn_solver(budget, solved),
             ordered: VecDeque::new(),
             next_seq: 0,
         }
@@ -161,9 +157,8 @@ impl Resolver {
         let id = format!("play-{}-{}", std::process::id(), self.inline_n);
         let solving = self.ordered.iter().filter(|(_, m)| m.is_none()).count();
         if solving >= self.settings.queue_depth {
-            let reason = format!(
-                "busy: {solving} inline problems are being solved (playback.queue_depth)"
-            );
+            let reason =
+                format!("busy: {solving} inline problems are being solved (playback.queue_depth)");
             self.in_order(LoopMsg::Reject {
                 command_id: id,
                 reason,
@@ -173,8 +168,22 @@ impl Resolver {
         let seq = self.next_seq;
         self.next_seq += 1;
         self.ordered.push_back((seq, None));
-        let (slot, done) = (self.slot.clone(), self.solved.clone());
-        inline::spawn_solve(slot, self.budget, done, seq, play, id);
+        let received = Instant::now();
+        let r = InlineRequest {
+            seq,
+            play,
+            id,
+            received,
+        };
+        if let Err(e) = self.solver.send(r) {
+            // the solver task is gone only if it panicked
+            self.on_inline_solved(InlineSolved {
+                seq,
+                play: e.0.play,
+                id: e.0.id,
+                result: Err("solver task failed".into()),
+            });
+        }
     }
 
     /// An inline problem's outcome: its job (or reject) takes its place in arrival order; the
@@ -222,6 +231,13 @@ mod tests {
     use crate::config::{BusyPolicy, IdleMode, Sampling};
 
     fn resolver() -> (Resolver, mpsc::Receiver<LoopMsg>) {
+        let (r, rx, _) = resolver_with(Duration::from_secs(5));
+        (r, rx)
+    }
+
+    type Solved = tokio::sync::mpsc::UnboundedReceiver<InlineSolved>;
+
+    fn resolver_with(budget: Duration) -> (Resolver, mpsc::Receiver<LoopMsg>, Solved) {
         let s = LoopSettings {
             dt: 0.002,
             sampling: Sampling::Area,
@@ -240,9 +256,8 @@ mod tests {
             sample_capacity: 16,
         };
         let (tx, rx) = mpsc::channel();
-        let (solved, _) = tokio::sync::mpsc::unbounded_channel();
-        let r = Resolver::new(s, 0.199, tx, Duration::from_secs(5), solved);
-        (r, rx)
+        let (solved, solved_rx) = tokio::sync::mpsc::unbounded_channel();
+        (Resolver::new(s, 0.199, tx, budget, solved), rx, solved_rx)
     }
 
     fn solution(id: &str) -> Solution {
@@ -309,5 +324,58 @@ mod tests {
         });
         r.on_play(hold("bad", 0.499));
         assert!(rx.try_recv().is_err());
+    }
+
+    const INLINE: &str = "[system]\npoles = [[-1.0, 0.0], [-2.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.25\n";
+
+    fn inline_play() -> Play {
+        Play {
+            problem_toml: INLINE.into(),
+            hold_s: 0.1,
+            ..Default::default()
+        }
+    }
+
+    #[tokio::test]
+    async fn an_inline_problem_is_solved_off_the_loop_and_keeps_its_place() {
+        let (mut r, rx, mut solved) = resolver_with(Duration::from_secs(30));
+        r.on_solution(&solution("a"));
+        // on_play hands the problem to the solver task; the Play by id after it waits for it
+        r.on_play(inline_play());
+        r.on_play(Play {
+            command_id: "a".into(),
+            hold_s: 0.1,
+            ..Default::default()
+        });
+        assert!(rx.try_recv().is_err());
+        r.on_inline_solved(solved.recv().await.unwrap());
+        let first = summary(rx.try_recv().unwrap());
+        assert!(first.0.starts_with("play-") && first.1.is_ok(), "{first:?}");
+        assert_eq!(summary(rx.try_recv().unwrap()).0, "a");
+        // nothing held any more: a Play by id goes at once
+        r.on_play(Play {
+            command_id: "a".into(),
+            ..Default::default()
+        });
+        assert_eq!(summary(rx.try_recv().unwrap()).0, "a");
+        // a bad problem comes back as a reject with the solver's reason
+        r.on_play(Play {
+            problem_toml: "[system\n".into(),
+            ..Default::default()
+        });
+        r.on_inline_solved(solved.recv().await.unwrap());
+        let (_, e) = summary(rx.try_recv().unwrap());
+        assert!(e.is_err(), "{e:?}");
+    }
+
+    #[tokio::test]
+    async fn an_inline_solve_past_the_budget_is_rejected_by_the_budget() {
+        let (mut r, rx, mut solved) = resolver_with(Duration::from_nanos(1));
+        r.on_play(inline_play());
+        r.on_inline_solved(solved.recv().await.unwrap());
+        let (id, e) = summary(rx.try_recv().unwrap());
+        assert!(id.starts_with("play-"));
+        let e = e.unwrap_err();
+        assert!(e.contains("timeout") && e.contains("serve.budget_s"), "{e}");
     }
 }

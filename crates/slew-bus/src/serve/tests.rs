@@ -13,7 +13,10 @@ use super::request::{solve_cached, Solved};
 use super::SolutionStore;
 use slew_msgs::Solution;
 
-const MS: Duration = Duration::from_millis(1);
+/// The tests' unit of time: a "millisecond" stretched 3x, so every margin below (written in
+/// these units, >= 200 of them) is >= 600 ms of wall time against a loaded machine's
+/// scheduling noise. Budgets are given in the same unit.
+const MS: Duration = Duration::from_micros(3000);
 
 /// A fake solve: sleeps `d`, tracking how many run at once (`now`, `peak`).
 #[derive(Clone, Default)]
@@ -39,7 +42,7 @@ fn limits(workers: usize, queue_depth: usize, budget_ms: u64, max_abandoned: usi
     Limits {
         workers,
         queue_depth,
-        budget: Duration::from_millis(budget_ms),
+        budget: MS * u32::try_from(budget_ms).expect("a test budget"),
         max_abandoned,
     }
 }
@@ -98,7 +101,8 @@ async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
     assert_eq!(s.waiting_peak, 2);
     let (kind, msg) = b.refusal().unwrap();
     assert_eq!(kind, "timeout");
-    assert!(msg.contains("0.6 s") && msg.contains("abandoned"), "{msg}");
+    let budget = format!("{} s", (600 * MS).as_secs_f64());
+    assert!(msg.contains(&budget) && msg.contains("abandoned"), "{msg}");
     assert!(c.refusal().unwrap().1.contains("not solved"));
     // b's solve ends at ~900 ms: its late result is counted, the worker comes back
     tokio::time::sleep(500 * MS).await;
