@@ -38,7 +38,9 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
-    let mut cases: Vec<(String, Problem)> = std::iter::once("ex4_1_rigid_body")
+    // thesis 4.1 (the baseline) and 4.3 (the 2-pole oscillator of issue 12's targets) first
+    let mut cases: Vec<(String, Problem)> = ["ex4_1_rigid_body", "ex4_3_complex_poles"]
+        .into_iter()
         .chain(SHIPPED)
         .collect::<Vec<_>>()
         .iter()

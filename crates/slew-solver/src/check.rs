@@ -164,13 +164,27 @@ pub fn simulate(
     xa.rows_mut(0, nx).copy_from(&x);
     xa.rows_mut(nx, nw).copy_from(&exo.w0);
     let mut worst: f64 = 0.0;
+    let dim = nx + nw;
+    let c: Vec<f64> = ss.c.iter().copied().collect();
+    let (mut xs, mut next) = (xa.as_slice().to_vec(), vec![0.0; dim]);
+    // e row by row, each row from its first to its last nonzero entry (the cascade and
+    // the exosystem are block triangular: the rest of the products are skipped).
+    let rows: Vec<(usize, Vec<f64>)> = (0..dim)
+        .map(|i| {
+            let lo = (0..dim).find(|&j| e[(i, j)] != 0.0).unwrap_or(dim);
+            let hi = (0..dim).rfind(|&j| e[(i, j)] != 0.0).map_or(lo, |j| j + 1);
+            (lo, (lo..hi).map(|j| e[(i, j)]).collect())
+        })
+        .collect();
     for _ in 0..=steps {
-        let w = xa.rows(nx, nw);
-        let u = exo.h.dot(&w);
+        let u: f64 = (0..nw).map(|k| exo.h[k] * xs[nx + k]).sum();
         peak = peak.max(u.abs());
-        let y = (&ss.c * xa.rows(0, nx))[0] + ss.d * u;
+        let y = c.iter().zip(&xs).map(|(a, b)| a * b).sum::<f64>() + ss.d * u;
         worst = worst.max((y - dy).abs());
-        xa = &e * xa;
+        for (y, (lo, row)) in next.iter_mut().zip(&rows) {
+            *y = row.iter().zip(&xs[*lo..]).map(|(a, b)| a * b).sum();
+        }
+        std::mem::swap(&mut xs, &mut next);
     }
     SimReport {
         max_residual: worst,

@@ -238,6 +238,12 @@ impl Equations {
         r
     }
 
+    /// f_i(τ), f_i'(τ) and f_i''(τ) of row i (f_i = part of τ^m e^{pτ}).
+    pub fn row_derivatives(&self, i: usize, tau: f64) -> [f64; 3] {
+        let row = self.rows[i];
+        Self::f(row.pole, row.m, tau).map(|z| row.part.take(z))
+    }
+
     /// f_i(τ_j) = part of τ_j^m e^{p τ_j} for every row i and every τ_j given:
     /// ∂R/∂a_j, the row coefficients of the step amplitudes.
     pub fn values(&self, tau: &[f64]) -> DMatrix<f64> {

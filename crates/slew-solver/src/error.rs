@@ -36,6 +36,20 @@ pub enum SolveError {
 }
 
 impl SolveError {
+    /// Every value [`SolveError::kind`] returns (one per variant, in variant order): what a
+    /// client of the JSON output or of the ROS responses may see from the solver.
+    pub const KINDS: [&'static str; 9] = [
+        "parse",
+        "model",
+        "limits",
+        "move",
+        "rigid_body_zeros",
+        "unstable",
+        "design",
+        "no_solution",
+        "not_optimal",
+    ];
+
     /// Stable machine-readable kind, used in JSON error output and ROS responses.
     pub fn kind(&self) -> &'static str {
         match self {

@@ -10,8 +10,11 @@
 //!    extras of 5.1.1), minimum-phase zeros for the tail (3.5), DC gain.
 //! 2. **Constraints** ([`constraints`]): dynamics cancellation (3.16/3.17) and the
 //!    boundary condition (3.36), referenced at t_n for conditioning.
-//! 3. **Start** ([`initial`]): the discretised problem as an LP (Clarabel) finds
-//!    the switch count and approximate times: no user guess.
+//! 3. **Start**: a costate search on the dual of the minimum-time problem
+//!    ([`costate`], as many unknowns as constraint rows, no LP) for problems without a
+//!    tail-length bound; when its command fails a check, the discretised problem as an
+//!    LP ([`initial`]: a dense simplex, then Clarabel on finer grids) finds the switch
+//!    count and approximate times: no user guess either way.
 //! 4. **Solve** ([`newton`]): Newton on the optimality conditions, tail limits
 //!    (3.38) and tail length (5.7) as active constraints, merged switches.
 //! 5. **Verify**: PMP (6.2.2, [`pmp`]) and exact simulation ([`check`]).
@@ -33,9 +36,11 @@
 
 pub mod check;
 pub mod constraints;
+mod costate;
 mod design;
 mod error;
 mod initial;
+mod modal;
 mod newton;
 pub mod pmp;
 mod problem;
@@ -106,7 +111,7 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     sol.final_value *= scale;
     sol.verification.max_residual *= scale;
     sol.verification.peak_command *= scale;
-    sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    sol.solve_time_us = elapsed_us(start);
     Ok(sol)
 }
 
@@ -143,6 +148,9 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     let mut best: Option<(Solution, PmpReport)> = None;
     let mut hint = None;
     let mut failures = Vec::new();
+    if let Some(sol) = costate_start(&dm, &eq, problem, start) {
+        return Ok(sol);
+    }
     let first = 4 * dm.poles_only.order();
     let ladder: Vec<usize> = CELL_LADDER
         .iter()
@@ -150,12 +158,25 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
         .filter(|&c| 2 * c > first)
         .take(5)
         .collect();
-    'ladder: for &cells in &ladder {
-        let mut guess = initial::guess(&eq, &dm, limits, dy, cells, settle, hint)?;
-        hint = Some(guess.tau[0]);
+    // The first rung's LPs by the simplex (cheap); should its start fail, the ladder
+    // runs again from the first rung with Clarabel's (central) LP solutions.
+    let rungs = std::iter::once((ladder[0], true)).chain(ladder.iter().map(|&c| (c, false)));
+    'ladder: for (cells, simplex) in rungs {
+        let bracket = initial::Bracket { hint, simplex };
+        let mut guess = match initial::guess(&eq, &dm, limits, dy, cells, settle, bracket) {
+            Ok(g) => g,
+            Err(_) if simplex => continue,
+            Err(e) => return Err(e),
+        };
+        hint = (!simplex).then_some(guess.tau[0]);
+        let label = if simplex {
+            format!("{cells}-cell simplex")
+        } else {
+            format!("{cells}-cell")
+        };
         tracing::debug!(
             cells,
-            elapsed_us = start.elapsed().as_secs_f64() * 1e6,
+            elapsed_us = elapsed_us(start),
             switches = guess.levels.len() + 1,
             t_n = guess.tau[0],
             "LP start"
@@ -166,41 +187,24 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
             tracing::debug!(
                 cells,
                 round,
-                elapsed_us = start.elapsed().as_secs_f64() * 1e6,
+                elapsed_us = elapsed_us(start),
                 converged = cand.is_some(),
                 "Newton"
             );
             let Some(cand) = cand else {
                 failures.push(format!(
-                    "Newton did not converge from the {cells}-cell start (round {round})"
+                    "Newton did not converge from the {label} start (round {round})"
                 ));
                 continue 'ladder;
             };
-            let sol = assemble(&dm, &eq, &cand, problem, start);
-            let over = limit_violation(&eq, &cand, problem.limits);
-            // With a tail-length bound (5.7) the tail is not free inside the limits: its
-            // transversality condition would need the bound's subgradient, so the test
-            // applies to the pulse train and the final state the tail needs only.
-            let tail = if settle.is_some() {
-                &[][..]
-            } else {
-                &sol.tail[..]
-            };
-            let report = pmp::verify(
-                &dm.poles_only,
-                &cand.levels,
-                &sol.switch_times,
-                tail,
-                eq.u_final,
-                limits,
-            );
+            let (sol, report, over) = check_candidate(&dm, &eq, &cand, problem, start);
             tracing::debug!(cells, round, switches = sol.switch_times.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
             let ok = report.status == PmpStatus::Optimal
                 && sol.verification.max_residual <= 1e-6 * dy.abs();
             if over > LIMIT_TOLERANCE {
                 // never a candidate: a command outside the limits is not a solution
                 failures.push(format!(
-                    "{cells}-cell start, round {round}: the tail leaves the limits by {over:.3e}"
+                    "{label} start, round {round}: the tail leaves the limits by {over:.3e}"
                 ));
                 continue 'ladder;
             }
@@ -209,7 +213,7 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
                 break 'ladder;
             }
             failures.push(format!(
-                "{cells}-cell start, round {round}: t_n = {:.6}: {}",
+                "{label} start, round {round}: t_n = {:.6}: {}",
                 sol.arrival_time, report.reason
             ));
             let wrong = report.wrong_sign.clone();
@@ -241,25 +245,82 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
         }
         sol.notes.push(format!("PMP: {}", report.reason));
     }
-    sol.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    sol.solve_time_us = elapsed_us(start);
     Ok(sol)
+}
+
+/// The solve from the costate start ([`costate`]) instead of the LP ladder: its answer is
+/// returned only when it is inside the limits and passes the PMP test and the simulation
+/// check, as an answer of the ladder must; else the ladder runs as if it had not been tried.
+fn costate_start(
+    dm: &DesignModel,
+    eq: &Equations,
+    problem: &Problem,
+    start: Instant,
+) -> Option<Solution> {
+    if problem.design.tail_settle.is_some() {
+        return None;
+    }
+    let (limits, dy) = (problem.limits, problem.motion.dy);
+    let guess = costate::guess(eq, limits, dy)?;
+    tracing::debug!(
+        elapsed_us = elapsed_us(start),
+        switches = guess.levels.len() + 1,
+        t_n = guess.tau[0],
+        "costate start"
+    );
+    let cand = newton::refine(eq, limits, None, &guess)?;
+    let (mut sol, report, over) = check_candidate(dm, eq, &cand, problem, start);
+    tracing::debug!(t_n = sol.arrival_time, over, status = ?report.status, reason = %report.reason, "costate candidate");
+    if over > LIMIT_TOLERANCE
+        || report.status != PmpStatus::Optimal
+        || sol.verification.max_residual > 1e-6 * dy.abs()
+    {
+        return None;
+    }
+    sol.verification.pmp = report.status;
+    sol.solve_time_us = elapsed_us(start);
+    Some(sol)
+}
+
+/// A candidate's [`Solution`] (simulated), its PMP report and how far it leaves the limits.
+fn check_candidate(
+    dm: &DesignModel,
+    eq: &Equations,
+    cand: &newton::Candidate,
+    problem: &Problem,
+    start: Instant,
+) -> (Solution, PmpReport, f64) {
+    let (sol, tail_extrema) = assemble(dm, eq, cand, problem, start);
+    let over = limit_violation(&cand.levels, tail_extrema, problem.limits);
+    // With a tail-length bound (5.7) the tail is not free inside the limits: its
+    // transversality condition would need the bound's subgradient, so the test
+    // applies to the pulse train and the final state the tail needs only.
+    let tail = if problem.design.tail_settle.is_some() {
+        &[][..]
+    } else {
+        &sol.tail[..]
+    };
+    let report = pmp::verify(
+        &dm.poles_only,
+        &cand.levels,
+        &sol.switch_times,
+        tail,
+        eq.u_final,
+        problem.limits,
+    );
+    (sol, report, over)
 }
 
 /// How far (in unit-scaled command units) a returned command may overshoot a limit: the
 /// accuracy of the tail's extremum search, far below anything a servo resolves.
 const LIMIT_TOLERANCE: f64 = 1e-6;
 
-/// How far the command of `cand` leaves `[u_min, u_max]`: the largest excess of a pulse-train
-/// level or of the tail's true extrema (3.38, found by [`tail::Tail::extrema`]) over the
-/// limits; 0 when inside.
-fn limit_violation(eq: &Equations, cand: &newton::Candidate, limits: Limits) -> f64 {
-    let (hi, lo) = tail::Tail {
-        params: &eq.tail,
-        coeffs: &cand.c,
-        u_final: eq.u_final,
-    }
-    .extrema();
-    cand.levels
+/// How far a command leaves `[u_min, u_max]`: the largest excess of a pulse-train
+/// level or of the tail's true extrema `(hi, lo)` (3.38, found by [`tail::Tail::extrema`])
+/// over the limits; 0 when inside.
+fn limit_violation(levels: &[f64], (hi, lo): (f64, f64), limits: Limits) -> f64 {
+    levels
         .iter()
         .chain([hi, lo].iter())
         .map(|&u| (u - limits.u_max).max(limits.u_min - u))
@@ -275,8 +336,7 @@ fn solve_staircase(
     let dy = problem.motion.dy;
     let st = staircase::staircase(dm, dy)?;
     let tn = st.tau[0];
-    let mut switch_times: Vec<f64> = st.tau.iter().map(|t| tn - t).collect();
-    switch_times[0] = 0.0;
+    let switch_times = switch_times(&st.tau);
     let sim = check::simulate(&dm.plant, &switch_times, &st.a, &[], dm.final_level(dy), dy);
     let mut acc = 0.0f64;
     let peak = st.a.iter().fold(0.0f64, |m, a| {
@@ -300,13 +360,9 @@ fn solve_staircase(
         amplitudes: st.a,
         tail: Vec::new(),
         final_value: dm.final_level(dy),
-        verification: Verification {
-            pmp: PmpStatus::NotApplicable,
-            max_residual: sim.max_residual,
-            peak_command: peak,
-        },
+        verification: simulated(sim.max_residual, peak),
         notes,
-        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
+        solve_time_us: elapsed_us(start),
     })
 }
 
@@ -349,17 +405,41 @@ fn insert_pulses(cand: &newton::Candidate, wrong: &[(f64, f64)], limits: Limits)
     }
 }
 
-/// Builds the [`Solution`] of a candidate and runs the simulation check.
+/// Wall time since `start` (µs): `solve_time_us` and the debug log's `elapsed_us`.
+fn elapsed_us(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e6
+}
+
+/// The switch times t_j = t_n − τ_j of the times τ_j before arrival (τ_0 = t_n, the last
+/// τ = 0), with t_0 exactly 0.
+fn switch_times(tau: &[f64]) -> Vec<f64> {
+    let tn = tau[0];
+    let mut t: Vec<f64> = tau.iter().map(|tau| tn - tau).collect();
+    t[0] = 0.0;
+    t
+}
+
+/// The verification of a command checked by simulation only (residual `max_residual`, peak
+/// `peak_command`): `pmp` is `NotApplicable` until a PMP test sets it.
+fn simulated(max_residual: f64, peak_command: f64) -> Verification {
+    Verification {
+        pmp: PmpStatus::NotApplicable,
+        max_residual,
+        peak_command,
+    }
+}
+
+/// Builds the [`Solution`] of a candidate and runs the simulation check; also returns
+/// the tail's true maximum and minimum.
 fn assemble(
     dm: &DesignModel,
     eq: &Equations,
     cand: &newton::Candidate,
     problem: &Problem,
     start: Instant,
-) -> Solution {
+) -> (Solution, (f64, f64)) {
     let tn = cand.tau[0];
-    let mut switch_times: Vec<f64> = cand.tau.iter().map(|tau| tn - tau).collect();
-    switch_times[0] = 0.0;
+    let switch_times = switch_times(&cand.tau);
     let amps = amplitudes(&cand.levels, eq.u_final);
     let mut tail = Vec::new();
     let mut i = 0;
@@ -413,18 +493,15 @@ fn assemble(
     if cand.residual > 1e-9 {
         notes.push(format!("constraint residual {:.1e}", cand.residual));
     }
-    Solution {
+    let sol = Solution {
         arrival_time: tn,
         switch_times,
         amplitudes: amps,
         tail,
         final_value: eq.u_final,
-        verification: Verification {
-            pmp: PmpStatus::NotApplicable,
-            max_residual: sim.max_residual,
-            peak_command: peak,
-        },
+        verification: simulated(sim.max_residual, peak),
         notes,
-        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
-    }
+        solve_time_us: elapsed_us(start),
+    };
+    (sol, (hi, lo))
 }

@@ -1,7 +1,8 @@
 //! Optimality test by Pontryagin's Minimum Principle (thesis 6.2.2), on a
 //! state-space realization, independent of the constraint equations.
 //!
-//! 1. (A, B) is the all-pole realization of the design poles: a SISO pair with
+//! 1. (A, B) is the all-pole modal realization of the design poles ([`crate::modal`],
+//!    exponentials in closed form block by block): a SISO pair with
 //!    those poles is controllable, hence normal; poles are stable or on the
 //!    imaginary axis (unstable ones are rejected before).
 //! 2. The state transfer is checked by simulation ([`crate::check`]).
@@ -22,11 +23,12 @@
 //! best one inside the limits, p_nᵀm_k = Σ_a ν_a s_a φ_k(τ_a) with ν_a >= 0 at the
 //! contacts τ_a of the tail with a limit. The unknowns of step 3 are then (p_n, ν).
 
-use nalgebra::{DMatrix, DVector, RowDVector};
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
-use slew_model::{Model, StateSpace};
+use slew_model::Model;
 
+use crate::modal::Modal;
 use crate::transversality::Transversality;
 use crate::{Limits, TailTerm};
 
@@ -73,9 +75,9 @@ pub fn verify(
     u_final: f64,
     limits: Limits,
 ) -> PmpReport {
-    let ss = modal_realization(poles_only);
-    let (a, b) = (&ss.a, &ss.b);
-    let nx = ss.order();
+    let modal = Modal::new(poles_only);
+    let (a, b) = (&modal.ss.a, &modal.ss.b);
+    let nx = modal.order();
     let tn = *t.last().unwrap_or(&0.0);
     let n = levels.len();
     if n == 0 || tn <= 0.0 {
@@ -99,7 +101,7 @@ pub fn verify(
     let interior = &t[1..n];
     let mut rows: Vec<DVector<f64>> = interior
         .iter()
-        .map(|&tj| ((a * (tn - tj)).exp() * b).resize_vertically(nx + na, 0.0))
+        .map(|&tj| modal.exp_b(tn - tj).resize_vertically(nx + na, 0.0))
         .collect();
     rows.extend(tv.rows(nx));
     let basis = match null_space(&rows, nx + na) {
@@ -121,58 +123,34 @@ pub fn verify(
     let k =
         ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(1000, 200_000);
     let dt = tn / k as f64;
-    let step = (a * dt).exp();
-    let mut v = b.clone();
-    let mut samples = Vec::with_capacity(k + 1); // (t, expected sign, q per basis)
-    let level_at = |time: f64| {
-        let j = t[1..n].iter().filter(|&&tj| tj <= time).count();
-        levels[j.min(n - 1)]
-    };
-    for i in 0..=k {
-        let tau = i as f64 * dt;
-        let time = tn - tau;
-        let near = t.iter().any(|&tj| (tj - time).abs() < 2.5 * dt) && time > 0.0 && time < tn;
-        if !near {
-            let want = if level_at(time) == limits.u_max {
-                -1.0
-            } else {
-                1.0
-            };
-            let q: Vec<f64> = basis.iter().map(|bv| bv.dot(&v)).collect();
-            samples.push((time, want, q));
-        }
-        v = &step * v;
-    }
+    let samples = Samples::new(&modal, &basis, levels, t, limits.u_max, dt, k);
+    let d = basis.len();
     // The LP needs only a few hundred of the samples; all of them are checked below.
     // With a multi-dimensional null space the LP sees a few hundred samples, then
     // every sample is checked and the worst offenders join the LP (cutting planes).
-    let stride = (samples.len() / 150).max(1);
-    let mut coarse: Vec<_> = samples.iter().step_by(stride).cloned().collect();
-    if let Some(last) = samples.last() {
-        coarse.push(last.clone());
+    let count = samples.time.len();
+    let stride = (count / 150).max(1);
+    let mut coarse: Vec<usize> = (0..count).step_by(stride).collect();
+    if count > 0 {
+        coarse.push(count - 1);
     }
     let mut weights = Vec::new();
     for _round in 0..6 {
-        weights = match choose_costate(&coarse, basis.len(), &nus) {
+        weights = match choose_costate(&samples, &coarse, &nus) {
             Some(w) => w,
             None => return PmpReport::fail("the switching function does not have the sign the pulse train needs between switches (extra zeros)"),
         };
-        if basis.len() == 1 && nus.is_empty() {
+        if d == 1 && nus.is_empty() {
             break;
         }
-        let margin =
-            |q: &[f64], want: f64| want * q.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>();
-        let mut bad: Vec<_> = samples
-            .iter()
-            .filter(|(_, want, q)| margin(q, *want) <= 0.0)
-            .cloned()
-            .collect();
+        let margin = |i: usize| samples.want[i] * samples.combine(i, &weights);
+        let mut bad: Vec<usize> = (0..count).filter(|&i| margin(i) <= 0.0).collect();
         if bad.is_empty() {
             break;
         }
-        bad.sort_by(|a, b| {
-            margin(&a.2, a.1)
-                .partial_cmp(&margin(&b.2, b.1))
+        bad.sort_by(|&a, &b| {
+            margin(a)
+                .partial_cmp(&margin(b))
                 .unwrap_or(std::cmp::Ordering::Equal)
         });
         coarse.extend(bad.into_iter().take(50));
@@ -181,23 +159,21 @@ pub fn verify(
         .iter()
         .zip(&weights)
         .fold(DVector::zeros(nx), |acc, (bv, &w)| acc + bv * w);
-    let qs: Vec<(f64, f64, f64)> = samples
-        .iter()
-        .map(|(time, want, q)| {
+    let qs: Vec<(f64, f64, f64)> = (0..count)
+        .map(|i| {
             (
-                *time,
-                *want,
-                q.iter().zip(&weights).map(|(a, b)| a * b).sum(),
+                samples.time[i],
+                samples.want[i],
+                samples.combine(i, &weights),
             )
         })
         .collect();
     let qmax = qs.iter().fold(0.0f64, |m, s| m.max(s.2.abs())).max(1e-300);
     // The fit's own accuracy: |q(t_j)| at the switches should be zero; a wrong
     // sign smaller than ten times that is within the resolution of the test.
-    let at_switches = interior.iter().map(|&tj| {
-        let v = (a * (tn - tj)).exp() * b;
-        p_n.dot(&v).abs()
-    });
+    let at_switches = interior
+        .iter()
+        .map(|&tj| p_n.dot(&modal.exp_b(tn - tj)).abs());
     let fit = at_switches.fold(0.0f64, f64::max);
     let tol = (1e-7 * qmax).max(10.0 * fit);
     if qs.iter().any(|s| s.1 * s.2 < -tol) {
@@ -232,11 +208,9 @@ pub fn verify(
     let mut x = DVector::zeros(nx);
     let mut hs = Vec::with_capacity(n + 1);
     for j in 0..n {
-        let d = t[j + 1] - t[j];
-        let pj = (a.transpose() * (tn - t[j])).exp() * &p_n;
+        let pj = modal.exp(tn - t[j]).tr_mul(&p_n);
         hs.push(pj.dot(&(a * &x + b * levels[j])));
-        let z = ss.zoh(d);
-        z.step(&mut x, levels[j]);
+        modal.step(&mut x, t[j + 1] - t[j], levels[j]);
     }
     hs.push(p_n.dot(&(a * &x + b * levels[n - 1])));
     let h0 = hs[0];
@@ -248,60 +222,6 @@ pub fn verify(
         status: PmpStatus::Optimal,
         reason: String::new(),
         wrong_sign: Vec::new(),
-    }
-}
-
-/// The real modal (Jordan) realization of the poles: one block per pole and
-/// multiplicity, `x_k' = J x_k + x_{k+1}` along each chain and the input on the
-/// last element of each chain, so `e^{Aτ}B` has entries τ^k/k!·e^{στ}(cos ωτ, sin ωτ):
-/// all of order one, which keeps the switching-time rows well conditioned.
-fn modal_realization(poles_only: &Model) -> StateSpace {
-    let reps: Vec<_> = poles_only
-        .poles
-        .iter()
-        .filter(|p| p.value.im >= 0.0)
-        .collect();
-    let nx: usize = reps
-        .iter()
-        .map(|p| p.multiplicity * if p.value.im > 0.0 { 2 } else { 1 })
-        .sum();
-    let mut a = DMatrix::zeros(nx, nx);
-    let mut b = DVector::zeros(nx);
-    let mut o = 0;
-    for p in reps {
-        let (sg, w) = (p.value.re, p.value.im);
-        let q = p.multiplicity;
-        if w > 0.0 {
-            for k in 0..q {
-                let i = o + 2 * k;
-                a[(i, i)] = sg;
-                a[(i, i + 1)] = w;
-                a[(i + 1, i)] = -w;
-                a[(i + 1, i + 1)] = sg;
-                if k + 1 < q {
-                    a[(i, i + 2)] = 1.0;
-                    a[(i + 1, i + 3)] = 1.0;
-                }
-            }
-            b[o + 2 * q - 1] = 1.0;
-            o += 2 * q;
-        } else {
-            for k in 0..q {
-                let i = o + k;
-                a[(i, i)] = sg;
-                if k + 1 < q {
-                    a[(i, i + 1)] = 1.0;
-                }
-            }
-            b[o + q - 1] = 1.0;
-            o += q;
-        }
-    }
-    StateSpace {
-        a,
-        b,
-        c: RowDVector::zeros(nx),
-        d: 0.0,
     }
 }
 
@@ -338,27 +258,105 @@ fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, Str
     Ok(basis)
 }
 
-/// Picks weights w of the null-space basis so that want·q > 0 on every sample and
-/// every contact multiplier ν_a = Σ_i w_i nus[a][i] is >= 0.
-fn choose_costate(
-    samples: &[(f64, f64, Vec<f64>)],
+/// Switching-function samples q_i(t) = p_iᵀ e^{A(t_n − t)} B for each null-space basis
+/// vector p_i on a grid of step `dt` backwards from t_n (samples within 2.5 steps of an
+/// interior switch left out), with the sign the pulse train needs there (−1 where
+/// u = u_max, +1 where u = u_min).
+struct Samples {
+    time: Vec<f64>,
+    want: Vec<f64>,
+    /// q_i of sample k at k·d + i (d basis vectors).
+    q: Vec<f64>,
     d: usize,
-    nus: &[Vec<f64>],
-) -> Option<Vec<f64>> {
+}
+
+impl Samples {
+    fn new(
+        modal: &Modal,
+        basis: &[DVector<f64>],
+        levels: &[f64],
+        t: &[f64],
+        u_max: f64,
+        dt: f64,
+        k: usize,
+    ) -> Samples {
+        let (n, d) = (levels.len(), basis.len());
+        let tn = t[n];
+        let step = modal.exp(dt);
+        let mut v = modal.ss.b.clone();
+        let mut next = v.clone();
+        let mut out = Samples {
+            time: Vec::with_capacity(k + 1),
+            want: Vec::with_capacity(k + 1),
+            q: Vec::with_capacity((k + 1) * d),
+            d,
+        };
+        // t is increasing and time decreasing: `p` counts the t_i <= time, so the
+        // switches nearest to time are t[p − 1] and t[p], and the interior ones <= time
+        // number p − 1 (t_0 = 0 is one of them) less t_n when it is passed.
+        let mut p = n + 1;
+        for i in 0..=k {
+            let time = tn - i as f64 * dt;
+            while p > 0 && t[p - 1] > time {
+                p -= 1;
+            }
+            let close = |q: usize| t.get(q).is_some_and(|&tj| (tj - time).abs() < 2.5 * dt);
+            let near = time > 0.0 && time < tn && ((p > 0 && close(p - 1)) || close(p));
+            if !near {
+                let j = p.saturating_sub(1) - usize::from(p == n + 1);
+                out.time.push(time);
+                out.want.push(if levels[j.min(n - 1)] == u_max {
+                    -1.0
+                } else {
+                    1.0
+                });
+                let vs = v.as_slice();
+                out.q.extend(basis.iter().map(|bv| {
+                    bv.as_slice()
+                        .iter()
+                        .zip(vs)
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>()
+                }));
+            }
+            step.mul_to(&v, &mut next);
+            std::mem::swap(&mut v, &mut next);
+        }
+        out
+    }
+
+    fn q(&self, i: usize) -> &[f64] {
+        &self.q[i * self.d..(i + 1) * self.d]
+    }
+
+    /// Σ_k w_k q_k at sample i.
+    fn combine(&self, i: usize, w: &[f64]) -> f64 {
+        self.q(i).iter().zip(w).map(|(a, b)| a * b).sum()
+    }
+}
+
+/// Picks weights w of the null-space basis so that want·q > 0 on the samples `rows`
+/// and every contact multiplier ν_a = Σ_i w_i nus[a][i] is >= 0.
+fn choose_costate(samples: &Samples, rows: &[usize], nus: &[Vec<f64>]) -> Option<Vec<f64>> {
+    let d = samples.d;
     if d == 1 && nus.is_empty() {
-        let score: f64 = samples.iter().map(|(_, w, q)| w * q[0]).sum();
+        let score: f64 = rows
+            .iter()
+            .map(|&i| samples.want[i] * samples.q(i)[0])
+            .sum();
         return Some(vec![if score >= 0.0 { 1.0 } else { -1.0 }]);
     }
     // maximise ε s.t. want_k q_k·w >= ε, −1 <= w <= 1 (variables w, ε).
     let nv = d + 1;
     let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let scale = samples
+    let scale = rows
         .iter()
-        .flat_map(|s| s.2.iter())
+        .flat_map(|&i| samples.q(i).iter())
         .fold(0.0f64, |m, x| m.max(x.abs()))
         .max(1e-300);
-    for (row, (_, want, q)) in samples.iter().enumerate() {
-        for (k, &qk) in q.iter().enumerate() {
+    for (row, &i) in rows.iter().enumerate() {
+        let want = samples.want[i];
+        for (k, &qk) in samples.q(i).iter().enumerate() {
             ri.push(row);
             ci.push(k);
             vv.push(-want * qk / scale);
@@ -368,7 +366,7 @@ fn choose_costate(
         vv.push(1.0);
         b.push(0.0);
     }
-    let mut row = samples.len();
+    let mut row = rows.len();
     for nu in nus {
         let norm = nu.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if norm == 0.0 {

@@ -95,6 +95,17 @@ impl Tail<'_> {
         margin: f64,
         keep: &dyn Fn(&Extremum) -> bool,
     ) -> Vec<Extremum> {
+        self.scan(from, &|| margin, keep)
+    }
+
+    /// [`Tail::local_extrema_where`] with a margin that may grow during the scan
+    /// (read at every envelope test).
+    fn scan(
+        &self,
+        from: f64,
+        margin: &dyn Fn() -> f64,
+        keep: &dyn Fn(&Extremum) -> bool,
+    ) -> Vec<Extremum> {
         let mut out = Vec::new();
         let (u0, du0) = self.eval(from);
         if self.params.is_empty() {
@@ -111,7 +122,7 @@ impl Tail<'_> {
             .iter()
             .map(|p| p.power as f64 / p.zero.re.abs().max(1e-12))
             .fold(0.0, f64::max);
-        let margin = margin.max(1e-14 * self.envelope(from).max(1e-300));
+        let floor = 1e-14 * self.envelope(from).max(1e-300);
         // Scan by recurrence on each exponential.
         let grow: Vec<Complex64> = self.params.iter().map(|p| (p.zero * step).exp()).collect();
         let mut e: Vec<Complex64> = self.params.iter().map(|p| (p.zero * from).exp()).collect();
@@ -164,7 +175,7 @@ impl Tail<'_> {
             cur = next;
             k += 1;
             if k.is_multiple_of(16)
-                && ((t - from > hump && self.envelope(t) < margin) || k > 2_000_000)
+                && ((t - from > hump && self.envelope(t) < margin().max(floor)) || k > 2_000_000)
             {
                 break;
             }
@@ -189,31 +200,8 @@ impl Tail<'_> {
     }
 
     /// Golden-section search for the maximum of sign·u on [a, b].
-    fn refine(&self, mut a: f64, mut b: f64, sign: f64) -> Extremum {
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let mut x1 = b - g * (b - a);
-        let mut x2 = a + g * (b - a);
-        let mut f1 = sign * self.eval(x1).0;
-        let mut f2 = sign * self.eval(x2).0;
-        for _ in 0..100 {
-            if (b - a) <= 1e-11 * (1.0 + b) {
-                break;
-            }
-            if f1 > f2 {
-                b = x2;
-                x2 = x1;
-                f2 = f1;
-                x1 = b - g * (b - a);
-                f1 = sign * self.eval(x1).0;
-            } else {
-                a = x1;
-                x1 = x2;
-                f1 = f2;
-                x2 = a + g * (b - a);
-                f2 = sign * self.eval(x2).0;
-            }
-        }
-        let t = 0.5 * (a + b);
+    fn refine(&self, a: f64, b: f64, sign: f64) -> Extremum {
+        let t = golden_max(|x| sign * self.eval(x).0, a, b, 1e-11, 100);
         Extremum {
             value: self.eval(t).0,
             tau: t,
@@ -222,6 +210,10 @@ impl Tail<'_> {
     }
 
     /// Global maximum and minimum on τ >= 0 (u_final counts: the tail tends to it).
+    ///
+    /// The scan stops once the envelope bound on |u − u_final| is below both
+    /// hi − u_final and u_final − lo of the samples seen so far: nothing later can
+    /// beat them.
     pub fn extrema(&self) -> (f64, f64) {
         // Refine only sampled extrema that could beat the best seen so far.
         let best = std::cell::Cell::new((self.u_final, self.u_final));
@@ -231,7 +223,11 @@ impl Tail<'_> {
             best.set((hi.max(e.value), lo.min(e.value)));
             (e.sign > 0.0 && e.value >= hi - window) || (e.sign < 0.0 && e.value <= lo + window)
         };
-        let all = self.local_extrema_where(0.0, 0.0, &keep);
+        let margin = || {
+            let (hi, lo) = best.get();
+            (hi - self.u_final).min(self.u_final - lo)
+        };
+        let all = self.scan(0.0, &margin, &keep);
         let hi = all.iter().map(|e| e.value).fold(self.u_final, f64::max);
         let lo = all.iter().map(|e| e.value).fold(self.u_final, f64::min);
         (hi, lo)
@@ -241,6 +237,40 @@ impl Tail<'_> {
     pub fn track_width(&self) -> f64 {
         self.step() * 4.0
     }
+}
+
+/// Where on [a, b] the function `f` (unimodal there) is largest, by golden-section search:
+/// the middle of the bracket once it is at most `rel_tol · (1 + b)` wide, or after
+/// `max_steps` steps.
+pub(crate) fn golden_max(
+    f: impl Fn(f64) -> f64,
+    mut a: f64,
+    mut b: f64,
+    rel_tol: f64,
+    max_steps: usize,
+) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..max_steps {
+        if b - a <= rel_tol * (1.0 + b) {
+            break;
+        }
+        if f1 > f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = f(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = f(x2);
+        }
+    }
+    0.5 * (a + b)
 }
 
 #[cfg(test)]

@@ -22,6 +22,7 @@
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
+use crate::tail::golden_max;
 use crate::{Limits, TailTerm};
 
 /// A point where the tail touches a limit: s·φ(τ) per real tail parameter.
@@ -115,30 +116,9 @@ fn envelope(tail: &[TailTerm], tau: f64) -> f64 {
         .sum()
 }
 
-/// The maximum of sign·u on [a, b] by golden section.
-fn refine(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> (f64, f64) {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    for _ in 0..200 {
-        if b - a <= 1e-12 * (1.0 + b) {
-            break;
-        }
-        if f1 > f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - g * (b - a);
-            f1 = f(x1);
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + g * (b - a);
-            f2 = f(x2);
-        }
-    }
-    let t = 0.5 * (a + b);
+/// The maximum of `f` (sign·(u − bound)) on [a, b] by golden section: where and its value.
+fn refine(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+    let t = golden_max(f, a, b, 1e-12, 200);
     (t, f(t))
 }
 

@@ -12,35 +12,8 @@ use std::path::Path;
 
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::{Config, TestRunner};
+use slew_fuzz::{cases, delete_line, replace_number, runner};
 use slew_solver::{Problem, SolveError};
-
-fn cases() -> u32 {
-    std::env::var("SLEW_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000)
-}
-
-fn runner() -> TestRunner {
-    TestRunner::new(Config {
-        cases: cases(),
-        failure_persistence: None,
-        ..Config::default()
-    })
-}
-
-const KINDS: [&str; 9] = [
-    "parse",
-    "model",
-    "limits",
-    "move",
-    "rigid_body_zeros",
-    "unstable",
-    "design",
-    "no_solution",
-    "not_optimal",
-];
 
 /// The problem files of `config/` (those with a `[system]` table).
 fn problem_files() -> Vec<String> {
@@ -54,26 +27,6 @@ fn problem_files() -> Vec<String> {
     assert!(out.len() >= 10, "{} problem files", out.len());
     out
 }
-
-/// Values a number of a problem file is replaced with.
-const EDGE: [&str; 16] = [
-    "nan",
-    "-nan",
-    "inf",
-    "-inf",
-    "0",
-    "-0.0",
-    "-1",
-    "1e308",
-    "-1e308",
-    "1e-308",
-    "5e-324",
-    "18446744073709551616",
-    "-9223372036854775809",
-    "4294967296",
-    "\"x\"",
-    "[]",
-];
 
 /// One mutation of TOML text.
 #[derive(Clone, Debug)]
@@ -95,52 +48,11 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     ]
 }
 
-/// Byte ranges of the number tokens of `t`.
-fn numbers(t: &str) -> Vec<std::ops::Range<usize>> {
-    let b = t.as_bytes();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < b.len() {
-        let starts = b[i].is_ascii_digit()
-            || (matches!(b[i], b'-' | b'+') && b.get(i + 1).is_some_and(u8::is_ascii_digit));
-        if starts && (i == 0 || !b[i - 1].is_ascii_alphanumeric() && b[i - 1] != b'_') {
-            let s = i;
-            i += 1;
-            while i < b.len()
-                && (b[i].is_ascii_alphanumeric() || matches!(b[i], b'.' | b'-' | b'+'))
-            {
-                i += 1;
-            }
-            out.push(s..i);
-        } else {
-            i += 1;
-        }
-    }
-    out
-}
-
 fn apply(t: &str, m: &Mutation) -> String {
     let lines: Vec<&str> = t.lines().collect();
     match m {
-        Mutation::Number(which, value) => {
-            let ns = numbers(t);
-            if ns.is_empty() {
-                return t.to_string();
-            }
-            let r = ns[which.index(ns.len())].clone();
-            format!(
-                "{}{}{}",
-                &t[..r.start],
-                EDGE[value.index(EDGE.len())],
-                &t[r.end..]
-            )
-        }
-        Mutation::DeleteLine(i) if !lines.is_empty() => {
-            let k = i.index(lines.len());
-            let mut l = lines.clone();
-            l.remove(k);
-            l.join("\n")
-        }
+        Mutation::Number(which, value) => replace_number(t, *which, *value),
+        Mutation::DeleteLine(i) => delete_line(t, *i),
         Mutation::RepeatLine(i) if !lines.is_empty() => {
             let k = i.index(lines.len());
             let mut l = lines.clone();
@@ -166,7 +78,7 @@ fn apply(t: &str, m: &Mutation) -> String {
 fn parsed_or_refused(text: &str) -> Result<(), TestCaseError> {
     let check = |r: Result<(), SolveError>| -> Result<(), TestCaseError> {
         if let Err(e) = r {
-            prop_assert!(KINDS.contains(&e.kind()), "kind {:?}", e.kind());
+            prop_assert!(SolveError::KINDS.contains(&e.kind()), "kind {:?}", e.kind());
             prop_assert!(!e.to_string().is_empty());
         }
         Ok(())
@@ -189,14 +101,14 @@ fn arbitrary_text() {
         "modes = \\[\\{ hz = [-0-9.na]{1,6}, zeta = [-0-9.inf]{1,6} \\}\\]",
     ];
     let s = prop::collection::vec(line, 0..12).prop_map(|l| l.join("\n"));
-    runner().run(&s, |t| parsed_or_refused(&t)).unwrap();
+    runner(cases()).run(&s, |t| parsed_or_refused(&t)).unwrap();
 }
 
 #[test]
 fn mutated_problem_files() {
     let files = problem_files();
     let s = (any::<Index>(), prop::collection::vec(mutation(), 1..=3));
-    runner()
+    runner(cases())
         .run(&s, |(f, ms)| {
             let mut t = files[f.index(files.len())].clone();
             for m in &ms {

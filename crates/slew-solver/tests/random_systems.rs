@@ -63,6 +63,18 @@ fn add(roots: &mut Vec<(C, usize)>, r: C) {
     }
 }
 
+/// [`add`] the real roots `reals`, then both roots of each of `modes`.
+fn add_roots(roots: &mut Vec<(C, usize)>, reals: &[f64], modes: &[Mode]) {
+    for &r in reals {
+        add(roots, C::new(r, 0.0));
+    }
+    for m in modes {
+        let (a, b) = mode_roots(m.hz, m.zeta);
+        add(roots, a);
+        add(roots, b);
+    }
+}
+
 fn pairs(roots: &[(C, usize)]) -> Vec<[f64; 2]> {
     roots
         .iter()
@@ -104,23 +116,9 @@ fn build(
     if rigid > 0 {
         poles.push((C::new(0.0, 0.0), rigid));
     }
-    for &r in &reals {
-        add(&mut poles, C::new(r, 0.0));
-    }
-    for m in &modes {
-        let (a, b) = mode_roots(m.hz, m.zeta);
-        add(&mut poles, a);
-        add(&mut poles, b);
-    }
+    add_roots(&mut poles, &reals, &modes);
     let mut zeros = Vec::new();
-    for &r in &zreals {
-        add(&mut zeros, C::new(r, 0.0));
-    }
-    for m in &zmodes {
-        let (a, b) = mode_roots(m.hz, m.zeta);
-        add(&mut zeros, a);
-        add(&mut zeros, b);
-    }
+    add_roots(&mut zeros, &zreals, &zmodes);
     let plant = Plant::new(poles.clone(), zeros.clone(), 1.0);
     let system = match form {
         Form::Modes => SystemSpec {

@@ -113,38 +113,75 @@ fn assert_caught_by_simulation(name: &str, what: &str, r: f64, correct: f64) {
     );
 }
 
+/// A case's command after a perturbation, with what the checks need to judge it.
+struct Perturbed {
+    name: &'static str,
+    p: Problem,
+    u_final: f64,
+    /// The residual of the correct command ([`baseline`]).
+    correct: f64,
+    c: Command,
+}
+
+impl Perturbed {
+    /// Asserts that the simulation check catches the perturbation `what`.
+    fn caught_by_simulation(&self, what: &str) {
+        let r = self.c.residual(&self.p, self.u_final);
+        assert_caught_by_simulation(self.name, what, r, self.correct);
+    }
+
+    /// What the PMP test says of the perturbed command.
+    fn pmp(&self) -> PmpStatus {
+        self.c.pmp(&self.p, self.u_final)
+    }
+}
+
+/// Every case, its correct command checked by [`baseline`], then `perturb`ed.
+fn perturbed(perturb: impl Fn(&mut Command, &Problem)) -> Vec<Perturbed> {
+    cases()
+        .into_iter()
+        .map(|(name, p, s)| {
+            let correct = baseline(name, &p, &s);
+            let mut c = Command::of(&s);
+            perturb(&mut c, &p);
+            Perturbed {
+                name,
+                p,
+                u_final: s.final_value,
+                correct,
+                c,
+            }
+        })
+        .collect()
+}
+
 #[test]
 fn a_switch_moved_by_1e_4_is_caught_by_simulation_only() {
-    for (name, p, s) in cases() {
-        let correct = baseline(name, &p, &s);
-        let mut c = Command::of(&s);
-        c.t[1] += 1e-4;
-        assert_caught_by_simulation(name, "switch moved", c.residual(&p, s.final_value), correct);
+    for c in perturbed(|c, _| c.t[1] += 1e-4) {
+        c.caught_by_simulation("switch moved");
         // Bang-bang with q(t_j) = 0 solvable at the moved switch and H constant along
         // any such command: the PMP test alone cannot see where the state ends up.
-        assert_eq!(c.pmp(&p, s.final_value), PmpStatus::Optimal, "{name}");
+        assert_eq!(c.pmp(), PmpStatus::Optimal, "{}", c.name);
     }
 }
 
 #[test]
 fn a_level_off_by_1e_3_is_caught_by_both() {
-    for (name, p, s) in cases() {
-        let correct = baseline(name, &p, &s);
-        let mut c = Command::of(&s);
+    let level_off = |c: &mut Command, p: &Problem| {
         let lim = p.limits.u_max.max(-p.limits.u_min);
         // The level on [t_1, t_2) only: the steps into and out of it change.
         c.a[1] += 1e-3 * lim;
         c.a[2] -= 1e-3 * lim;
-        assert_caught_by_simulation(name, "level off", c.residual(&p, s.final_value), correct);
-        assert_eq!(c.pmp(&p, s.final_value), PmpStatus::NotApplicable, "{name}");
+    };
+    for c in perturbed(level_off) {
+        c.caught_by_simulation("level off");
+        assert_eq!(c.pmp(), PmpStatus::NotApplicable, "{}", c.name);
     }
 }
 
 #[test]
 fn a_dropped_pulse_is_caught_by_simulation() {
-    for (name, p, s) in cases() {
-        let correct = baseline(name, &p, &s);
-        let mut c = Command::of(&s);
+    let drop_pulse = |c: &mut Command, _: &Problem| {
         // Remove the pulse on [t_1, t_2): its two steps cancel out of the train.
         let merged = c.a[1] + c.a[2];
         c.t.drain(1..3);
@@ -154,12 +191,9 @@ fn a_dropped_pulse_is_caught_by_simulation() {
             c.t.remove(1);
             c.a.remove(1);
         }
-        assert_caught_by_simulation(
-            name,
-            "pulse dropped",
-            c.residual(&p, s.final_value),
-            correct,
-        );
+    };
+    for c in perturbed(drop_pulse) {
+        c.caught_by_simulation("pulse dropped");
     }
 }
 

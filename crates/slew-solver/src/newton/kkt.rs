@@ -401,7 +401,9 @@ pub(super) fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
         }
         if !accepted {
             tracing::trace!(active = ?s.active, nu = ?s.nu, "line search failed");
-            return None;
+            // No step reduces the residual any more: converged if that happens at the
+            // round-off floor, a hundredth of the tolerance away from it.
+            return (feas <= 1e-11 * amp_scale && stat <= 1e-8).then_some(s);
         }
         s.merge_coincident_extrema();
         // Merge pulses that collapsed.

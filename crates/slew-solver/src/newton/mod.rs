@@ -29,7 +29,6 @@ pub(crate) struct Candidate {
     pub residual: f64,
 }
 
-
 /// The actuator-limit inequalities on the tail: (sign, bound, from).
 fn tail_inequalities(limits: Limits) -> Vec<(f64, f64, f64)> {
     vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)]
@@ -269,7 +268,6 @@ fn same_set(a: &[Active], b: &[Active], span: f64) -> bool {
                 })
         })
 }
-
 
 /// Active entries for every local extremum of the tail that is within `slack`
 /// of (or beyond) one of the inequalities.

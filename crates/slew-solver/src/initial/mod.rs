@@ -10,6 +10,8 @@
 //! approximate times and the tail: no initial guess from the user, and no
 //! assumption on the switch count.
 
+mod vertex;
+
 use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 
 use crate::constraints::{tail_basis, Equations};
@@ -187,6 +189,17 @@ impl Lp<'_> {
     }
 }
 
+/// Where the horizon bracket starts and which solver its LPs use.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bracket {
+    /// The first horizon tried (else one from the time scales).
+    pub hint: Option<f64>,
+    /// The dense simplex (an exact vertex, a fraction of the interior-point cost; not
+    /// with a tail-length bound) instead of Clarabel, whose solution is central where
+    /// the LP's optimum is not unique: a different start.
+    pub simplex: bool,
+}
+
 /// Finds the discretised time-optimal command and turns it into a guess.
 pub(crate) fn guess(
     eq: &Equations,
@@ -195,8 +208,9 @@ pub(crate) fn guess(
     dy: f64,
     cells: usize,
     settle: Option<TailSettle>,
-    hint: Option<f64>,
+    bracket: Bracket,
 ) -> Result<Guess, SolveError> {
+    let hint = bracket.hint;
     let (slow, fast) = dm.time_scales();
     let tail_samples = tail_samples(dm, settle);
     let lp = Lp {
@@ -228,9 +242,18 @@ pub(crate) fn guess(
     } else {
         Accuracy::Start
     };
+    // the last vertex: its basis starts the next horizon's simplex
+    let mut warm = None;
+    let vertex = bracket.simplex && settle.is_none();
     for round in 0..60 {
         solves += 1;
-        let res = lp.solve(t, accuracy);
+        // The simplex refuses numerically rank-deficient rows (fast poles over a long
+        // horizon); the interior-point solver takes those.
+        let res = if vertex {
+            lp.vertex(t, &mut warm).or_else(|| lp.solve(t, accuracy))
+        } else {
+            lp.solve(t, accuracy)
+        };
         let k = res.as_ref().map_or(0.0, |r| r.k.max(0.0));
         tracing::trace!(round, horizon = t, k, target, "LP horizon");
         if k >= target {
