@@ -13,13 +13,16 @@
 #      --ignored), which start
 #      `slew serve|play|plant|record` as separate processes;
 #    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
+#    - the demo's figures under load: `slew demo` once quiet and once while busy loops saturate
+#      every core, plant and command figures identical (crates/slew-bus/tests/load.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
 #      (crates/slew-bus/tests/replay_roundtrip.rs, likewise --ignored);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
 #    - `slew demo`;
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
 #    - plant reproduction: a demo of the perturbed, noisy scenario; its /gimbal/commands replayed
-#      by `slew replay` into a fresh `slew plant` process, the /joint_states recorded by
+#      by `slew replay --keep-stamps` (each setpoint keeps the time of its tick, so the fresh
+#      plant sees the same grid, skipped ticks included) into a fresh `slew plant` process, the /joint_states recorded by
 #      `slew record` and compared with the demo's, bit for bit, by an independent reader
 #      (compare_joint_states.py); and a control with another noise seed, which must differ.
 # Nothing leaves the namespace; nothing outside it can disturb the tests.
@@ -35,6 +38,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
     cargo test -p slew-bus --test bus --no-run
     cargo test -p slew-bus --test flood --no-run
+    cargo test -p slew-bus --test load --no-run
     cargo test -p slew-bus --test replay_roundtrip --no-run
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
@@ -82,6 +86,9 @@ cargo test --offline -p slew-bus --test bus -- --ignored --test-threads=1
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
 cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
 
+echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
+cargo test --offline -p slew-bus --test load -- --ignored --nocapture --test-threads=1
+
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
 cargo test --offline -p slew-bus --test replay_roundtrip -- --ignored --nocapture --test-threads=1
 
@@ -119,7 +126,7 @@ reproduce() { # reproduce OUT.mcap RATE [plant options]: replay the setpoints in
     local plant=$!
     pids+=("$rec" "$plant")
     "$SLEW_BIN" replay "$OUT/demo-perturbed.mcap" --config "$PERT" --topics /gimbal/commands \
-        --rate "$rate" --wait 3
+        --rate "$rate" --wait 3 --keep-stamps
     sleep 1
     kill -INT "$plant" "$rec"
     wait "$plant" "$rec"

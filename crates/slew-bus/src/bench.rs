@@ -2,8 +2,9 @@
 //!
 //! Spawns `slew serve`, `slew play`, `slew plant` and `slew record` (this executable) as four
 //! processes, plays one time-optimal command with a `--duration` hold (a 60 s stream by default)
-//! and reports: setpoint period error p50/p99/max (from the recorded DDS source timestamps),
-//! late/skipped ticks (playback status), lost messages (ticks sent - setpoints recorded),
+//! and reports: setpoint period error p50/p99/max of the recorded DDS source timestamps (the
+//! ticks' times: nonzero only where ticks are missing) and of the recorder's receive times
+//! (transport), late/skipped ticks (playback status), lost messages (ticks sent - setpoints recorded),
 //! end-to-end latency playback -> plant -> recorder p50/p99, and the CPU of all node processes
 //! together (from /proc, % of one core). Every figure but the CPU is the command's move in the
 //! one recording analysis ([`slew_recording::analysis`], per-move stream figures), with its
@@ -52,6 +53,10 @@ pub fn parse_stream_seconds(s: &str) -> Result<f64, String> {
         .map_err(|e| e.to_string())
 }
 
+/// How long the bench waits after the Done status before it stops the nodes (the recorder,
+/// at normal priority, may be that far behind the bench's own subscriber under load).
+const RECORDER_LAG: Duration = Duration::from_secs(2);
+
 /// The figures.
 #[derive(Debug)]
 pub struct BenchReport {
@@ -68,13 +73,17 @@ impl BenchReport {
     pub fn format(&self) -> String {
         let r = &self.row.stream;
         let (p50, p99, pmax) = r.period_error_us.triple();
+        let (a50, a99, amax) = r.arrival_period_error_us.triple();
         let (l50, l99, lmax) = r.end_to_end_latency_us.triple();
         let mut s = format!(
             "bench-bus: {:.0} s stream at 500 Hz, SCHED_FIFO priority {} (0 = off)\n",
             self.duration_s, self.fifo_priority
         );
         s += &format!(
-            "  period error |dt_k - 2 ms|: p50 {p50:.1} us, p99 {p99:.1} us, max {pmax:.1} us\n"
+            "  period error |dt_k - 2 ms| of the stamps (the grid: ticks missing): p50 {p50:.1} us, p99 {p99:.1} us, max {pmax:.1} us\n"
+        );
+        s += &format!(
+            "  arrival period error at the recorder (transport): p50 {a50:.1} us, p99 {a99:.1} us, max {amax:.1} us\n"
         );
         s += &format!(
             "  ticks: {} sent, {} late (> threshold), {} skipped, {} failed, max wake lateness {:.0} us\n",
@@ -112,10 +121,12 @@ impl BenchReport {
     pub fn json(&self) -> String {
         let r = &self.row.stream;
         let (p, l) = (&r.period_error_us, &r.end_to_end_latency_us);
+        let a = &r.arrival_period_error_us;
         serde_json::json!({
             "duration_s": self.duration_s,
             "fifo_priority": self.fifo_priority,
             "period_error_us": { "p50": p.p50, "p99": p.p99, "max": p.max },
+            "arrival_period_error_us": { "p50": a.p50, "p99": a.p99, "max": a.max },
             "ticks": { "sent": r.ticks_sent, "late": r.ticks_late_reported, "skipped": r.ticks_skipped_reported, "failed": r.ticks_failed_reported, "max_lateness_us": r.max_lateness_us_reported },
             "lost": r.setpoints_lost, "recorded": r.setpoints_recorded, "out_of_order": r.sequence_out_of_order, "sequence_missing": r.sequence_missing,
             "latency_us": { "p50": l.p50, "p99": l.p99, "max": l.max },
@@ -227,12 +238,11 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
     let status_sub =
         dds::subscription::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
     dds::spawn_spinner(&mut node)?;
-    tokio::time::timeout(
-        Duration::from_secs(60),
-        play_pub.wait_for_subscription(&node),
-    )
-    .await
-    .map_err(|_| BenchError::Run("the playback node did not appear within 20 s".into()))?;
+    if !crate::client::wait_for_subscription(&play_pub, &node, Duration::from_secs(60)).await {
+        return Err(BenchError::Run(
+            "the playback node did not appear within 60 s".into(),
+        ));
+    }
     // let the recorder and the plant finish discovery too
     tokio::time::sleep(Duration::from_secs(3)).await;
 
@@ -289,7 +299,9 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
             done.message
         )));
     }
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    // the recorder may lag the bench's own subscriber by most of a second on a loaded machine:
+    // give it time to take the last statuses before it is stopped
+    tokio::time::sleep(RECORDER_LAG).await;
     let names: Vec<String> = children.0.iter().map(|(n, _)| n.clone()).collect();
     tokio::task::block_in_place(|| children.stop());
     drop(node);

@@ -206,8 +206,8 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                 |cfg, ctx, stop| async move { plant::run(cfg, &ctx, stop).await },
                 |r| {
                     eprintln!(
-                        "plant: {} setpoints, {} own-clock steps, {} gaps, {} states published, {} rejected",
-                        r.setpoints, r.hold_ticks, r.gaps, r.published, r.rejected
+                        "plant: {} setpoints, {} own-clock steps, {} gaps, {} ticks caught up, {} setpoints without a source timestamp, {} states published, {} rejected",
+                        r.setpoints, r.hold_ticks, r.gaps, r.caught_up, r.unstamped, r.published, r.rejected
                     )
                 },
             )
@@ -317,6 +317,16 @@ fn print_play(r: playback::LoopReport) {
     let (u50, u99, umax) = playback::LoopReport::stats(&r.publish_us);
     eprintln!(
         "play: loop wake lateness p50/p99/max {l50:.1}/{l99:.1}/{lmax:.1} us, wake period error {p50:.1}/{p99:.1}/{pmax:.1} us, publish() {u50:.1}/{u99:.1}/{umax:.1} us"
+    );
+    let w = &r.sender;
+    eprintln!(
+        "play: sender thread wrote {} setpoints ({} dropped, refused for {:?}) and {} statuses ({} dropped); tick to write at most {:.0} us",
+        w.setpoints,
+        w.setpoints_dropped,
+        playback::ports::SEND_RETRY,
+        w.statuses,
+        w.statuses_dropped,
+        w.max_delay_us
     );
 }
 

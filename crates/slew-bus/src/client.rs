@@ -1,20 +1,83 @@
 //! A client of the solver service (`/slew/solve`) on its own participant, for `slew demo` and
-//! the multi-process tests.
+//! the multi-process tests, and waits for matches that cannot miss them.
 //!
-//! About once in twenty runs a fresh participant never matches the service, although pub/sub
-//! discovery in the same run works (ros2-client 0.12.1 / RustDDS 0.15.1, not root-caused);
-//! [`SolveClient::connect`] therefore gives each participant [`SolveClient::WAIT`] and builds a
-//! new one, up to [`SolveClient::ATTEMPTS`] times.
+//! **Issue 14, "a fresh client participant never matches the solver service"** (about 1 run in
+//! 20; docs/discovery-flake.md has the evidence and `examples/discovery_repro.rs` reproduces it
+//! against ros2-client alone). The match did happen: RustDDS matched both endpoints and
+//! ros2-client's spinner recorded it in the node's match tables; only the waiting future missed
+//! it. In ros2-client 0.12.1 each `wait_for_*` future reads the tables once when created and
+//! then only re-reads them when a graph event of its kind (`EntityDeclared` of a subscription
+//! for a writer, of a publisher for a reader) arrives on its own status channel, which holds 8
+//! events; the spinner forwards a whole burst of DDS match events without yielding and drops,
+//! unreported, whatever does not fit (`Spinner::send_status_event`). A participant joining a bus
+//! of several participants gets bursts of dozens (every remote participant's five built-in
+//! discovery endpoints count too); when the service's match falls beyond the 8th of the last
+//! burst of its kind, `Client::wait_for_service` waits forever.
+//!
+//! So every wait here is [`rearmed`]: a new ros2-client future every [`REARM`], each reading the
+//! tables again, so a match is seen within [`REARM`] whether or not its event got through
+//! ([`wait_for_service`], [`wait_for_subscription`]). [`SolveClient::connect`] keeps its
+//! fallback of a new participant after [`SolveClient::WAIT`] (up to [`SolveClient::ATTEMPTS`])
+//! for a bus that is really slow, and records in [`SolveCaller::attempts`] how many it took: 1
+//! unless something is wrong, which the multi-process tests assert.
 
+use std::future::Future;
 use std::time::Duration;
 
 use ros2_client::service::{CallServiceError, RmwRequestId};
-use ros2_client::{Client, Node};
+use ros2_client::{Client, Node, Publisher};
 use slew_msgs::{SolveCommandRequest, SolveCommandResponse};
+use tokio::time::Instant;
 
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError, SolveRequest, SolveResponse};
 use crate::serve;
+
+/// How often a [`rearmed`] wait makes a new ros2-client future (which reads the match tables).
+pub const REARM: Duration = Duration::from_millis(100);
+
+/// Wait at most `limit` for a future of `wait` to resolve, making a new one every [`REARM`];
+/// `true` if one did. For ros2-client's `wait_for_*` futures, which can miss the event of a
+/// match and never resolve, while a new one sees the match at once (module doc).
+pub async fn rearmed<F, Fut>(limit: Duration, mut wait: F) -> bool
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = ()>,
+{
+    let end = Instant::now() + limit;
+    loop {
+        let now = Instant::now();
+        if now >= end {
+            return false;
+        }
+        if tokio::time::timeout(REARM.min(end - now), wait())
+            .await
+            .is_ok()
+        {
+            return true;
+        }
+    }
+}
+
+/// Wait at most `limit` until `client` is matched with a service (a reader of its requests and
+/// a writer of its replies): `Client::wait_for_service`, [`rearmed`]. `true` if it is.
+pub async fn wait_for_service<Q, P>(client: &Client<Q, P>, node: &Node, limit: Duration) -> bool
+where
+    Q: ros2_client::Message + 'static,
+    P: ros2_client::Message + 'static,
+{
+    rearmed(limit, || client.wait_for_service(node)).await
+}
+
+/// Wait at most `limit` until `publisher` is matched with a subscription:
+/// `Publisher::wait_for_subscription` (the same flaw as `wait_for_service`), [`rearmed`].
+pub async fn wait_for_subscription<M: serde::Serialize>(
+    publisher: &Publisher<M>,
+    node: &Node,
+    limit: Duration,
+) -> bool {
+    rearmed(limit, || publisher.wait_for_subscription(node)).await
+}
 
 /// Errors of [`SolveClient::connect`].
 #[derive(Debug, thiserror::Error)]
@@ -36,7 +99,13 @@ pub struct SolveClient<T> {
 }
 
 /// The `/slew/solve` client of a [`SolveClient`].
-pub struct SolveCaller(Client<SolveRequest, SolveResponse>);
+pub struct SolveCaller {
+    inner: Client<SolveRequest, SolveResponse>,
+    /// How many participants [`SolveClient::connect`] built until this one matched the
+    /// service: 1 unless discovery failed (issue 14), at most [`SolveClient::ATTEMPTS`]. (Here
+    /// rather than on [`SolveClient`], whose callers destructure it field by field.)
+    pub attempts: u32,
+}
 
 impl SolveCaller {
     /// One call of `/slew/solve`.
@@ -44,7 +113,7 @@ impl SolveCaller {
         &self,
         request: SolveCommandRequest,
     ) -> Result<SolveCommandResponse, CallServiceError<()>> {
-        self.0
+        self.inner
             .async_call_service(SolveRequest(request))
             .await
             .map(|r| r.0)
@@ -56,27 +125,28 @@ impl SolveCaller {
         &self,
         request: SolveCommandRequest,
     ) -> Result<RmwRequestId, ros2_client::WriteError<()>> {
-        self.0.async_send_request(SolveRequest(request)).await
+        self.inner.async_send_request(SolveRequest(request)).await
     }
 
     /// The next reply on the reader, of any request of this client (`None`: none yet).
     pub fn try_receive(
         &self,
     ) -> Result<Option<(RmwRequestId, SolveCommandResponse)>, ros2_client::ReadError> {
-        self.0
+        self.inner
             .receive_response()
             .map(|r| r.map(|(id, SolveResponse(resp))| (id, resp)))
     }
 }
 
 impl<T> SolveClient<T> {
-    /// How long one participant waits for the service ...
+    /// How long one participant waits for the service ([`wait_for_service`]) ...
     pub const WAIT: Duration = Duration::from_secs(20);
     /// ... and how many participants are tried.
     pub const ATTEMPTS: u32 = 3;
 
     /// A participant with node `name`, the client, and whatever `extra` adds to the node
-    /// (publishers, subscriptions); returns once the service is matched.
+    /// (publishers, subscriptions); returns once the service is matched, with the number of
+    /// participants it took in [`SolveCaller::attempts`] (logged).
     pub async fn connect(
         cfg: &BusConfig,
         name: &str,
@@ -97,14 +167,24 @@ impl<T> SolveClient<T> {
                 .map_err(|e| ClientError::Client(format!("{e:?}")))?;
             let extra = extra(&mut node)?;
             dds::spawn_spinner(&mut node)?;
-            if tokio::time::timeout(Self::WAIT, client.wait_for_service(&node))
-                .await
-                .is_ok()
-            {
+            let t0 = Instant::now();
+            if wait_for_service(&client, &node, Self::WAIT).await {
+                let ms = t0.elapsed().as_secs_f64() * 1e3;
+                if attempt == 1 {
+                    tracing::info!("{name}: solver service matched in {ms:.0} ms (attempt 1)");
+                } else {
+                    tracing::warn!(
+                        "{name}: solver service matched in {ms:.0} ms on attempt {attempt} of {}",
+                        Self::ATTEMPTS
+                    );
+                }
                 // (the node holds the participant's context)
                 return Ok(SolveClient {
                     node,
-                    client: SolveCaller(client),
+                    client: SolveCaller {
+                        inner: client,
+                        attempts: attempt,
+                    },
                     extra,
                 });
             }

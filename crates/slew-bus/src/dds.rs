@@ -5,6 +5,13 @@
 //! nothing leaves the machine unless a configuration names an interface. The domain id honours
 //! `ROS_DOMAIN_ID` (ros2-client itself ignores it). Every publisher and subscription gets an
 //! explicit QoS from the configuration; reliable publishers fail fast when full by default.
+//!
+//! **Source timestamps.** ros2-client 0.12's `Publisher::publish` always stamps a sample with
+//! the time of the call (`Timestamp::now()`) and has no way to pass another. A
+//! [`StampedPublisher`] is a RustDDS DataWriter on the node's topic, created from the same
+//! participant, whose samples carry the source timestamp the caller gives
+//! (`DataWriter::write(data, Some(ts))`): the playback stamps each setpoint with the time of
+//! its tick ([`rtps_timestamp`] makes the nanoseconds survive the 2^-32 s wire format exactly).
 
 use std::time::Duration;
 
@@ -12,7 +19,7 @@ use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
     ServiceMapping, Subscription,
 };
-use rustdds::DomainParticipantBuilder;
+use rustdds::{DataWriterStatus, DomainParticipantBuilder, QosPolicies, StatusEvented, Timestamp};
 
 use serde::{Deserialize, Serialize};
 use slew_msgs::{Play, PlaybackStatus, RosType, SolveCommandRequest, SolveCommandResponse};
@@ -156,6 +163,76 @@ pub fn publisher<M: RosType + serde::Serialize>(
         .map_err(create_failed(format!("publisher {topic}")))
 }
 
+/// The RTPS timestamp of `ns` (ns since the epoch; valid until 2106).
+///
+/// RTPS time is seconds + fraction / 2^32. Receivers (ros2-client's `MessageInfo`, rmw)
+/// truncate the fraction to whole nanoseconds, so the fraction is rounded *up* here: then
+/// `ns <= fraction * 1e9 / 2^32 < ns + 1` and they get `ns` back exactly.
+pub fn rtps_timestamp(ns: u64) -> Timestamp {
+    let (secs, sub) = (ns / 1_000_000_000, ns % 1_000_000_000);
+    let frac = (sub << 32).div_ceil(1_000_000_000);
+    Timestamp::from_ticks((secs << 32) | frac)
+}
+
+/// A publisher whose samples carry the DDS source timestamp the caller gives (module doc).
+///
+/// It is a plain RustDDS writer on the participant of the node's context, so the node's ROS
+/// graph information (`ros_discovery_info`) does not list it: ROS 2 tools see the endpoint on
+/// the topic, without a node name. Its matched readers are counted from the writer's own
+/// `PublicationMatched` statuses ([`StampedPublisher::subscription_count`]).
+pub struct StampedPublisher<M: serde::Serialize> {
+    writer: rustdds::no_key::DataWriterCdr<M>,
+    matched: usize,
+}
+
+impl<M: serde::Serialize> StampedPublisher<M> {
+    /// Write `m` with source timestamp `stamp_ns` (ns since the epoch). Never waits longer
+    /// than the QoS allows (a reliable writer configured to fail fast refuses at once).
+    pub fn publish_at(&self, m: M, stamp_ns: u64) -> Result<(), rustdds::dds::WriteError<M>> {
+        self.writer.write(m, Some(rtps_timestamp(stamp_ns)))
+    }
+
+    /// The number of readers currently matched (the last `PublicationMatched` status taken
+    /// from the writer; call it now and then, the status queue is short).
+    pub fn subscription_count(&mut self) -> usize {
+        while let Some(st) = self.writer.try_recv_status() {
+            if let DataWriterStatus::PublicationMatched { current, .. } = st {
+                self.matched = usize::try_from(current.count()).unwrap_or(0);
+            }
+        }
+        self.matched
+    }
+}
+
+/// A [`StampedPublisher`] of `M` on `topic` with QoS `q` (on the node's topic and the
+/// participant of `ctx`, the context the node was made from).
+pub fn stamped_publisher<M: RosType + serde::Serialize>(
+    ctx: &Context,
+    node: &mut Node,
+    topic: &str,
+    q: &QosSetting,
+) -> Result<StampedPublisher<M>, DdsError> {
+    let (t, qp) = topic_of::<M>(node, topic, q)?;
+    stamped_publisher_on(ctx, &t, qp)
+}
+
+/// A [`StampedPublisher`] on the DDS topic `t` (made by a node of `ctx`) with QoS `qp`.
+pub fn stamped_publisher_on<M: serde::Serialize>(
+    ctx: &Context,
+    t: &rustdds::Topic,
+    qp: QosProfile,
+) -> Result<StampedPublisher<M>, DdsError> {
+    let what = format!("publisher {}", rustdds::TopicDescription::name(t));
+    let publisher = ctx
+        .domain_participant()
+        .create_publisher(&QosPolicies::from(ros2_client::DEFAULT_PUBLISHER_QOS))
+        .map_err(create_failed(what.clone()))?;
+    let writer = publisher
+        .create_datawriter_no_key_cdr::<M>(t, Some(QosPolicies::from(qp)))
+        .map_err(create_failed(what))?;
+    Ok(StampedPublisher { writer, matched: 0 })
+}
+
 /// A subscription to `M` on `topic` with QoS `q`.
 pub fn subscription<M: RosType>(
     node: &mut Node,
@@ -199,6 +276,27 @@ mod tests {
         );
         assert_eq!(q.history, ros2_client::qos::History::KeepLast { depth: 5 });
         assert_eq!(q.durability, ros2_client::qos::Durability::TransientLocal);
+    }
+
+    #[test]
+    fn rtps_timestamps_round_trip_to_the_nanosecond() {
+        use ros2_client::ROSTime;
+        let base = 1_797_000_000_123_456_789u64;
+        let mut ns: Vec<u64> = (0..20_000u64).map(|k| base + k * 2_000_000).collect();
+        ns.extend((0..20_000u64).map(|k| base + k * 7_919));
+        ns.extend([
+            0,
+            1,
+            999_999_999,
+            1_000_000_000,
+            4_000_000_000 * 1_000_000_000,
+        ]);
+        for n in ns {
+            let back = ROSTime::try_from(rtps_timestamp(n))
+                .ok()
+                .map(|t| t.to_nanos());
+            assert_eq!(back, Some(n as i64), "{n}");
+        }
     }
 
     #[test]

@@ -2,6 +2,13 @@
 //! scenario solved through `/slew/solve`, played through `/slew/play`, the plant's response
 //! recorded, then a table and an SVG plot computed from the recording (both by
 //! slew-recording: its one analysis, [`slew_recording::analysis`], and its plot).
+//!
+//! The figures of the plant and the commands are the same on a quiet and on a loaded
+//! machine: the setpoints carry the times of their ticks, the joint states the times of the
+//! states they report, the analysis aligns them by those stamps, and the moves are played
+//! [`DEMO_GAP_TICKS`] apart on one grid (start times on the grid), so the plant sees the same
+//! setpoint sequence whatever the scheduling. Only the transport timing columns change
+//! (`crates/slew-bus/tests/load.rs` runs the demo both ways and compares).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -14,7 +21,7 @@ use crate::command;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
 use crate::{plant, playback, recorder, seconds, serve};
-use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
+use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest, Time};
 use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
 use slew_recording::read::Recording;
 use slew_recording::ReplayError;
@@ -83,6 +90,12 @@ pub enum DemoError {
     Analysis(#[from] AnalysisError),
 }
 
+/// Idle ticks between the last tick of one demo move and tick 0 of the next (0.5 s at
+/// 500 Hz): every move after the first is played with a start time on the grid, so each
+/// starts at the same tick of the stream, and from the same state of the structure, on a
+/// quiet and on a loaded machine.
+pub const DEMO_GAP_TICKS: u64 = 250;
+
 /// What the demo produced.
 #[derive(Debug)]
 pub struct DemoReport {
@@ -91,6 +104,9 @@ pub struct DemoReport {
     /// simulated sampling residual (rad).
     pub rows: Vec<(String, MoveReport, f64)>,
     pub failures: Vec<(String, String)>,
+    /// Moves whose tick 0 was not at the start time asked for (the Play came too late), and
+    /// by how much (ns): their figures may differ from run to run.
+    pub off_schedule: Vec<(String, i128)>,
     /// The SVG drawn next to the recording ([`svg_for`]), or why it was not.
     pub plot: Result<PathBuf, ReplayError>,
 }
@@ -141,17 +157,16 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         client,
         extra: (play_pub, status_sub),
     } = SolveClient::connect(&cfg, "demo", |node| dds::player_endpoints(node, &cfg)).await?;
-    tokio::time::timeout(
-        Duration::from_secs(5),
-        play_pub.wait_for_subscription(&node),
-    )
-    .await
-    .map_err(|_| DemoError::NoPlayback(5))?;
+    if !crate::client::wait_for_subscription(&play_pub, &node, Duration::from_secs(5)).await {
+        return Err(DemoError::NoPlayback(5));
+    }
     let mut statuses = std::pin::pin!(status_sub.async_stream());
-
-    let mut played: Vec<(String, String)> = Vec::new(); // (name, command id)
+    // every command is solved first, then they are played one after the other on one grid:
+    // each starts DEMO_GAP_TICKS after the last tick of the one before, so the structure has
+    // rung for the same number of ticks before each move whatever the machine's load
     let mut failures = Vec::new();
     let mut profiles = Vec::new();
+    let mut solved = Vec::new(); // (name, command id, arrival)
     for cmd in &cfg.demo.commands {
         let req = SolveCommandRequest {
             problem_toml: cfg.problem_toml(cmd),
@@ -169,14 +184,14 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             }
         };
         if !resp.error_kind.is_empty() {
-            eprintln!("{}: {} ({})", cmd.name, resp.error_message, resp.error_kind);
+            tracing::warn!("{}: {} ({})", cmd.name, resp.error_message, resp.error_kind);
             failures.push((
                 cmd.name.clone(),
                 format!("{}: {}", resp.error_kind, resp.error_message),
             ));
             continue;
         }
-        eprintln!(
+        tracing::info!(
             "{:34} solved: id {} t_n = {:.4} s, {} switches, {} tail terms, pmp {}",
             cmd.name,
             resp.command_id,
@@ -200,21 +215,35 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         if let Some(sol) = resp.solution(&cmd.kind().to_string()) {
             profiles.push((resp.command_id.clone(), sol));
         }
+        solved.push((cmd.name.clone(), resp.command_id.clone(), arrival));
+    }
+
+    let dt_ns = playback::LoopSettings::from_config(&cfg)?.dt_ns();
+    let mut played: Vec<(String, String)> = Vec::new(); // (name, command id)
+    let mut off_schedule = Vec::new();
+    // (the stamp of tick 0, ticks) of the last move played
+    let mut last: Option<(u64, u64)> = None;
+    for (name, id, arrival) in solved {
+        let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
         let play = Play {
-            command_id: resp.command_id.clone(),
+            command_id: id.clone(),
             hold_s: cfg.demo.settle_s,
+            start_time: start.map(Time::from_nanos).unwrap_or_default(),
             ..Default::default()
         };
         if play_pub.publish(play).is_err() {
-            failures.push((cmd.name.clone(), "Play publish refused".into()));
+            failures.push((name.clone(), "Play publish refused".into()));
             continue;
         }
         // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
-        let limit = arrival + Duration::from_secs_f64(cfg.demo.settle_s) + Duration::from_secs(10);
+        let limit = arrival
+            + Duration::from_secs_f64(cfg.demo.settle_s)
+            + Duration::from_nanos(DEMO_GAP_TICKS * dt_ns)
+            + Duration::from_secs(10);
         let waited = tokio::time::timeout(limit, async {
             while let Some(r) = statuses.next().await {
                 if let Ok((s, _)) = r {
-                    if s.command_id == resp.command_id
+                    if s.command_id == id
                         && (s.state == PlaybackStatus::STATE_DONE
                             || s.state == PlaybackStatus::STATE_ABORTED)
                     {
@@ -227,13 +256,25 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         .await;
         match waited {
             Ok(Some(s)) if s.state == PlaybackStatus::STATE_DONE => {
-                played.push((cmd.name.clone(), resp.command_id.clone()))
+                let t0 = s.start_time.to_nanos();
+                if let Some(want) = start.filter(|&w| w != t0) {
+                    let late = i128::from(t0) - i128::from(want);
+                    tracing::warn!(
+                        "{name}: tick 0 at {late} ns from its requested start: the spacing of the moves is off"
+                    );
+                    off_schedule.push((name.clone(), late));
+                }
+                last = Some((t0, s.ticks_sent + s.ticks_skipped + s.ticks_failed));
+                played.push((name, id));
             }
-            Ok(Some(s)) => failures.push((cmd.name.clone(), format!("aborted: {}", s.message))),
-            _ => failures.push((cmd.name.clone(), "no done status in time".into())),
+            Ok(Some(s)) => failures.push((name, format!("aborted: {}", s.message))),
+            _ => failures.push((name, "no done status in time".into())),
         }
     }
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    // the last move gets the idle tail the others have before the next, and the recorder the
+    // time to take what is still in flight
+    tokio::time::sleep(Duration::from_nanos(DEMO_GAP_TICKS * dt_ns) + Duration::from_millis(300))
+        .await;
     let _ = stop_tx.send(true);
     let join_err = |node: &'static str, m: String| DemoError::Node { node, message: m };
     let summary = rec_task
@@ -301,24 +342,33 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         recording: summary.path,
         rows,
         failures,
+        off_schedule,
         plot,
     })
 }
 
 /// The demo's table (angles in millidegrees: the move is 1 deg = 1000 mdeg).
+///
+/// The columns up to `lost` are figures of the data: the plant's response and the command,
+/// on the stamps of the recorded setpoints (their ticks) and joint states (the ticks they
+/// belong to), so they do not depend on the machine's load ([`slew_recording::analysis`]).
+/// The last four are transport timing: ticks the playback woke late for or skipped, and the
+/// end-to-end latency (a setpoint's tick to the recorder's receipt of the state stamped with
+/// it).
 pub fn format_table(rep: &DemoReport) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "{:34} {:>8} {:>13} {:>12} {:>9} {:>6} {:>5} {:>5} {:>5} {:>9} {:>9}\n",
+        "{:34} {:>8} {:>8} {:>13} {:>12} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>9} {:>9}\n",
         "command",
         "t_n [s]",
+        "end [s]",
         "resid [mdeg]",
         "sim [mdeg]",
         "settle[s]",
         "sent",
+        "lost",
         "late",
         "skip",
-        "lost",
         "lat p50",
         "lat p99"
     ));
@@ -326,25 +376,34 @@ pub fn format_table(rep: &DemoReport) -> String {
     for (name, m, sim) in &rep.rows {
         let (r, st) = (&m.response, &m.stream);
         s.push_str(&format!(
-            "{:34} {:>8.4} {:>13.4} {:>12.2e} {:>9.3} {:>6} {:>5} {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
+            "{:34} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9.3} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
             name,
             nan(r.arrival_time_s),
+            nan(r.command_end_s),
             nan(r.peak_residual).to_degrees() * 1e3,
             sim.to_degrees() * 1e3,
             nan(r.settling_time_2pct_s),
             st.ticks_sent.unwrap_or(0),
+            st.setpoints_lost.unwrap_or(0),
             st.ticks_late_reported.unwrap_or(0),
             st.ticks_skipped_reported.unwrap_or(0),
-            st.setpoints_lost.unwrap_or(0),
             nan(st.end_to_end_latency_us.p50),
             nan(st.end_to_end_latency_us.p99)
         ));
     }
-    s.push_str("resid: max |y - target| on /joint_states after t_n + 2 ms (from the recording); sim: the same\n");
+    s.push_str("resid: max |y - target| on /joint_states from t_n + 2 ms (from the recording); sim: the same\n");
     s.push_str("by offline simulation of the truth model with the 2 ms sampled command (no bus): with truth =\n");
-    s.push_str("design model (config/mace.toml) it is the residual of the sampling itself.\n");
-    s.push_str("settle: from t = 0 until |y - target| stays within 2 % of the move; lat: setpoint publish ->\n");
-    s.push_str("recorder's receipt of the plant's answer (nearest-rank percentiles; slew analyze reports the same).\n");
+    s.push_str("design model (config/mace.toml) it is the residual of the sampling itself. end: the last change of\n");
+    s.push_str("the setpoint; settle: from t = 0 until |y - target| stays within 2 % of the move. These figures are\n");
+    s.push_str("on the stamps (setpoint = its tick, joint state = the tick it belongs to): load does not change them.\n");
+    s.push_str("After the bar, transport timing: late/skip as the playback reports them; lat: a setpoint's tick ->\n");
+    s.push_str("recorder's receipt of the state stamped with it (nearest-rank percentiles; slew analyze reports the same).\n");
+    for (name, late) in &rep.off_schedule {
+        s.push_str(&format!(
+            "OFF SCHEDULE {name}: tick 0 {:.3} ms from its requested start (the figures of this move depend on it)\n",
+            *late as f64 / 1e6
+        ));
+    }
     for (name, why) in &rep.failures {
         s.push_str(&format!("FAILED {name}: {why}\n"));
     }

@@ -10,16 +10,31 @@
 //! does not depend on setpoint `k`), then holds setpoint `k`. Joints other than the driven one
 //! follow their setpoints exactly.
 //!
+//! Stamps: the state published on arrival of setpoint `k` is the state at `t_k`, so its
+//! `header.stamp` is `t_k`, the setpoint's DDS source timestamp (the playback stamps each
+//! setpoint with the time of its tick on the 500 Hz grid), never the time the state happens
+//! to be sent: on a loaded machine a state published late still carries the time it belongs
+//! to. A setpoint without a usable source timestamp (none, or more than
+//! [`MAX_STAMP_OFFSET_NS`] away from its receipt) is stamped with its receive time instead
+//! and counted ([`PlantReport::unstamped`]).
+//!
 //! What happens without setpoints is the `[plant] clock` setting ([`PlantClock`]):
-//! - `setpoints` (default): nothing. Simulated time is the setpoint count, so the published
-//!   sequence is a pure function of the received one and the noise seed: replaying a
+//! - `setpoints` (default): nothing. Simulated time is the setpoint grid: each setpoint
+//!   advances the plant one period, or `n` periods holding the previous setpoint (as a servo
+//!   holds its last input) when its stamp lies exactly `n` periods after the previous
+//!   setpoint's (`1 < n <=` [`MAX_CATCH_UP_PERIODS`], within [`GRID_TOLERANCE_NS`]): ticks
+//!   the playback skipped or the bus lost ([`PlantReport::caught_up`]). Without such ticks the
+//!   published sequence is a pure function of the received one and the noise seed: replaying a
 //!   recording's `/gimbal/commands` into a fresh plant reproduces its `/joint_states` bit for
-//!   bit (positions, velocities, noise; only the header stamps are wall-clock). The playback
-//!   node streams the held setpoint between commands (`[playback] idle = "stream"`), so the
-//!   structure keeps moving between moves and `/joint_states` keeps flowing at 500 Hz.
+//!   bit (positions, velocities, noise; the header stamps are those of the replayed
+//!   setpoints). The playback node streams the held setpoint between commands
+//!   (`[playback] idle = "stream"`), so the structure keeps moving between moves and
+//!   `/joint_states` keeps flowing at 500 Hz.
 //! - `own`: with no setpoint for `hold_timeout_periods` periods it advances on its own 500 Hz
 //!   clock holding the last setpoint (a free-running servo; how many such steps happen depends
-//!   on wall-clock timing, so such runs do not repeat exactly).
+//!   on wall-clock timing, so such runs do not repeat exactly). The `n`-th such step after
+//!   setpoint `k` is stamped `t_k + n dt` (before the first setpoint, from the time of the
+//!   first step).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -161,6 +176,61 @@ pub fn sampling_residual(
     worst
 }
 
+/// A setpoint stamp farther than this (1 h) from the receive time is not used.
+pub const MAX_STAMP_OFFSET_NS: u64 = 3_600_000_000_000;
+/// Two setpoint stamps are on one grid when their distance is within this of `n dt`. The
+/// playback's stamps are exact to the nanosecond (its deadlines are whole multiples of the
+/// same `dt_ns`), while stamps of sending times (a replay, another publisher) fall within a
+/// nanosecond of a multiple of the period only by rare chance.
+pub const GRID_TOLERANCE_NS: u64 = 1;
+/// The most periods one setpoint advances the plant (`clock = "setpoints"`): 1 s at 500 Hz.
+/// A longer silence is a gap: simulated time stands still over it.
+pub const MAX_CATCH_UP_PERIODS: u64 = 500;
+
+/// Keep-last depth of the plant's setpoint reader (at least): 1 s at 500 Hz.
+pub const SETPOINT_HISTORY: usize = 500;
+
+/// One setpoint as the plant thread gets it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setpoint {
+    pub values: Vec<f64>,
+    /// The time of its tick (ns since the epoch): the DDS source timestamp, else the receive
+    /// time (`stamped = false`).
+    pub stamp_ns: u64,
+    pub stamped: bool,
+}
+
+impl Setpoint {
+    /// `values` stamped `source_ns` (the DDS source timestamp, if any) when usable (module
+    /// doc), else `received_ns`.
+    pub fn new(values: Vec<f64>, source_ns: Option<i64>, received_ns: u64) -> Setpoint {
+        let usable = source_ns
+            .and_then(|t| u64::try_from(t).ok())
+            .filter(|&t| t > 0 && t.abs_diff(received_ns) <= MAX_STAMP_OFFSET_NS);
+        Setpoint {
+            values,
+            stamp_ns: usable.unwrap_or(received_ns),
+            stamped: usable.is_some(),
+        }
+    }
+}
+
+/// How many periods setpoint stamp `now` lies after `prev` when both are on one grid of
+/// period `dt_ns` (module doc); 1 otherwise (the first setpoint, a receive-time stamp, a gap,
+/// a stamp off the grid or not after the previous one).
+pub fn periods_between(prev: Option<u64>, now: u64, dt_ns: u64) -> u64 {
+    let Some(prev) = prev.filter(|&p| p < now && dt_ns > 0) else {
+        return 1;
+    };
+    let d = now - prev;
+    let n = (d + dt_ns / 2) / dt_ns;
+    if (2..=MAX_CATCH_UP_PERIODS).contains(&n) && d.abs_diff(n * dt_ns) <= GRID_TOLERANCE_NS {
+        n
+    } else {
+        1
+    }
+}
+
 /// Errors of the plant node.
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
@@ -181,6 +251,10 @@ pub struct PlantReport {
     pub hold_ticks: u64,
     /// Gaps of more than `hold_timeout_periods` between setpoints (`clock = "setpoints"`).
     pub gaps: u64,
+    /// Periods simulated for ticks whose setpoint never arrived (`clock = "setpoints"`).
+    pub caught_up: u64,
+    /// Setpoints without a usable source timestamp, stamped with their receive time.
+    pub unstamped: u64,
     pub published: u64,
     pub publish_failed: u64,
 }
@@ -198,9 +272,16 @@ struct PlantLoop {
 }
 
 impl PlantLoop {
-    fn publish(&mut self, out: &Publisher<JointState>, others: &[f64], rep: &mut PlantReport) {
+    /// Publish the current state stamped `stamp_ns` (the time it is the state of).
+    fn publish(
+        &mut self,
+        out: &Publisher<JointState>,
+        others: &[f64],
+        stamp_ns: u64,
+        rep: &mut PlantReport,
+    ) {
         let mut m = self.msg.clone();
-        m.header.stamp = Time::now();
+        m.header.stamp = Time::from_nanos(stamp_ns);
         for (j, (p, v)) in m.position.iter_mut().zip(m.velocity.iter_mut()).enumerate() {
             if j == self.driven {
                 *p = self.sim.position() + self.noise.sample();
@@ -218,7 +299,7 @@ impl PlantLoop {
 
     fn run(
         mut self,
-        rx: mpsc::Receiver<Vec<f64>>,
+        rx: mpsc::Receiver<Setpoint>,
         stop: Arc<AtomicBool>,
         out: Publisher<JointState>,
     ) -> PlantReport {
@@ -228,6 +309,9 @@ impl PlantLoop {
         let mut next = rt::monotonic_now_ns() + self.dt_ns;
         // before the first setpoint a plant on `clock = "setpoints"` just waits
         let mut waiting = true;
+        // the stamp of the last setpoint (from its source timestamp), and of the last state
+        let mut last_source: Option<u64> = None;
+        let mut last_stamp: Option<u64> = None;
         while !stop.load(Ordering::Relaxed) {
             let now = rt::monotonic_now_ns();
             let wait = next.saturating_sub(now);
@@ -235,10 +319,23 @@ impl PlantLoop {
                 Ok(sp) => {
                     waiting = false;
                     rep.setpoints += 1;
-                    self.sim.advance();
-                    self.publish(&out, &others, &mut rep);
-                    self.sim.set_input(sp[self.driven]);
-                    others.copy_from_slice(&sp);
+                    let n = if self.clock == PlantClock::Setpoints && sp.stamped {
+                        periods_between(last_source, sp.stamp_ns, self.dt_ns)
+                    } else {
+                        1
+                    };
+                    if !sp.stamped {
+                        rep.unstamped += 1;
+                    }
+                    rep.caught_up += n - 1;
+                    for _ in 0..n {
+                        self.sim.advance();
+                    }
+                    self.publish(&out, &others, sp.stamp_ns, &mut rep);
+                    self.sim.set_input(sp.values[self.driven]);
+                    others.copy_from_slice(&sp.values);
+                    last_source = sp.stamped.then_some(sp.stamp_ns);
+                    last_stamp = Some(sp.stamp_ns);
                     next = rt::monotonic_now_ns() + self.timeout_ns;
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) if self.clock == PlantClock::Setpoints => {
@@ -258,7 +355,10 @@ impl PlantLoop {
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     rep.hold_ticks += 1;
                     self.sim.advance();
-                    self.publish(&out, &others, &mut rep);
+                    // on the own clock from the last state's time (before any setpoint: now)
+                    let stamp = last_stamp.map_or_else(rt::system_now_ns, |t| t + self.dt_ns);
+                    last_stamp = Some(stamp);
+                    self.publish(&out, &others, stamp, &mut rep);
                     next += self.dt_ns;
                     let now = rt::monotonic_now_ns();
                     if next < now {
@@ -286,8 +386,11 @@ pub async fn run(
     let mut node = dds::node(ctx, "plant")?;
     let out =
         dds::publisher::<JointState>(&mut node, &cfg.topics.joint_states, &cfg.qos.joint_states)?;
-    let sub =
-        dds::subscription::<Float64MultiArray>(&mut node, &cfg.topics.commands, &cfg.qos.commands)?;
+    // a deep reader history: a subscription task the scheduler holds back takes every
+    // setpoint once it runs again (the plant's time is the setpoints', not the wall clock's)
+    let mut deep = cfg.qos.commands.clone();
+    deep.depth = deep.depth.max(SETPOINT_HISTORY);
+    let sub = dds::subscription::<Float64MultiArray>(&mut node, &cfg.topics.commands, &deep)?;
     dds::spawn_spinner(&mut node)?;
     let lp = PlantLoop {
         sim: PlantSim::new(ss, dt, dc, cfg.joints.initial),
@@ -306,7 +409,7 @@ pub async fn run(
         },
         fifo: (cfg.plant.sched_fifo_priority > 0).then_some(cfg.plant.sched_fifo_priority),
     };
-    let (tx, rx) = mpsc::channel::<Vec<f64>>();
+    let (tx, rx) = mpsc::channel::<Setpoint>();
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();
     let handle = std::thread::Builder::new()
@@ -318,15 +421,24 @@ pub async fn run(
         cfg.topics.commands,
         cfg.topics.joint_states
     );
-    let mut rejected = 0u64;
+    let (mut rejected, mut unstamped) = (0u64, 0u64);
     let mut stream = std::pin::pin!(sub.async_stream());
     loop {
         tokio::select! {
             _ = stop.changed() => break,
             Some(r) = stream.next() => match r {
-                Ok((m, _)) => {
+                Ok((m, info)) => {
+                    let received = rt::system_now_ns();
                     if m.data.len() == joints && m.data.iter().all(|v| v.is_finite()) {
-                        if tx.send(m.data).is_err() { break; }
+                        let source = info.source_timestamp().map(|t| t.to_nanos());
+                        let sp = Setpoint::new(m.data, source, received);
+                        if !sp.stamped {
+                            unstamped += 1;
+                            if unstamped <= 10 {
+                                tracing::warn!("setpoint without a usable source timestamp ({source:?} ns): stamped with its receive time");
+                            }
+                        }
+                        if tx.send(sp).is_err() { break; }
                     } else {
                         rejected += 1;
                         if rejected < 10 {
@@ -372,6 +484,50 @@ mod tests {
         let var = xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64;
         assert!((var.sqrt() - 0.5).abs() < 0.02, "{}", var.sqrt());
         assert_eq!(Noise::new(1, 0.0).sample(), 0.0);
+    }
+
+    #[test]
+    fn setpoint_stamps_come_from_the_source_timestamp_when_usable() {
+        let recv = 1_800_000_000_000_000_000u64;
+        let at = |src: Option<i64>| {
+            let s = Setpoint::new(vec![0.0], src, recv);
+            (s.stamp_ns, s.stamped)
+        };
+        let src = recv - 123_456;
+        assert_eq!(at(Some(src as i64)), (src, true));
+        assert_eq!(at(None), (recv, false));
+        assert_eq!(at(Some(0)), (recv, false));
+        assert_eq!(at(Some(-5)), (recv, false));
+        let far = (recv - MAX_STAMP_OFFSET_NS - 1) as i64;
+        assert_eq!(at(Some(far)), (recv, false));
+    }
+
+    #[test]
+    fn skipped_or_lost_ticks_on_the_grid_are_caught_up() {
+        let dt = 2_000_000u64;
+        let t = 1_800_000_000_000_000_000u64;
+        assert_eq!(periods_between(None, t, dt), 1, "the first setpoint");
+        assert_eq!(periods_between(Some(t), t + dt, dt), 1);
+        assert_eq!(
+            periods_between(Some(t), t + 4 * dt, dt),
+            4,
+            "three ticks missing"
+        );
+        assert_eq!(
+            periods_between(Some(t), t + 4 * dt + GRID_TOLERANCE_NS, dt),
+            4
+        );
+        assert_eq!(
+            periods_between(Some(t), t + 4 * dt + GRID_TOLERANCE_NS + 1, dt),
+            1,
+            "off the grid: a receive time or another grid"
+        );
+        assert_eq!(periods_between(Some(t), t + 2 * dt + 300_000, dt), 1);
+        let cap = MAX_CATCH_UP_PERIODS;
+        assert_eq!(periods_between(Some(t), t + cap * dt, dt), cap);
+        assert_eq!(periods_between(Some(t), t + (cap + 1) * dt, dt), 1, "a gap");
+        assert_eq!(periods_between(Some(t), t, dt), 1, "a repeated stamp");
+        assert_eq!(periods_between(Some(t + dt), t, dt), 1, "out of order");
     }
 
     #[test]

@@ -1,9 +1,12 @@
 //! The recorder node: every slew topic into one MCAP file (see [`crate::recorder`]).
 //!
 //! One task per topic takes samples as they arrive (log time = receive time, publish time = DDS
-//! source timestamp, sequence = DDS sequence number) and re-encodes them as CDR (the message
-//! types mirror the .msg files field for field, so the bytes are those on the wire); a writer
-//! thread appends them to the file. The recorder's readers use a deep keep-last history so a
+//! source timestamp where the sample has one, else the receive time; sequence = DDS sequence
+//! number) and re-encodes them as CDR (the message types mirror the .msg files field for
+//! field, so the bytes are those on the wire); a writer thread appends them to the file. The
+//! playback's source timestamp of a setpoint is the time of its tick, so a setpoint's publish
+//! time is its place on the 500 Hz grid, and its log time - publish time the tick's lateness
+//! plus transport. The recorder's readers use a deep keep-last history so a
 //! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) at time T each
 //! task goes on taking what was published before T and is still in flight (a recorder that
 //! lags under load would otherwise drop it): it ends at the first sample published after T, or
@@ -35,7 +38,7 @@ pub enum RecordError {
 }
 
 /// After the stop: a topic with no sample for this long has nothing more in flight.
-pub const DRAIN_QUIET: Duration = Duration::from_millis(200);
+pub const DRAIN_QUIET: Duration = Duration::from_millis(500);
 /// After the stop: the longest a topic goes on draining.
 pub const DRAIN_CAP: Duration = Duration::from_secs(3);
 
@@ -75,7 +78,8 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                         let log_time = rt::system_now_ns();
                         let publish_time = info
                             .source_timestamp()
-                            .map(|t| t.to_nanos().max(0) as u64)
+                            .and_then(|t| u64::try_from(t.to_nanos()).ok())
+                            .filter(|&t| t > 0)
                             .unwrap_or(log_time);
                         if let Some((at, cap)) = stopped {
                             if publish_time > at || tokio::time::Instant::now() > cap {

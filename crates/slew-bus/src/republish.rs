@@ -7,6 +7,12 @@
 //! fast when full), and the recorded CDR body is published verbatim as [`RawCdr`], so types
 //! slew does not know are republished too. `/clock` (`rosgraph_msgs/msg/Clock`) carries the
 //! recorded log time of each message when asked. Pacing: [`slew_recording::replay::run_paced`].
+//!
+//! Source timestamps ([`Stamps`]): by default each message is stamped with the time it is sent;
+//! with `--keep-stamps` with the time it was recorded with (MCAP publish time, else log time)
+//! plus one constant, so the data keep their own times. The writers are
+//! [`dds::StampedPublisher`]s (RustDDS writers on the replay node's topics), which ROS 2 tools see
+//! on their topics without a node name.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -16,6 +22,7 @@ use serde::{ser::SerializeTuple, Deserialize, Serialize};
 use slew_msgs::qos::{qos_from_offered, Durability, QosSetting, Reliability, WhenFull};
 use slew_recording::cli::{BusTarget, ReplayArgs};
 use slew_recording::pacing::Pacing;
+use slew_recording::read::event_time;
 use slew_recording::read::Recording;
 use slew_recording::replay::{self, ReplayReport};
 use slew_recording::stats::Quantiles;
@@ -79,8 +86,23 @@ impl BusTarget for Bus {
         p: &Pacing,
     ) -> Result<ReplayReport, ReplayError> {
         let cfg = BusConfig::load(&a.config).map_err(|e| ReplayError::BusConfig(Box::new(e)))?;
-        republish(rec, &a.topics, p, &cfg, a.clock, a.wait)
+        let stamps = if a.keep_stamps {
+            Stamps::Recorded
+        } else {
+            Stamps::Sent
+        };
+        republish_with(rec, &a.topics, p, &cfg, a.clock, a.wait, stamps)
     }
+}
+
+/// The DDS source timestamp a republished message carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stamps {
+    /// When it is sent.
+    Sent,
+    /// Its recorded time (publish time, else log time) + (send time - recorded time) of the
+    /// first message sent: the data keep their own times and spacing.
+    Recorded,
 }
 
 /// The longest `--wait` for subscribers before republishing, seconds.
@@ -88,7 +110,7 @@ pub const MAX_WAIT_S: f64 = 60.0;
 
 /// Republish `rec` (the `topics`, or all) onto the bus of `cfg`, paced by `pacing`, after
 /// waiting `wait_s` for subscribers to match (at most [`MAX_WAIT_S`]; NaN or negative is
-/// `BadNumber`); with `clock`, also `/clock`.
+/// `BadNumber`); with `clock`, also `/clock`. Messages are stamped when sent.
 pub fn republish(
     rec: &Recording,
     topics: &[String],
@@ -96,6 +118,19 @@ pub fn republish(
     cfg: &BusConfig,
     clock: bool,
     wait_s: f64,
+) -> Result<ReplayReport, ReplayError> {
+    republish_with(rec, topics, pacing, cfg, clock, wait_s, Stamps::Sent)
+}
+
+/// [`republish`] with the source timestamps `stamps`.
+pub fn republish_with(
+    rec: &Recording,
+    topics: &[String],
+    pacing: &Pacing,
+    cfg: &BusConfig,
+    clock: bool,
+    wait_s: f64,
+    stamps: Stamps,
 ) -> Result<ReplayReport, ReplayError> {
     let wait = crate::seconds::duration("--wait", wait_s, f64::MAX)
         .map_err(|_| ReplayError::BadNumber {
@@ -113,7 +148,7 @@ pub fn republish(
     let _guard = rt.enter();
     let ctx = dds::context(cfg).map_err(bus_err)?;
     let mut node = dds::node(&ctx, "replay").map_err(bus_err)?;
-    let mut pubs: BTreeMap<u16, Publisher<RawCdr>> = BTreeMap::new();
+    let mut pubs: BTreeMap<u16, dds::StampedPublisher<RawCdr>> = BTreeMap::new();
     for c in rec.channels.values() {
         if !msgs.iter().any(|m| m.channel_id == c.id) {
             continue;
@@ -130,9 +165,7 @@ pub fn republish(
         let t = node
             .create_topic(&name, tn, &q)
             .map_err(|e| bus_err(format!("{e:?}")))?;
-        let p = node
-            .create_publisher::<RawCdr>(&t, Some(q))
-            .map_err(|e| bus_err(format!("{e:?}")))?;
+        let p = dds::stamped_publisher_on::<RawCdr>(&ctx, &t, q).map_err(bus_err)?;
         pubs.insert(c.id, p);
     }
     let clock_pub: Option<Publisher<Clock>> = if clock {
@@ -159,7 +192,9 @@ pub fn republish(
     dds::spawn_spinner(&mut node).map_err(bus_err)?;
     std::thread::sleep(wait);
     let mut failed = 0u64;
-    let (n, passes, late, wall) = replay::run_paced(&msgs, pacing, |m, _| {
+    // (send time - recorded time) of the first message, for Stamps::Recorded
+    let mut shift: Option<i128> = None;
+    let (n, passes, late, wall) = replay::run_paced(&msgs, pacing, |m, now| {
         if let Some(c) = &clock_pub {
             let _ = c.publish(Clock {
                 clock: slew_msgs::Time::from_nanos(m.log_time),
@@ -173,7 +208,15 @@ pub fn republish(
             failed += 1;
             return Ok(());
         }
-        if p.publish(RawCdr(m.data[4..].to_vec())).is_err() {
+        let stamp = match stamps {
+            Stamps::Sent => now,
+            Stamps::Recorded => {
+                let t = i128::from(event_time(m));
+                let d = *shift.get_or_insert(i128::from(now) - t);
+                u64::try_from(t + d).unwrap_or(now)
+            }
+        };
+        if p.publish_at(RawCdr(m.data[4..].to_vec()), stamp).is_err() {
             failed += 1;
         }
         Ok(())

@@ -1,15 +1,13 @@
 //! Multi-process tests over the real bus: `slew serve|play|plant|record` run as separate
 //! processes; this test process is one more participant (the client).
 //!
-//! They touch the network (loopback only), so they run only with `SLEW_BUS_TESTS=1`, inside the
-//! private network namespace that `tests/bus/run.sh` creates. The `slew` binary is taken from
+//! They touch the network (loopback only), so they are `#[ignore]`d; `tests/bus/run.sh` runs them
+//! with `--ignored` inside the private network namespace it creates. The `slew` binary is taken from
 //! `SLEW_BIN`, else from the target directory of this test (`slew`, or the bus-only `slew-bus`).
 //! `SLEW_BUS_OUT` (a directory) keeps the recordings for the Python interop checks.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use futures::StreamExt;
 use slew_bus::client::SolveClient;
@@ -17,132 +15,23 @@ use slew_bus::config::BusConfig;
 use slew_bus::{dds, demo};
 use slew_msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 
-fn enabled() -> bool {
-    if std::env::var("SLEW_BUS_TESTS").as_deref() == Ok("1") {
-        true
-    } else {
-        eprintln!("skipped: set SLEW_BUS_TESTS=1 (tests/bus/run.sh does, inside a private netns)");
-        false
-    }
-}
+mod common;
+use common::{config_path, no_zeros_command, out_dir, rt, Nodes};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn config_path() -> PathBuf {
-    repo().join("config/mace.toml")
-}
-
-fn slew_bin() -> PathBuf {
-    if let Ok(p) = std::env::var("SLEW_BIN") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().expect("current exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target dir");
-    for name in ["slew", "slew-bus"] {
-        let p = dir.join(name);
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!(
-        "no slew binary in {}; run `cargo build` first or set SLEW_BIN",
-        dir.display()
-    );
-}
-
-fn out_dir() -> PathBuf {
-    let d = std::env::var("SLEW_BUS_OUT")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| {
-            std::env::temp_dir().join(format!("slew-bus-tests-{}", std::process::id()))
-        });
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Child processes, stopped with SIGINT (then SIGKILL) when dropped.
-struct Nodes(Vec<(String, Child)>);
-
-impl Nodes {
-    fn start(specs: &[&[&str]]) -> Nodes {
-        let bin = slew_bin();
-        let mut v = Vec::new();
-        for args in specs {
-            let c = Command::new(&bin)
-                .args(*args)
-                .current_dir(repo())
-                .env("RUST_LOG", "warn,rustdds=off,ros2_client=error")
-                .stdin(Stdio::null())
-                .spawn()
-                .unwrap_or_else(|e| panic!("start {} {args:?}: {e}", bin.display()));
-            v.push((args[0].to_string(), c));
-        }
-        Nodes(v)
-    }
-
-    /// SIGINT every node and wait; returns the exit codes.
-    fn stop(&mut self) -> Vec<(String, Option<i32>)> {
-        for (_, c) in &self.0 {
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
-        }
-        let t = Instant::now();
-        let mut codes = Vec::new();
-        for (name, c) in &mut self.0 {
-            let code = loop {
-                match c.try_wait() {
-                    Ok(Some(s)) => break s.code(),
-                    Ok(None) if t.elapsed() < Duration::from_secs(60) => {
-                        std::thread::sleep(Duration::from_millis(50))
-                    }
-                    _ => {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                        break None;
-                    }
-                }
-            };
-            codes.push((name.clone(), code));
-        }
-        self.0.clear();
-        codes
-    }
-}
-
-impl Drop for Nodes {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
-}
+/// Where this file's tests write, unless `SLEW_BUS_OUT` says.
+const OUT: &str = "slew-bus-tests";
 
 fn cfg() -> Arc<BusConfig> {
     Arc::new(BusConfig::load(&config_path()).unwrap())
 }
 
 fn no_zeros_problem(c: &BusConfig) -> String {
-    let cmd = c
-        .demo
-        .commands
-        .iter()
-        .find(|c| c.name.contains("no zeros"))
-        .expect("no-zeros command in mace.toml");
-    c.problem_toml(cmd)
+    c.problem_toml(no_zeros_command(c))
 }
 
 #[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn service_round_trip_good_and_bad_requests() {
-    if !enabled() {
-        return;
-    }
     let cp = config_path().display().to_string();
     let _nodes = Nodes::start(&[&["serve", "--config", &cp]]);
     let c = cfg();
@@ -156,6 +45,7 @@ fn service_round_trip_good_and_bad_requests() {
         })
         .await
         .expect("service did not appear");
+        assert_eq!(client.attempts, 1, "issue 14: solver service matched only on attempt {}", client.attempts);
         let call = |problem: String, method: &str| {
             let req = SolveCommandRequest { problem_toml: problem, method: method.into() };
             let f = client.call(req);
@@ -206,11 +96,9 @@ fn service_round_trip_good_and_bad_requests() {
 }
 
 #[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
-    if !enabled() {
-        return;
-    }
-    let out = out_dir().join("play.mcap");
+    let out = out_dir(OUT).join("play.mcap");
     let _ = std::fs::remove_file(&out);
     let cp = config_path().display().to_string();
     let os = out.display().to_string();
@@ -228,17 +116,18 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
             node,
             client,
             extra: (play, status),
-        } = SolveClient::connect(&c, "test_player", |node| {
-            Ok((
-                dds::publisher::<Play>(node, &c.topics.play, &c.qos.play)?,
-                dds::subscription::<PlaybackStatus>(node, &c.topics.status, &c.qos.status)?,
-            ))
-        })
-        .await
-        .expect("service");
-        tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
+        } = SolveClient::connect(&c, "test_player", |node| dds::player_endpoints(node, &c))
             .await
-            .expect("playback");
+            .expect("service");
+        assert_eq!(
+            client.attempts, 1,
+            "issue 14: solver service matched only on attempt {}",
+            client.attempts
+        );
+        assert!(
+            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
+            "playback"
+        );
         // the recorder and the plant discover each other meanwhile
         tokio::time::sleep(Duration::from_secs(3)).await;
         let r = client
@@ -340,7 +229,7 @@ fn two_plays(policy: &str) -> (Vec<PlaybackStatus>, Vec<PlaybackStatus>) {
         .replace("busy = \"queue\"", &format!("busy = \"{policy}\""))
         .replace("wait_subscribers = 2", "wait_subscribers = 0");
     assert!(variant.contains(&format!("busy = \"{policy}\"")));
-    let path = out_dir().join(format!("busy-{policy}.toml"));
+    let path = out_dir(OUT).join(format!("busy-{policy}.toml"));
     std::fs::write(&path, variant).unwrap();
     let cp = path.display().to_string();
     let mut nodes = Nodes::start(&[&["play", "--config", &cp]]);
@@ -353,9 +242,10 @@ fn two_plays(policy: &str) -> (Vec<PlaybackStatus>, Vec<PlaybackStatus>) {
             dds::subscription::<PlaybackStatus>(&mut node, &c.topics.status, &c.qos.status)
                 .unwrap();
         dds::spawn_spinner(&mut node).unwrap();
-        tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
-            .await
-            .expect("playback");
+        assert!(
+            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
+            "playback"
+        );
         tokio::time::sleep(Duration::from_secs(2)).await;
         let mut st = std::pin::pin!(status.async_stream());
         for _ in 0..2 {
@@ -396,10 +286,8 @@ fn two_plays(policy: &str) -> (Vec<PlaybackStatus>, Vec<PlaybackStatus>) {
 }
 
 #[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn a_play_while_playing_is_queued_or_rejected() {
-    if !enabled() {
-        return;
-    }
     // queue: both are played completely, the second after the first, on the same 500 Hz grid
     let (a, b) = two_plays("queue");
     let (a_done, b_done) = (a.last().unwrap(), b.last().unwrap());

@@ -15,7 +15,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -26,6 +25,9 @@ use slew_bus::{dds, demo};
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::stats::Quantiles;
 
+mod common;
+use common::{config_path, no_zeros_command, out_dir, rt, Nodes, QUIET_LOG};
+
 const CLIENTS: usize = 8;
 const REQUESTS: usize = 25;
 const BUDGET_S: f64 = 2.0;
@@ -33,94 +35,6 @@ const BUDGET_S: f64 = 2.0;
 const ROUNDS: usize = 3;
 /// Reply latency allowed beyond the budget (transport, scheduling on a loaded 2-core machine).
 const MARGIN_S: f64 = 1.0;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn slew_bin() -> PathBuf {
-    if let Ok(p) = std::env::var("SLEW_BIN") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().expect("current exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target dir");
-    ["slew", "slew-bus"]
-        .iter()
-        .map(|n| dir.join(n))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| panic!("no slew binary in {}; set SLEW_BIN", dir.display()))
-}
-
-fn out_dir() -> PathBuf {
-    let d = std::env::var("SLEW_BUS_OUT").map_or_else(
-        |_| std::env::temp_dir().join(format!("slew-flood-{}", std::process::id())),
-        PathBuf::from,
-    );
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Child processes, stopped with SIGINT (then SIGKILL) when dropped.
-struct Nodes(Vec<(String, Child)>);
-
-impl Nodes {
-    fn start(specs: &[(&[&str], &str, Option<&Path>)]) -> Nodes {
-        let bin = slew_bin();
-        let mut v = Vec::new();
-        for (args, log, stderr) in specs {
-            let err = match stderr {
-                Some(p) => Stdio::from(std::fs::File::create(p).unwrap()),
-                None => Stdio::inherit(),
-            };
-            let c = Command::new(&bin)
-                .args(*args)
-                .current_dir(repo())
-                .env("RUST_LOG", log)
-                .stdin(Stdio::null())
-                .stderr(err)
-                .spawn()
-                .unwrap_or_else(|e| panic!("start {} {args:?}: {e}", bin.display()));
-            v.push((args[0].to_string(), c));
-        }
-        Nodes(v)
-    }
-
-    fn pid(&self, name: &str) -> u32 {
-        self.0.iter().find(|(n, _)| n == name).expect(name).1.id()
-    }
-
-    fn stop(&mut self) -> Vec<(String, Option<i32>)> {
-        for (_, c) in &self.0 {
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
-        }
-        let t = Instant::now();
-        let mut codes = Vec::new();
-        for (name, c) in &mut self.0 {
-            let code = loop {
-                match c.try_wait() {
-                    Ok(Some(s)) => break s.code(),
-                    Ok(None) if t.elapsed() < Duration::from_secs(60) => {
-                        std::thread::sleep(Duration::from_millis(50))
-                    }
-                    _ => {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                        break None;
-                    }
-                }
-            };
-            codes.push((name.clone(), code));
-        }
-        self.0.clear();
-        codes
-    }
-}
-
-impl Drop for Nodes {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
 
 /// VmRSS of process `pid` (KiB).
 fn rss_kib(pid: u32) -> u64 {
@@ -176,13 +90,7 @@ fn slow_problem(dy: f64) -> String {
 }
 
 fn no_zeros(c: &BusConfig) -> slew_solver::Problem {
-    let cmd = c
-        .demo
-        .commands
-        .iter()
-        .find(|c| c.name.contains("no zeros"))
-        .expect("no-zeros command in mace.toml");
-    c.problem(cmd)
+    c.problem(no_zeros_command(c))
 }
 
 /// Request `j` of client `client` in flood `round`.
@@ -277,7 +185,7 @@ where
 
 /// The scenario with a 2 s budget (the shipped 5 s would only make the test longer).
 fn flood_config(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join("config/mace.toml")).unwrap();
+    let text = std::fs::read_to_string(config_path()).unwrap();
     let variant = text.replacen("budget_s = 5.0", &format!("budget_s = {BUDGET_S:?}"), 1);
     assert!(variant.contains(&format!("budget_s = {BUDGET_S:?}")));
     let p = dir.join("flood.toml");
@@ -288,30 +196,25 @@ fn flood_config(dir: &Path) -> PathBuf {
 #[test]
 #[ignore = "needs a private network namespace: tests/bus/run.sh runs it"]
 fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
-    let out = out_dir();
+    let out = out_dir("slew-flood");
     let rec = out.join("flood.mcap");
     let _ = std::fs::remove_file(&rec);
     let cfg_path = flood_config(&out);
     let serve_log = out.join("flood-serve.log");
     let (cp, os) = (cfg_path.display().to_string(), rec.display().to_string());
-    let quiet_log = "warn,rustdds=off,ros2_client=error";
-    let mut nodes = Nodes::start(&[
-        (&["record", "--config", &cp, "--out", &os], quiet_log, None),
+    let mut nodes = Nodes::start_logged(&[
+        (&["record", "--config", &cp, "--out", &os], QUIET_LOG, None),
         (
             &["serve", "--config", &cp],
-            "warn,rustdds=off,ros2_client=error,slew_bus::serve=info",
+            &format!("{QUIET_LOG},slew_bus::serve=info"),
             Some(&serve_log),
         ),
-        (&["plant", "--config", &cp], quiet_log, None),
-        (&["play", "--config", &cp], quiet_log, None),
+        (&["plant", "--config", &cp], QUIET_LOG, None),
+        (&["play", "--config", &cp], QUIET_LOG, None),
     ]);
     let serve_pid = nodes.pid("serve");
     let c = Arc::new(BusConfig::load(&cfg_path).unwrap());
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
+    let rt = rt();
     let c2 = c.clone();
     let (quiet_id, flood_id, replies, rss, flood_span, move_ends) = rt.block_on(async move {
         let c = c2;
@@ -327,16 +230,27 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
         })
         .await
         .expect("service");
+        assert_eq!(
+            client.attempts, 1,
+            "issue 14: solver service matched only on attempt {}",
+            client.attempts
+        );
         let mut clients = Vec::new();
         for i in 0..CLIENTS {
             let cl = SolveClient::connect(&c, &format!("flood_client_{i}"), |_| Ok(()))
                 .await
                 .expect("flood client");
+            assert_eq!(
+                cl.client.attempts, 1,
+                "issue 14: solver service matched only on attempt {}",
+                cl.client.attempts
+            );
             clients.push(cl);
         }
-        tokio::time::timeout(Duration::from_secs(30), play.wait_for_subscription(&node))
-            .await
-            .expect("playback");
+        assert!(
+            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
+            "playback"
+        );
         tokio::time::sleep(Duration::from_secs(3)).await;
         let solve = |text: String| {
             let f = client.call(SolveCommandRequest {

@@ -23,7 +23,7 @@ use std::path::Path;
 
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::{Config, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use rustdds::no_key::DeserializerAdapter;
 use rustdds::{CDRDeserializerAdapter, RepresentationIdentifier};
 use slew_bus::command;
@@ -31,22 +31,9 @@ use slew_bus::config::BusConfig;
 use slew_bus::dds::{SolveRequest, SolveResponse};
 use slew_bus::playback::{Job, LoopSettings};
 use slew_bus::solve;
+use slew_fuzz::{cases, delete_line, replace_number, runner};
 use slew_msgs::*;
-
-fn cases() -> u32 {
-    std::env::var("SLEW_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000)
-}
-
-fn runner(cases: u32) -> TestRunner {
-    TestRunner::new(Config {
-        cases: cases.max(1),
-        failure_persistence: None,
-        ..Config::default()
-    })
-}
+use slew_solver::SolveError;
 
 fn config_text(name: &str) -> String {
     std::fs::read_to_string(
@@ -241,20 +228,12 @@ fn solutions_from_peers() {
 
 // ---------------------------------------------------------------- the service
 
-const SOLVE_KINDS: [&str; 22] = [
+/// The `error_kind`s of the service besides the solver's own ([`SolveError::KINDS`]).
+const SERVICE_KINDS: [&str; 13] = [
     "too_large",
     "bad_method",
     "not_playable",
     "step",
-    "parse",
-    "model",
-    "limits",
-    "move",
-    "rigid_body_zeros",
-    "unstable",
-    "design",
-    "no_solution",
-    "not_optimal",
     "shaping",
     "bad_kind",
     "not_applicable",
@@ -275,7 +254,7 @@ fn solved_or_refused(text: &str, method: &str) -> Result<(), TestCaseError> {
         }
         Err(e) => {
             prop_assert!(
-                SOLVE_KINDS.contains(&e.kind()),
+                SolveError::KINDS.contains(&e.kind()) || SERVICE_KINDS.contains(&e.kind()),
                 "kind {:?}: {}",
                 e.kind(),
                 e
@@ -314,66 +293,12 @@ fn solve_text_on_arbitrary_text() {
     );
 }
 
-/// Values a number of a TOML file is replaced with.
-const EDGE: [&str; 14] = [
-    "nan",
-    "-inf",
-    "inf",
-    "0",
-    "-0.0",
-    "-1",
-    "1e308",
-    "1e-308",
-    "5e-324",
-    "1e9",
-    "4294967296",
-    "-9223372036854775809",
-    "\"x\"",
-    "[]",
-];
-
 /// `t` with its `which`-th number replaced by an edge value, or its `line`-th line dropped.
 fn mutate(t: &str, which: Index, value: Index, drop_line: Option<Index>) -> String {
-    if let Some(l) = drop_line {
-        let lines: Vec<&str> = t.lines().collect();
-        let k = l.index(lines.len());
-        return lines
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| *i != k)
-            .map(|(_, l)| *l)
-            .collect::<Vec<_>>()
-            .join("\n");
+    match drop_line {
+        Some(l) => delete_line(t, l),
+        None => replace_number(t, which, value),
     }
-    let b = t.as_bytes();
-    let mut nums = Vec::new();
-    let mut i = 0;
-    while i < b.len() {
-        let starts =
-            b[i].is_ascii_digit() || (b[i] == b'-' && b.get(i + 1).is_some_and(u8::is_ascii_digit));
-        if starts && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')) {
-            let s = i;
-            i += 1;
-            while i < b.len()
-                && (b[i].is_ascii_alphanumeric() || matches!(b[i], b'.' | b'-' | b'+'))
-            {
-                i += 1;
-            }
-            nums.push(s..i);
-        } else {
-            i += 1;
-        }
-    }
-    if nums.is_empty() {
-        return t.to_string();
-    }
-    let r = nums[which.index(nums.len())].clone();
-    format!(
-        "{}{}{}",
-        &t[..r.start],
-        EDGE[value.index(EDGE.len())],
-        &t[r.end..]
-    )
 }
 
 fn mutation() -> impl Strategy<Value = (Index, Index, Option<Index>)> {

@@ -15,7 +15,6 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use slew_bus::command::{self, Command};
-use slew_bus::config::{BusyPolicy, IdleMode, Sampling};
 use slew_bus::playback::ports::{Recv, Refused, Status};
 use slew_bus::playback::{Clock, Inbox, Job, LoopMsg, LoopSettings, Machine, Sink, Step};
 use slew_msgs::Solution;
@@ -140,7 +139,7 @@ struct Out {
 }
 
 impl Sink for Out {
-    fn publish_setpoints(&mut self, v: &[f64]) -> Result<(), Refused> {
+    fn publish_setpoints(&mut self, v: &[f64], _stamp_ns: u64) -> Result<(), Refused> {
         self.setpoints += 1;
         self.last[..v.len()].copy_from_slice(v);
         if self.setpoints == 50 {
@@ -157,21 +156,10 @@ impl Sink for Out {
 
 fn settings() -> LoopSettings {
     LoopSettings {
-        dt: 0.002,
-        sampling: Sampling::Area,
-        busy: BusyPolicy::Queue,
         queue_depth: 1,
-        late_threshold_ns: 500_000,
-        skip_after_ns: 20_000_000,
-        status_every_ticks: 25,
-        tail_tolerance: 1e-5,
-        tail_cap_s: 30.0,
-        fifo_priority: None,
-        idle: IdleMode::Stream,
         joints: 2,
         driven: 1,
-        initial: 0.0,
-        sample_capacity: 1 << 16,
+        ..LoopSettings::default()
     }
 }
 

@@ -3,7 +3,10 @@
 //! * [`solve`]: min `qᵀx` s.t. `A x + s = b`, `s ∈ K` (Clarabel's standard form with `P = 0`;
 //!   `K` a product of [`SupportedConeT`] cones), used by the time-optimal solver;
 //! * [`solve_boxed`]: min `cᵀx` s.t. `E x = f`, `lo ≤ x ≤ hi`, the feasibility programs of the
-//!   shapers and the sampled commands, written in the standard form above.
+//!   shapers and the sampled commands, written in the standard form above;
+//! * [`maximize`]: max `cᵀx` s.t. `A x = 0`, `lo ≤ x ≤ hi` with `lo ≤ 0 ≤ hi` (x = 0 feasible),
+//!   by a dense bounded-variable simplex: the small LPs of the solver's start, an exact
+//!   vertex with its reduced costs and no interior-point setup.
 //!
 //! The [`Accuracy`] of a solve selects the solver settings; a result is returned when Clarabel
 //! reports the problem solved or almost solved, else an [`LpError`] says why not.
@@ -20,11 +23,13 @@
 
 mod boxed;
 mod conic;
+mod simplex;
 
 pub use boxed::solve_boxed;
 pub use clarabel::algebra::CscMatrix;
 pub use clarabel::solver::{SolverStatus, SupportedConeT};
 pub use conic::{solve, Accuracy, Solved};
+pub use simplex::{maximize, Vertex};
 
 /// Why an LP gave no usable answer.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

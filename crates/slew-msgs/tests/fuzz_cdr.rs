@@ -17,7 +17,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use slew_fuzz::{cases, runner};
 use slew_msgs::cdr::{self, CdrError};
 use slew_msgs::*;
 
@@ -39,22 +39,6 @@ unsafe impl GlobalAlloc for Largest {
 }
 #[global_allocator]
 static ALLOC: Largest = Largest;
-
-/// Cases per test and message type: `SLEW_FUZZ_CASES`, default 2000.
-fn cases() -> u32 {
-    std::env::var("SLEW_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000)
-}
-
-fn runner() -> TestRunner {
-    TestRunner::new(Config {
-        cases: cases(),
-        failure_persistence: None,
-        ..Config::default()
-    })
-}
 
 fn text() -> impl Strategy<Value = String> {
     "\\PC{0,12}"
@@ -267,7 +251,7 @@ fn encapsulation() -> impl Strategy<Value = Vec<u8>> {
 
 fn arbitrary_bytes<T: Sample>() {
     let s = (encapsulation(), prop::collection::vec(any::<u8>(), 0..256));
-    runner()
+    runner(cases())
         .run(&s, |(mut head, body)| {
             head.extend_from_slice(&body);
             decodes_or_names_why::<T>(&head).map(|_| ())
@@ -280,7 +264,7 @@ fn flipped<T: Sample>() {
         T::strategy(),
         prop::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 1..6),
     );
-    runner()
+    runner(cases())
         .run(&s, |(m, flips)| {
             let mut p = cdr::encode(&m).unwrap();
             for (i, x) in flips {
@@ -294,7 +278,7 @@ fn flipped<T: Sample>() {
 
 fn truncated<T: Sample>() {
     let s = (T::strategy(), any::<prop::sample::Index>());
-    runner()
+    runner(cases())
         .run(&s, |(m, cut)| {
             let p = cdr::encode(&m).unwrap();
             let cut = cut.index(p.len());
@@ -311,7 +295,7 @@ fn truncated<T: Sample>() {
 
 fn extended<T: Sample>() {
     let s = (T::strategy(), prop::collection::vec(any::<u8>(), 1..64));
-    runner()
+    runner(cases())
         .run(&s, |(m, tail)| {
             let mut p = cdr::encode(&m).unwrap();
             p.extend_from_slice(&tail);
@@ -330,7 +314,7 @@ fn huge_length<T: Sample>() {
         any::<prop::sample::Index>(),
         prop_oneof![Just(u32::MAX), Just(0x8000_0000), 0x0100_0000u32..],
     );
-    runner()
+    runner(cases())
         .run(&s, |(m, at, len)| {
             let mut p = cdr::encode(&m).unwrap();
             let words = (p.len() - 4) / 4;

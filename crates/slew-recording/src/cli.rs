@@ -99,6 +99,12 @@ pub struct ReplayArgs {
     /// Also publish /clock (rosgraph_msgs/msg/Clock, the recorded log times; bus replays only).
     #[arg(long)]
     pub clock: bool,
+    /// Give each message the DDS source timestamp it was recorded with (its publish time, else
+    /// its log time), all shifted by one constant so that the first goes out stamped now
+    /// (default: the time it is sent). The data keep their own times: slew's setpoints their
+    /// ticks, so a fresh plant sees the same grid, gaps included. Bus replays only, one pass.
+    #[arg(long)]
+    pub keep_stamps: bool,
     /// Write the replayed messages (times = emission times) to this MCAP instead of the bus.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -209,6 +215,18 @@ fn replay_cmd(a: &ReplayArgs, bus: Option<&dyn BusTarget>) -> Result<String, Rep
         return Err(ReplayError::Conflicting {
             option: "--clock",
             conflict: "publishes on the bus: not with --out or --dry-run",
+        });
+    }
+    if a.keep_stamps && !to_bus {
+        return Err(ReplayError::Conflicting {
+            option: "--keep-stamps",
+            conflict: "stamps what goes on the bus: not with --out or --dry-run",
+        });
+    }
+    if a.keep_stamps && a.looping {
+        return Err(ReplayError::Conflicting {
+            option: "--keep-stamps",
+            conflict: "one pass only: not with --loop",
         });
     }
     if to_bus && bus.is_none() {

@@ -93,12 +93,7 @@ pub fn info(rec: &Recording, file: &str, solutions_topic: &str) -> Info {
         .channels
         .values()
         .map(|c| {
-            let times: Vec<u64> = rec
-                .messages
-                .iter()
-                .filter(|m| m.channel_id == c.id)
-                .map(|m| m.log_time)
-                .collect();
+            let times: Vec<u64> = rec.channel_messages(c.id).map(|m| m.log_time).collect();
             let n = times.len() as u64;
             let rate_hz = match (times.iter().min(), times.iter().max()) {
                 (Some(a), Some(b)) if n >= 2 && b > a => {

@@ -411,6 +411,13 @@ impl Recording {
             .unwrap_or("")
     }
 
+    /// The messages of one channel, in file order.
+    pub fn channel_messages(&self, channel_id: u16) -> impl Iterator<Item = &MessageRec> {
+        self.messages
+            .iter()
+            .filter(move |m| m.channel_id == channel_id)
+    }
+
     /// The messages of one topic, in file order.
     pub fn topic_messages<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a MessageRec> {
         self.messages.iter().filter(move |m| {

@@ -4,8 +4,11 @@
 //!   little-endian CDR (what rosbag2 stores);
 //! - schemas: encoding `ros2msg`, named `pkg/msg/Type`, text from [`crate::schema`];
 //! - channel metadata `offered_qos_profiles`: the publisher's QoS in rosbag2's YAML form;
-//! - message `log_time` = receive time, `publish_time` = the DDS source timestamp, `sequence` =
-//!   the DDS sequence number (both times in ns since the Unix epoch);
+//! - message `log_time` = receive time, `publish_time` = the DDS source timestamp (as rosbag2
+//!   records the sample's `send_timestamp`; slew's playback sets it to the time of each
+//!   setpoint's tick, so there it is the setpoint's data time), `sequence` = the DDS sequence
+//!   number (both times in ns since the Unix epoch; the reader's [`crate::read::event_time`]
+//!   falls back to `log_time` where `publish_time` is 0);
 //! - zstd chunks, message indexes, statistics and summary, written by [`Recorder::finish`]
 //!   (called on normal end and on SIGINT/SIGTERM by the `record` node), see
 //!   <https://mcap.dev/spec> and <https://mcap.dev/spec/registry>.

@@ -26,10 +26,31 @@ fn status(id: &str, state: u8, start_ns: u64, stamp_ns: u64, sent: u64) -> Playb
     }
 }
 
+/// A recorded solution: its id, method, final value and t_n (s); no command arrays.
+fn solution(id: &str, method: &str, final_value: f64, arrival_time: f64) -> Solution {
+    Solution {
+        command_id: id.into(),
+        method: method.into(),
+        final_value,
+        arrival_time,
+        ..Default::default()
+    }
+}
+
 fn read(path: &std::path::Path, o: &AnalyzeOptions) -> Analysis {
     let rec = Recording::read(path).unwrap();
     assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());
     analyze(&rec, "synthetic", o)
+}
+
+/// The analysis (default options) of the synthetic recording `name` (in the test directory)
+/// that `write` fills, laid out as `layout`.
+fn synthesised(name: &str, layout: &Layout, write: impl FnOnce(&mut Synth)) -> Analysis {
+    let path = tmp(name);
+    let mut w = Synth::create(&path, layout);
+    write(&mut w);
+    w.finish();
+    read(&path, &AnalyzeOptions::default())
 }
 
 /// The hand-made move of [`every_figure_of_a_status_move`]: tick k at T0 + k DT, t = 0 at
@@ -70,14 +91,11 @@ fn write_status_move(path: &std::path::Path) {
     let t0 = T0 + K0 * DT_NS;
     let stamp = T0 + K_END * DT_NS;
     let mut w = Synth::create(path, &Layout::default());
-    let sol = Solution {
-        command_id: "m-1".into(),
-        method: "time_optimal".into(),
-        final_value: 0.5,
-        arrival_time: 0.064,
-        ..Default::default()
-    };
-    w.solution(T0, T0 + 100 * US, &sol);
+    w.solution(
+        T0,
+        T0 + 100 * US,
+        &solution("m-1", "time_optimal", 0.5, 0.064),
+    );
     for k in 0..TICKS {
         let tk = T0 + k * DT_NS;
         if k != LOST_STATE {
@@ -185,13 +203,14 @@ fn every_figure_of_a_status_move() {
     assert_eq!(l.max, l.p99);
 
     // the setpoint stream: two runs (split at the move's start), one gap of one period, one
-    // late tick (600 us > 500 us)
+    // late tick (received 600 + 150 us after its slot > 500 us; the others 150 us after)
     let t = a.setpoints.as_ref().unwrap();
     assert_eq!(t.runs, 2);
     assert_eq!(t.intervals, 158);
     assert_eq!((t.gaps, t.gap_periods, t.late_ticks), (1, 1, 1));
     assert!(close(t.period_error_us.max.unwrap(), 2000.0));
-    assert!(close(t.lateness_us.max.unwrap(), 600.0));
+    assert!(close(t.lateness_us.max.unwrap(), 750.0));
+    assert!(close(t.lateness_us.p50.unwrap(), 150.0));
     // per topic: one hop log - publish = 150 us; sequence 121 missing
     let cmd = a
         .topics
@@ -247,22 +266,20 @@ fn tick_zero_published_early_counts_and_log_times_stand_in_for_publish_times() {
     // no publish times at all (publish_time = 0, as rosbag2 writes): the event time is the
     // log time. Tick 0 of the play is logged 0.9 ms before t = 0: one of its own setpoints
     // (from t = 0 - period/2); the tick before (2.9 ms before) is not.
-    let path = tmp("def-early-tick.mcap");
-    let mut w = Synth::create(&path, &Layout::default());
     let t0 = T0 + 10 * DT_NS;
-    for k in 0..40u64 {
-        let tk = T0 + k * DT_NS - 900 * US; // every setpoint 0.9 ms before its tick
-        let u = if k >= 10 { 1.0 } else { 0.0 };
-        w.setpoint(0, tk, &[u]);
-        w.state(0, tk + 150 * US, &[if k >= 11 { 1.0 } else { 0.0 }]);
-    }
-    w.status(
-        0,
-        t0 + 30 * DT_NS,
-        &status("e-1", PlaybackStatus::STATE_DONE, t0, t0 + 20 * DT_NS, 21),
-    );
-    w.finish();
-    let a = read(&path, &AnalyzeOptions::default());
+    let a = synthesised("def-early-tick.mcap", &Layout::default(), |w| {
+        for k in 0..40u64 {
+            let tk = T0 + k * DT_NS - 900 * US; // every setpoint 0.9 ms before its tick
+            let u = if k >= 10 { 1.0 } else { 0.0 };
+            w.setpoint(0, tk, &[u]);
+            w.state(0, tk + 150 * US, &[if k >= 11 { 1.0 } else { 0.0 }]);
+        }
+        w.status(
+            0,
+            t0 + 30 * DT_NS,
+            &status("e-1", PlaybackStatus::STATE_DONE, t0, t0 + 20 * DT_NS, 21),
+        );
+    });
     let m = &a.moves[0];
     // ticks 10..=30: the last one at t0 + 20 DT - 0.9 ms <= the status stamp t0 + 20 DT
     assert_eq!(m.stream.setpoints_recorded, 21);
@@ -281,33 +298,32 @@ fn tick_zero_published_early_counts_and_log_times_stand_in_for_publish_times() {
 fn setpoint_moves_without_status() {
     // two steps on the setpoints, 1 s apart, no status and no solution: moves from the
     // setpoints (quiet_s = 0.5 s), target = y0 + dc_gain (u_f - u_prev), t_n = command end
-    let path = tmp("def-setpoint-moves.mcap");
-    let mut w = Synth::create(
-        &path,
-        &Layout {
-            with_status: false,
-            ..Default::default()
-        },
-    );
     let u = |k: u64| match k {
         0..=99 => 0.0,
         100..=101 => 0.5,
         102..=599 => 1.0,
         _ => -1.0,
     };
-    for k in 0..900u64 {
-        let tk = T0 + k * DT_NS;
-        w.setpoint(tk, tk + 100 * US, &[u(k)]);
-        // a plant that follows one tick later, ringing 0.1 at tick 110 (after the move)
-        let y = if k == 110 {
-            1.1
-        } else {
-            u(k.saturating_sub(1))
-        };
-        w.state(tk + 50 * US, tk + 200 * US, &[y]);
-    }
-    w.finish();
-    let a = read(&path, &AnalyzeOptions::default());
+    let a = synthesised(
+        "def-setpoint-moves.mcap",
+        &Layout {
+            with_status: false,
+            ..Default::default()
+        },
+        |w| {
+            for k in 0..900u64 {
+                let tk = T0 + k * DT_NS;
+                w.setpoint(tk, tk + 100 * US, &[u(k)]);
+                // a plant that follows one tick later, ringing 0.1 at tick 110 (after the move)
+                let y = if k == 110 {
+                    1.1
+                } else {
+                    u(k.saturating_sub(1))
+                };
+                w.state(tk + 50 * US, tk + 200 * US, &[y]);
+            }
+        },
+    );
     assert_eq!(a.moves.len(), 2, "{}", a.to_text());
     let (m0, m1) = (&a.moves[0], &a.moves[1]);
     assert_eq!(m0.source, "setpoints");
@@ -337,29 +353,27 @@ fn setpoint_moves_without_status() {
 
 #[test]
 fn settling_is_null_when_the_window_ends_outside_the_band() {
-    let path = tmp("def-unsettled.mcap");
-    let mut w = Synth::create(&path, &Layout::default());
     let t0 = T0 + 5 * DT_NS;
-    for k in 0..50u64 {
-        let tk = T0 + k * DT_NS;
-        w.setpoint(tk, tk, &[if k >= 5 { 1.0 } else { 0.0 }]);
-        // still 10 % short at the end of the recording
-        let y = if k > 5 { 0.9 } else { 0.0 };
-        w.state(tk + 10 * US, tk + 10 * US, &[y]);
-    }
-    w.status(
-        T0 + 49 * DT_NS,
-        T0 + 49 * DT_NS,
-        &status(
-            "u-1",
-            PlaybackStatus::STATE_ABORTED,
-            t0,
+    let a = synthesised("def-unsettled.mcap", &Layout::default(), |w| {
+        for k in 0..50u64 {
+            let tk = T0 + k * DT_NS;
+            w.setpoint(tk, tk, &[if k >= 5 { 1.0 } else { 0.0 }]);
+            // still 10 % short at the end of the recording
+            let y = if k > 5 { 0.9 } else { 0.0 };
+            w.state(tk + 10 * US, tk + 10 * US, &[y]);
+        }
+        w.status(
             T0 + 49 * DT_NS,
-            45,
-        ),
-    );
-    w.finish();
-    let a = read(&path, &AnalyzeOptions::default());
+            T0 + 49 * DT_NS,
+            &status(
+                "u-1",
+                PlaybackStatus::STATE_ABORTED,
+                t0,
+                T0 + 49 * DT_NS,
+                45,
+            ),
+        );
+    });
     let r = &a.moves[0].response;
     assert_eq!(a.moves[0].state.as_deref(), Some("aborted"));
     assert_eq!(r.settling_time_2pct_s, None);
@@ -368,4 +382,57 @@ fn settling_is_null_when_the_window_ends_outside_the_band() {
     assert_eq!(r.arrival_time_s, None);
     assert!(close(r.command_end_s.unwrap(), 0.0));
     assert!(close(r.peak_residual.unwrap(), 0.1));
+}
+
+#[test]
+fn states_and_setpoints_are_aligned_by_their_stamps_not_by_when_they_travelled() {
+    // tick-stamped setpoints (publish_time = the tick) and states stamped with their tick
+    // (header.stamp), a step at tick 10 answered one tick later. Once everything on time;
+    // once with the states published and received late by up to 2.5 ms and the setpoints
+    // received late by up to 1.9 ms: every plant and command figure is the same, only the
+    // transport timing differs.
+    let t0 = T0 + 10 * DT_NS;
+    let y = |k: u64| match k {
+        0..=10 => 0.0,
+        11 => 0.5,
+        12 => 1.2, // overshoot before t_n + one period: not residual
+        13 => 0.95,
+        14 => 1.01,
+        _ => 1.0,
+    };
+    let run = |name: &str, late: &dyn Fn(u64) -> u64| {
+        synthesised(name, &Layout::default(), |w| {
+            for k in 0..60u64 {
+                let tk = T0 + k * DT_NS;
+                let u = if k >= 10 { 1.0 } else { 0.0 };
+                w.setpoint(tk, tk + 100 * US + late(k) * 3 / 4, &[u]);
+                let sent = tk + 150 * US + late(k);
+                w.state_stamped(tk, sent, sent + 100 * US, &[y(k)]);
+            }
+            w.solution(T0, T0, &solution("s-1", "step", 1.0, 0.004));
+            w.status(
+                t0 + 40 * DT_NS,
+                t0 + 40 * DT_NS,
+                &status("s-1", PlaybackStatus::STATE_DONE, t0, t0 + 40 * DT_NS, 41),
+            );
+        })
+    };
+    let quiet = run("def-stamps-quiet.mcap", &|_| 0);
+    let loaded = run("def-stamps-loaded.mcap", &|k| (k * 7919 % 13) * 200 * US);
+    let (q, l) = (&quiet.moves[0], &loaded.moves[0]);
+    assert_eq!(q.response, l.response, "plant and command figures");
+    assert_eq!(q.stream.setpoints_recorded, 41);
+    assert_eq!(l.stream.setpoints_recorded, 41);
+    assert_eq!(l.stream.setpoints_lost, Some(0));
+    let r = &q.response;
+    // residual from t_n + one period = 6 ms: tick 12's 1.2 is out, tick 13's 0.95 counts
+    assert!(close(r.peak_residual.unwrap(), 0.05), "{r:?}");
+    assert!(close(r.command_end_s.unwrap(), 0.0));
+    assert!(close(r.settling_time_2pct_s.unwrap(), 0.008), "tick 14 on");
+    assert!(close(r.overshoot_pct.unwrap(), 20.0));
+    // transport: the end-to-end latency is the state's log time - its stamp
+    assert!(close(q.stream.end_to_end_latency_us.max.unwrap(), 250.0));
+    assert!(l.stream.end_to_end_latency_us.max.unwrap() > 2000.0);
+    assert!(loaded.setpoints.as_ref().unwrap().late_ticks > 0);
+    assert_eq!(quiet.setpoints.as_ref().unwrap().late_ticks, 0);
 }

@@ -21,7 +21,8 @@ use std::sync::OnceLock;
 
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::{Config, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
+use slew_fuzz::{cases, runner};
 use slew_recording::read::{Recording, MAGIC};
 use slew_recording::ReplayError;
 
@@ -62,21 +63,6 @@ struct File {
     regions: Regions,
     /// Start offsets of the top-level records.
     records: Vec<Range<usize>>,
-}
-
-fn cases() -> u32 {
-    std::env::var("SLEW_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000)
-}
-
-fn runner(cases: u32) -> TestRunner {
-    TestRunner::new(Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    })
 }
 
 fn u64_at(b: &[u8], at: usize) -> usize {
@@ -290,7 +276,7 @@ fn recover_what_can_be_read() {
         any::<Index>(),
         prop::option::of(damage()),
     );
-    runner((cases() / 20).max(1))
+    runner(cases() / 20)
         .run(&s, |(c, which, at, d)| {
             let (at, _) = offset_in(f, c, which, at);
             let b = match &d {

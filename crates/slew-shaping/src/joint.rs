@@ -18,6 +18,11 @@ use slew_lp::{solve_boxed, Accuracy, LpError};
 /// Number of grid points per shortest half period.
 const GRID_PER_HALF_PERIOD: f64 = 200.0;
 
+/// The largest grid the LP is given. Modes whose periods lie far apart (say 1 Hz and 1 GHz)
+/// would need a grid of billions of points; past this size the joint design is not tried and
+/// the convolved shaper (a valid, longer answer) is returned, as when no grid sequence is found.
+const MAX_GRID_POINTS: usize = 20_000;
+
 /// Designs one positive shaper cancelling every mode to the given order (1 = ZV, 2 = ZVD,
 /// 3 = ZVDD) by the grid LP described in the module docs.
 pub fn joint(modes: &[Mode], order: usize) -> Result<Shaper, ShapingError> {
@@ -39,7 +44,11 @@ pub fn joint(modes: &[Mode], order: usize) -> Result<Shaper, ShapingError> {
         .map(|m| m.damped_period() / 2.0)
         .fold(f64::INFINITY, f64::min);
     let dt = half / GRID_PER_HALF_PERIOD;
-    let upper = (reference.duration() / dt).ceil() as usize + 2;
+    let upper = (reference.duration() / dt).ceil();
+    if !upper.is_finite() || upper > MAX_GRID_POINTS as f64 {
+        return Ok(reference);
+    }
+    let upper = upper as usize + 2;
     let try_n = |n: usize| feasible(modes, order, dt, n);
     let mut hi = upper;
     let mut best = loop {
@@ -47,7 +56,7 @@ pub fn joint(modes: &[Mode], order: usize) -> Result<Shaper, ShapingError> {
             break a;
         }
         hi *= 2;
-        if hi > 64 * upper {
+        if hi > 64 * upper || hi > MAX_GRID_POINTS {
             return Ok(reference);
         }
     };
@@ -172,5 +181,14 @@ mod tests {
         let m = Mode::new(1.0, 0.0);
         let j = joint(&[m], 1).unwrap();
         assert!((j.duration() - 0.5).abs() < 0.5 / GRID_PER_HALF_PERIOD + 1e-12);
+    }
+
+    #[test]
+    fn modes_too_far_apart_for_the_grid_get_the_convolved_shaper() {
+        // 1 Hz and 1 GHz: the grid would need ~1e11 points (it once tried to allocate 2.6 TB)
+        let modes = [Mode::new(1.0, 0.02), Mode::new(1e9, 0.02)];
+        let j = joint(&modes, 2).unwrap();
+        let conv = convolved(ShaperKind::Zvd, &modes).unwrap();
+        assert_eq!(j.impulses(), conv.impulses());
     }
 }

@@ -17,11 +17,19 @@
 //! **Idle.** With `idle = "stream"` the held setpoint is streamed on the grid of the last
 //! command (`t0 + n dt`, `+ dt`, ...; before the first command, from the first idle tick), and
 //! a queued command starts on the next slot of that grid, or on the slot nearest to its
-//! requested start time. With `idle = "silent"` nothing is sent; a command starts `2 dt` after
-//! it is taken from the queue, or at its start time. *Separation:* a command's tick 0 comes
-//! more than `dt/2 + 50 us` after the last idle publish returned (else one slot later), so the
-//! command's setpoints are told apart from the idle stream by their source timestamps alone
-//! (the analysis counts setpoints from `start_time - dt/2`).
+//! requested start time, however late the idle tick before it went out. With `idle =
+//! "silent"` nothing is sent; a command starts `2 dt` after it is taken from the queue, or at
+//! its start time.
+//!
+//! **Stamps.** Every setpoint carries the time of its tick as its source timestamp
+//! ([`Sink::publish_setpoints`]): its deadline on the monotonic clock plus one offset (system
+//! time minus monotonic time), taken at the machine's first step and kept, so the stamps of a
+//! grid are exact multiples of `dt` apart and do not depend on when the setpoint was actually
+//! sent. A command's `start_time` is the stamp of its tick 0, and its `Progress` and `Done`
+//! statuses are stamped with the tick just sent, so the analysis finds a command's own
+//! setpoints (from half a period before `start_time` to the stamp of its last status) apart
+//! from the idle stream on either side by the stamps alone. (A step of the system clock after
+//! the start shifts the stamps against the system clock by the step; they stay on their grid.)
 //!
 //! **Allocation.** None in [`Machine::step`] and [`Machine::finish`]: the setpoint array, the
 //! queue (`queue_depth` jobs) and the timing samples (`sample_capacity` values each, filled
@@ -37,9 +45,6 @@ use super::report::{record, Counters, LoopReport};
 use super::settings::LoopSettings;
 use crate::config::IdleMode;
 use slew_msgs::Time;
-
-/// Extra distance (beyond half a period) between the last idle setpoint and a command's first.
-pub const SEPARATION_MARGIN_NS: u64 = 50_000;
 
 /// How long a silent idle loop waits for a message before it looks at its queue again.
 const SILENT_WAIT_NS: u64 = 50_000_000;
@@ -86,8 +91,8 @@ pub struct Machine {
     playing: Option<Playing>,
     /// The deadline of the next idle tick (the grid the idle stream is on).
     idle_next: Option<u64>,
-    /// When the last idle publish returned (for the separation rule).
-    idle_last_end: Option<u64>,
+    /// System - monotonic time (ns), taken at the first step: tick stamps = deadline + this.
+    sys_offset: Option<i128>,
     report: LoopReport,
 }
 
@@ -101,7 +106,7 @@ impl Machine {
             held: s.initial,
             playing: None,
             idle_next: None,
-            idle_last_end: None,
+            sys_offset: None,
             report: LoopReport::with_capacity(s.sample_capacity),
             s,
         }
@@ -126,6 +131,10 @@ impl Machine {
         inbox: &mut I,
         out: &mut O,
     ) -> Step {
+        if self.sys_offset.is_none() {
+            let mono = clock.monotonic_ns();
+            self.sys_offset = Some(i128::from(clock.system_ns()) - i128::from(mono));
+        }
         if let Some(p) = self.playing.take() {
             return self.tick(p, clock, inbox, out);
         }
@@ -151,9 +160,16 @@ impl Machine {
     pub fn finish<C: Clock, O: Sink>(mut self, clock: &mut C, out: &mut O) -> LoopReport {
         if let Some(p) = self.playing.take() {
             let queued = self.queue.len();
-            self.status(clock, out, &p, Event::Stopped, queued, "playback stopped");
+            let now = clock.system_ns();
+            self.status(out, &p, Event::Stopped, now, queued, "playback stopped");
         }
         self.report
+    }
+
+    /// The stamp of the tick due at monotonic time `deadline_ns` (module doc: Stamps).
+    fn stamp(&self, deadline_ns: u64) -> u64 {
+        let t = i128::from(deadline_ns) + self.sys_offset.unwrap_or(0);
+        u64::try_from(t.max(0)).unwrap_or(u64::MAX)
     }
 
     /// Idle: fix tick 0 of the next queued command if it is due (`Started`), or drop it if its
@@ -189,16 +205,11 @@ impl Machine {
             return None;
         }
         let job = self.queue.pop()?;
-        let mut t0 = if stream { earliest } else { requested };
-        if let Some(end) = self.idle_last_end {
-            while t0 <= end + dt_ns / 2 + SEPARATION_MARGIN_NS {
-                t0 += dt_ns; // the idle tick went out late: leave one grid slot out
-            }
-        }
+        let t0 = if stream { earliest } else { requested };
         let p = Playing {
             job,
             t0_mono: t0,
-            start_time: Time::from_nanos((now_sys + t0).saturating_sub(now_mono)),
+            start_time: Time::from_nanos(self.stamp(t0)),
             k: 0,
             base: self.held,
             last_value: self.held,
@@ -207,7 +218,8 @@ impl Machine {
         };
         self.report.commands += 1;
         let queued = self.queue.len();
-        self.status(clock, out, &p, Event::Started, queued, "");
+        let now = clock.system_ns();
+        self.status(out, &p, Event::Started, now, queued, "");
         self.playing = Some(p);
         Some(Step::Started)
     }
@@ -236,8 +248,9 @@ impl Machine {
         let k = p.k;
         let v = p.base + p.job.setpoint(k, s);
         self.values[s.driven] = v;
+        let stamp = self.stamp(p.t0_mono + k * dt_ns);
         let before_publish = clock.monotonic_ns();
-        let result = out.publish_setpoints(&self.values);
+        let result = out.publish_setpoints(&self.values, stamp);
         if self.report.publish_us.len() < self.report.publish_us.capacity() {
             let d = clock.monotonic_ns().saturating_sub(before_publish);
             record(&mut self.report.publish_us, d as f32 / 1e3);
@@ -270,10 +283,10 @@ impl Machine {
             self.held = p.last_value;
             // the idle stream goes on on the command's grid
             self.idle_next = Some(p.t0_mono + p.k * dt_ns);
-            self.status(clock, out, &p, Event::Done, queued, "");
+            self.status(out, &p, Event::Done, stamp, queued, "");
         } else {
             if p.k.is_multiple_of(self.s.status_every_ticks) {
-                self.status(clock, out, &p, Event::Progress, queued, "");
+                self.status(out, &p, Event::Progress, stamp, queued, "");
             }
             self.playing = Some(p);
         }
@@ -296,10 +309,12 @@ impl Machine {
         clock.sleep_until(deadline);
         self.values[self.s.driven] = self.held;
         self.report.idle_ticks += 1;
-        if out.publish_setpoints(&self.values).is_err() {
+        if out
+            .publish_setpoints(&self.values, self.stamp(deadline))
+            .is_err()
+        {
             self.report.idle_failed += 1;
         }
-        self.idle_last_end = Some(clock.monotonic_ns());
         self.drain(clock, inbox, out, false);
         let mut next = deadline + dt_ns;
         let now = clock.monotonic_ns();
@@ -344,19 +359,19 @@ impl Machine {
         }
     }
 
-    /// The status of the playing command `p`.
-    fn status<C: Clock, O: Sink>(
+    /// The status of the playing command `p`, stamped `stamp_ns` (system time).
+    fn status<O: Sink>(
         &mut self,
-        clock: &mut C,
         out: &mut O,
         p: &Playing,
         event: Event,
+        stamp_ns: u64,
         queued: usize,
         message: &str,
     ) {
         let st = Status {
             event,
-            stamp_ns: clock.system_ns(),
+            stamp_ns,
             command_id: p.job.command_id(),
             progress: p.job.progress(p.k, self.s.dt),
             counters: p.c,

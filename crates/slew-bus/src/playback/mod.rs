@@ -2,8 +2,11 @@
 //!
 //! The setpoint loop runs on a dedicated OS thread ([`run_loop`]) with absolute deadlines
 //! `t0 + k dt` on `CLOCK_MONOTONIC` (`clock_nanosleep(TIMER_ABSTIME)`), minimal timer slack and
-//! SCHED_FIFO when configured and permitted. It never blocks on the bus: the publisher's QoS
-//! fails fast when the send window is full, and the loop counts the failure. Every tick of a
+//! SCHED_FIFO when configured and permitted. Each setpoint's DDS source timestamp is the time
+//! of its tick on that grid (system clock), not when it went out ([`machine`]: Stamps). It
+//! never blocks on the bus: it queues its setpoints and statuses for a sender thread (normal
+//! priority) that owns the DDS writers ([`ports::run_sender`]), and a full queue is counted as
+//! a refused publish. Every tick of a
 //! command is accounted: sent, late (wake-up later than the threshold; the largest lateness is
 //! reported), skipped (deadline passed by more than `skip_after_periods` periods: not sent, the
 //! loop jumps to the current tick), failed (publish refused).
@@ -32,7 +35,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures::StreamExt;
-use ros2_client::{Context, Publisher};
+use ros2_client::Context;
 
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
@@ -52,7 +55,7 @@ mod tests;
 
 pub use job::{Job, LoopMsg, MAX_START_AHEAD_NS};
 pub use machine::{Machine, Step};
-pub use ports::{Clock, DdsSink, Inbox, RtClock, Sink};
+pub use ports::{Clock, DdsSink, DdsWriters, Inbox, RtClock, SenderReport, Sink};
 pub use report::{Counters, LoopReport};
 pub use settings::LoopSettings;
 
@@ -86,8 +89,7 @@ pub enum PlaybackError {
 /// Wait until `playback.wait_subscribers` readers have matched the setpoint topic (so that the
 /// recorder gets every setpoint the plant gets), at most `playback.wait_subscribers_s`.
 async fn wait_for_subscribers(
-    commands: &Publisher<Float64MultiArray>,
-    node: &ros2_client::Node,
+    commands: &mut dds::StampedPublisher<Float64MultiArray>,
     cfg: &BusConfig,
     stop: &tokio::sync::watch::Receiver<bool>,
 ) {
@@ -97,15 +99,9 @@ async fn wait_for_subscribers(
     }
     let secs = cfg.playback.wait_subscribers_s;
     let until = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
-    let mut stopped = stop.clone();
-    // the first match first: the node knows the writer (and can count its readers) only then
-    let first = tokio::select! {
-        r = tokio::time::timeout_at(until, commands.wait_for_subscription(node)) => r.is_ok(),
-        _ = stopped.wait_for(|s| *s) => return,
-    };
-    let mut have = usize::from(first);
-    while first && !*stop.borrow() {
-        have = commands.get_subscription_count(node);
+    let mut have = 0;
+    while !*stop.borrow() {
+        have = commands.subscription_count();
         if have >= want {
             tracing::info!("{} has {have} subscribers: streaming", cfg.topics.commands);
             return;
@@ -114,6 +110,9 @@ async fn wait_for_subscribers(
             break;
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    if *stop.borrow() {
+        return;
     }
     tracing::warn!(
         "{} has {have} of {want} subscribers after {secs} s: streaming anyway",
@@ -128,8 +127,12 @@ pub async fn run(
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<LoopReport, PlaybackError> {
     let mut node = dds::node(ctx, "playback")?;
-    let commands =
-        dds::publisher::<Float64MultiArray>(&mut node, &cfg.topics.commands, &cfg.qos.commands)?;
+    let mut commands = dds::stamped_publisher::<Float64MultiArray>(
+        ctx,
+        &mut node,
+        &cfg.topics.commands,
+        &cfg.qos.commands,
+    )?;
     let status = dds::publisher::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
     let plays = dds::subscription::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
     let solutions =
@@ -137,8 +140,14 @@ pub async fn run(
     dds::spawn_spinner(&mut node)?;
 
     let settings = LoopSettings::from_config(&cfg)?;
-    wait_for_subscribers(&commands, &node, &cfg, &stop).await;
+    wait_for_subscribers(&mut commands, &cfg, &stop).await;
     let (tx, rx) = mpsc::channel();
+    let (out_tx, out_rx) = mpsc::sync_channel(ports::SEND_QUEUE);
+    let writers = DdsWriters { commands, status };
+    let sender = std::thread::Builder::new()
+        .name("slew-sender".into())
+        .spawn(move || ports::run_sender(out_rx, writers))
+        .map_err(|_| PlaybackError::Thread)?;
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();
     let s = settings.clone();
@@ -146,12 +155,9 @@ pub async fn run(
         .name("slew-playback".into())
         .spawn(move || {
             let rt = rt::setup_thread(s.fifo_priority);
-            let (mut rx, mut out) = (rx, DdsSink { commands, status });
+            let (mut rx, mut out) = (rx, DdsSink { tx: out_tx });
             let mut report = run_loop(s, &sf, &mut RtClock, &mut rx, &mut out);
             report.rt = rt;
-            if report.status_failed > 0 {
-                tracing::warn!("{} status messages refused", report.status_failed);
-            }
             report
         })
         .map_err(|_| PlaybackError::Thread)?;
@@ -184,10 +190,22 @@ pub async fn run(
     }
     stop_flag.store(true, Ordering::Relaxed);
     drop(resolver); // closes the loop's inbox
-    let report = tokio::task::spawn_blocking(move || handle.join())
+    let mut report = tokio::task::spawn_blocking(move || handle.join())
         .await
         .map_err(|_| PlaybackError::Thread)?
         .map_err(|_| PlaybackError::Thread)?;
+    // the loop's end of the queue is gone with its thread: the sender ends once it is empty
+    report.sender = tokio::task::spawn_blocking(move || sender.join())
+        .await
+        .map_err(|_| PlaybackError::Thread)?
+        .map_err(|_| PlaybackError::Thread)?;
+    if report.status_failed > 0 || report.sender.statuses_dropped > 0 {
+        tracing::warn!(
+            "{} status messages refused by the send queue, {} by the writer",
+            report.status_failed,
+            report.sender.statuses_dropped
+        );
+    }
     drop(node);
     Ok(report)
 }

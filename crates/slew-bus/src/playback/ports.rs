@@ -4,7 +4,8 @@
 //! through [`Sink`] and receives only through [`Inbox`], so it runs unchanged on a fake clock
 //! in the tests (as `slew_recording::pacing` makes replay pacing a pure function). The real
 //! implementations are here: [`RtClock`] (`CLOCK_MONOTONIC`, `clock_nanosleep(TIMER_ABSTIME)`),
-//! [`DdsSink`] (the ros2-client publishers) and `mpsc::Receiver<LoopMsg>`.
+//! [`DdsSink`] (a queue to the sender thread, [`run_sender`], which owns the DDS writers) and
+//! `mpsc::Receiver<LoopMsg>`.
 
 use std::sync::mpsc;
 use std::time::Duration;
@@ -13,6 +14,7 @@ use ros2_client::Publisher;
 
 use super::job::LoopMsg;
 use super::report::Counters;
+use crate::dds::StampedPublisher;
 use crate::rt;
 use slew_msgs::{Float64MultiArray, PlaybackStatus, Time};
 
@@ -32,8 +34,10 @@ pub struct Refused;
 
 /// Where the loop's output goes. Neither call may block.
 pub trait Sink {
-    /// Publish one setpoint array (one value per joint, in the joints' order).
-    fn publish_setpoints(&mut self, values: &[f64]) -> Result<(), Refused>;
+    /// Publish one setpoint array (one value per joint, in the joints' order) with the time
+    /// of its tick, `stamp_ns` (system time, ns since the epoch: the tick's deadline on the
+    /// grid, not the time it is sent) as its DDS source timestamp.
+    fn publish_setpoints(&mut self, values: &[f64], stamp_ns: u64) -> Result<(), Refused>;
     /// Publish one status.
     fn publish_status(&mut self, status: &Status<'_>) -> Result<(), Refused>;
 }
@@ -84,7 +88,8 @@ impl Event {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Status<'a> {
     pub event: Event,
-    /// System time (ns since epoch).
+    /// System time (ns since epoch): for `Progress` and `Done` the time of the tick just sent
+    /// (its setpoint's stamp), else when the status is sent.
     pub stamp_ns: u64,
     pub command_id: &'a str,
     pub progress: f64,
@@ -131,43 +136,178 @@ impl Clock for RtClock {
     }
 }
 
-/// The real publishers.
+/// Joints whose setpoints travel to the sender thread inline (no allocation on the loop).
+pub const INLINE_JOINTS: usize = 8;
+
+/// One setpoint array on its way to the sender thread: inline up to [`INLINE_JOINTS`]
+/// joints, else on the heap.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Values {
+    Inline([f64; INLINE_JOINTS], usize),
+    Heap(Vec<f64>),
+}
+
+impl Values {
+    /// A copy of `v` (allocates only beyond [`INLINE_JOINTS`] joints).
+    pub fn of(v: &[f64]) -> Values {
+        if v.len() <= INLINE_JOINTS {
+            let mut a = [0.0; INLINE_JOINTS];
+            a[..v.len()].copy_from_slice(v);
+            Values::Inline(a, v.len())
+        } else {
+            Values::Heap(v.to_vec())
+        }
+    }
+
+    pub fn into_vec(self) -> Vec<f64> {
+        match self {
+            Values::Inline(a, n) => a[..n.min(INLINE_JOINTS)].to_vec(),
+            Values::Heap(v) => v,
+        }
+    }
+}
+
+/// What the loop thread hands to the sender thread.
+#[derive(Debug)]
+pub enum Outgoing {
+    Setpoints { values: Values, stamp_ns: u64 },
+    Status { msg: PlaybackStatus, event: Event },
+}
+
+/// The real sink of the loop: a bounded queue to the sender thread ([`run_sender`]), which owns
+/// the DDS writers.
 ///
-/// ros2-client's `publish()` takes the message by value, so each setpoint publish copies the
-/// array into a new `Float64MultiArray` (one `Vec` per tick) and RustDDS serializes it into
-/// buffers of its own; a status builds its `PlaybackStatus` (two `String`s). That is the only
-/// allocation of the loop thread; the machine allocates nothing (tests/playback_alloc.rs). The
-/// two log lines of a command (done; rejected) are written here, at those state changes only.
+/// The loop thread never calls into RustDDS: a DataWriter's write takes a mutex that the
+/// participant's event thread also takes, and under load that thread (normal priority) can be
+/// preempted holding it, which stalled a SCHED_FIFO loop for tens of milliseconds (ticks
+/// skipped). Here a publish is a `try_send` on a bounded channel whose receiver never sleeps
+/// on it (it polls), so the loop neither blocks nor wakes anyone; a full queue is a refused
+/// publish (`failed`). A setpoint array travels inline ([`Values`], no allocation up to
+/// [`INLINE_JOINTS`] joints); a status builds its `PlaybackStatus` (two `String`s), the only
+/// allocation of the loop thread; the machine allocates nothing (tests/playback_alloc.rs).
 pub struct DdsSink {
-    pub commands: Publisher<Float64MultiArray>,
-    pub status: Publisher<PlaybackStatus>,
+    pub tx: mpsc::SyncSender<Outgoing>,
 }
 
 impl Sink for DdsSink {
-    fn publish_setpoints(&mut self, values: &[f64]) -> Result<(), Refused> {
-        let msg = Float64MultiArray {
-            data: values.to_vec(),
-            ..Default::default()
+    fn publish_setpoints(&mut self, values: &[f64], stamp_ns: u64) -> Result<(), Refused> {
+        let m = Outgoing::Setpoints {
+            values: Values::of(values),
+            stamp_ns,
         };
-        self.commands.publish(msg).map_err(|_| Refused)
+        self.tx.try_send(m).map_err(|_| Refused)
     }
 
     fn publish_status(&mut self, s: &Status<'_>) -> Result<(), Refused> {
-        let c = &s.counters;
-        match s.event {
-            Event::Done => tracing::info!(
-                "played {}: {} sent, {} late, {} skipped, {} failed, max lateness {:.0} us",
-                s.command_id,
-                c.sent,
-                c.late,
-                c.skipped,
-                c.failed,
-                c.max_lateness_us
-            ),
-            Event::Rejected => tracing::warn!("play {:?} rejected: {}", s.command_id, s.message),
-            Event::Started | Event::Progress | Event::Stopped => {}
+        let m = Outgoing::Status {
+            msg: s.to_msg(),
+            event: s.event,
+        };
+        self.tx.try_send(m).map_err(|_| Refused)
+    }
+}
+
+/// Setpoints the loop may have queued for the sender thread (4 s at 500 Hz).
+pub const SEND_QUEUE: usize = 2048;
+/// How long the sender thread retries a setpoint or status the DDS writer refuses (its
+/// reliable send window is full until the readers acknowledge) before it drops it.
+pub const SEND_RETRY: Duration = Duration::from_secs(1);
+/// How long the sender thread sleeps when the queue is empty.
+const SEND_POLL: Duration = Duration::from_micros(400);
+
+/// The DDS writers of the playback, used by the sender thread.
+pub struct DdsWriters {
+    pub commands: StampedPublisher<Float64MultiArray>,
+    pub status: Publisher<PlaybackStatus>,
+}
+
+/// What the sender thread did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SenderReport {
+    pub setpoints: u64,
+    /// Setpoints the writer still refused after [`SEND_RETRY`] (not sent; the recording shows
+    /// them lost).
+    pub setpoints_dropped: u64,
+    pub statuses: u64,
+    pub statuses_dropped: u64,
+    /// The largest delay from a setpoint's tick to its write (us): transport timing.
+    pub max_delay_us: f64,
+}
+
+/// Write `m` with `write`, retrying for [`SEND_RETRY`] while it is refused.
+fn write_retrying<M: Clone, E>(m: M, mut write: impl FnMut(M) -> Result<(), E>) -> bool {
+    let until = std::time::Instant::now() + SEND_RETRY;
+    loop {
+        if write(m.clone()).is_ok() {
+            return true;
         }
-        self.status.publish(s.to_msg()).map_err(|_| Refused)
+        if std::time::Instant::now() >= until {
+            return false;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
+/// The sender thread: write everything the loop queues, in order, until the loop's end of the
+/// queue is dropped and the queue is empty. The two log lines of a command (done; rejected)
+/// are written here, so the loop thread makes no `tracing` call.
+pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderReport {
+    let mut rep = SenderReport::default();
+    loop {
+        match rx.try_recv() {
+            Ok(Outgoing::Setpoints { values, stamp_ns }) => {
+                let delay = rt::system_now_ns().saturating_sub(stamp_ns) as f64 / 1e3;
+                rep.max_delay_us = rep.max_delay_us.max(delay);
+                let msg = Float64MultiArray {
+                    data: values.into_vec(),
+                    ..Default::default()
+                };
+                if write_retrying(msg, |m| {
+                    out.commands.publish_at(m, stamp_ns).map_err(|_| ())
+                }) {
+                    rep.setpoints += 1;
+                } else {
+                    rep.setpoints_dropped += 1;
+                    if rep.setpoints_dropped <= 10 {
+                        tracing::warn!(
+                            "setpoint of tick {stamp_ns} refused for {SEND_RETRY:?}: dropped"
+                        );
+                    }
+                }
+                // the writer's matched readers, now and then (its status queue is short)
+                if rep.setpoints.is_multiple_of(500) {
+                    out.commands.subscription_count();
+                }
+            }
+            Ok(Outgoing::Status { msg, event }) => {
+                log_status(&msg, event);
+                if write_retrying(msg, |m| out.status.publish(m).map_err(|_| ())) {
+                    rep.statuses += 1;
+                } else {
+                    rep.statuses_dropped += 1;
+                }
+            }
+            Err(mpsc::TryRecvError::Empty) => std::thread::sleep(SEND_POLL),
+            Err(mpsc::TryRecvError::Disconnected) => break,
+        }
+    }
+    rep
+}
+
+/// The log line of a status, at the two state changes that have one.
+fn log_status(s: &PlaybackStatus, event: Event) {
+    match event {
+        Event::Done => tracing::info!(
+            "played {}: {} sent, {} late, {} skipped, {} failed, max lateness {:.0} us",
+            s.command_id,
+            s.ticks_sent,
+            s.ticks_late,
+            s.ticks_skipped,
+            s.ticks_failed,
+            s.max_lateness_us
+        ),
+        Event::Rejected => tracing::warn!("play {:?} rejected: {}", s.command_id, s.message),
+        Event::Started | Event::Progress | Event::Stopped => {}
     }
 }
 

@@ -37,18 +37,30 @@ pub struct LoopReport {
     pub lateness_us: Vec<f32>,
     /// Wake-to-wake period error of consecutive ticks (us), same capacity.
     pub period_error_us: Vec<f32>,
-    /// Duration of each setpoint `publish()` call (us), same capacity.
+    /// Duration of each setpoint publish (us; the hand-over to the sender thread), same
+    /// capacity.
     pub publish_us: Vec<f32>,
     pub rt: rt::RtSetup,
+    /// What the sender thread wrote (filled in by the node when the thread has ended).
+    pub sender: super::ports::SenderReport,
 }
 
 impl LoopReport {
     /// An empty report whose timing samples hold `capacity` values each; they never grow.
+    /// Their memory is written once here, so that filling them later on the loop thread
+    /// takes no page fault (a fault can wait for the process's memory map lock, held by any
+    /// other thread).
     pub fn with_capacity(capacity: usize) -> LoopReport {
+        let touched = |n: usize| {
+            let mut v = Vec::with_capacity(n);
+            v.resize(n, 0.0f32); // written element by element (not calloc's untouched pages)
+            v.clear();
+            v
+        };
         LoopReport {
-            lateness_us: Vec::with_capacity(capacity),
-            period_error_us: Vec::with_capacity(capacity),
-            publish_us: Vec::with_capacity(capacity),
+            lateness_us: touched(capacity),
+            period_error_us: touched(capacity),
+            publish_us: touched(capacity),
             ..Default::default()
         }
     }

@@ -228,7 +228,6 @@ impl Resolver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{BusyPolicy, IdleMode, Sampling};
 
     fn resolver() -> (Resolver, mpsc::Receiver<LoopMsg>) {
         let (r, rx, _) = resolver_with(Duration::from_secs(5));
@@ -239,21 +238,9 @@ mod tests {
 
     fn resolver_with(budget: Duration) -> (Resolver, mpsc::Receiver<LoopMsg>, Solved) {
         let s = LoopSettings {
-            dt: 0.002,
-            sampling: Sampling::Area,
-            busy: BusyPolicy::Queue,
             queue_depth: 4,
-            late_threshold_ns: 500_000,
-            skip_after_ns: 20_000_000,
-            status_every_ticks: 25,
-            tail_tolerance: 1e-5,
-            tail_cap_s: 30.0,
-            fifo_priority: None,
-            idle: IdleMode::Stream,
-            joints: 1,
-            driven: 0,
-            initial: 0.0,
             sample_capacity: 16,
+            ..LoopSettings::default()
         };
         let (tx, rx) = mpsc::channel();
         let (solved, solved_rx) = tokio::sync::mpsc::unbounded_channel();

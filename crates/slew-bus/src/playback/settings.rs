@@ -12,8 +12,9 @@ pub struct LoopSettings {
     pub queue_depth: usize,
     pub late_threshold_ns: u64,
     /// A tick later than this is skipped (not sent) and the loop jumps to the current tick;
-    /// later ticks below it are sent late (the plant steps once per setpoint, so a late
-    /// setpoint still holds for exactly one period of simulated time).
+    /// later ticks below it are sent late (stamped with their tick: the plant steps once per
+    /// setpoint, so a late setpoint still holds for exactly one period of simulated time, and
+    /// it simulates the periods of skipped ticks holding the setpoint before them).
     pub skip_after_ns: u64,
     pub status_every_ticks: u64,
     /// The stream lasts until the tail envelope is below this (command units) ...
@@ -29,11 +30,28 @@ pub struct LoopSettings {
     pub sample_capacity: usize,
 }
 
+/// The settings of the default `[playback]` for one joint, driven, held at 0 before the first
+/// command.
+impl Default for LoopSettings {
+    fn default() -> Self {
+        LoopSettings::from_playback(&PlaybackConfig::default())
+    }
+}
+
 impl LoopSettings {
     /// From the configuration.
     pub fn from_config(cfg: &BusConfig) -> Result<LoopSettings, DdsError> {
-        let p: &PlaybackConfig = &cfg.playback;
         Ok(LoopSettings {
+            joints: cfg.joints.names.len(),
+            driven: cfg.joints.driven_index()?,
+            initial: cfg.joints.initial,
+            ..LoopSettings::from_playback(&cfg.playback)
+        })
+    }
+
+    /// From `[playback]` alone, for one joint, driven, held at 0 before the first command.
+    fn from_playback(p: &PlaybackConfig) -> LoopSettings {
+        LoopSettings {
             dt: 1.0 / p.rate_hz,
             sampling: p.sampling,
             busy: p.busy,
@@ -45,11 +63,11 @@ impl LoopSettings {
             tail_cap_s: p.tail_cap_s,
             fifo_priority: (p.sched_fifo_priority > 0).then_some(p.sched_fifo_priority),
             idle: p.idle,
-            joints: cfg.joints.names.len(),
-            driven: cfg.joints.driven_index()?,
-            initial: cfg.joints.initial,
+            joints: 1,
+            driven: 0,
+            initial: 0.0,
             sample_capacity: 1 << 16,
-        })
+        }
     }
 
     /// The period in nanoseconds (`round(dt 1e9)`): the grid all deadlines are on.

@@ -1,7 +1,10 @@
 //! The response figures of one move, on the driven joint's measured positions y(t) (the
 //! joint states in the move's window, [t = 0, next t = 0): see [`super::moves`]).
 //!
-//! Times are seconds from the move's t = 0 on the event time base ([`super::samples`]).
+//! Times are seconds from the move's t = 0 on the event time base ([`super::samples`]): the
+//! stamps of the data (a setpoint's tick, a joint state's `header.stamp`), so none of these
+//! figures depends on when a message was sent or received. With slew's plant the state
+//! stamped t_k is the state at tick k, before setpoint k acts (`slew_bus::plant`).
 //!
 //! - initial position y0: the last position with t < t = 0 (the plant before it can have seen
 //!   the move), else the first one in the window;

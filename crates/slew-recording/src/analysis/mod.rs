@@ -3,15 +3,18 @@
 //! `slew bench-bus` all read their figures from [`analyze`].
 //!
 //! Each figure is defined once, in the module that computes it:
-//! - [`samples`]: decoding the topics into samples, and the time base (event time = the DDS
-//!   source timestamp, MCAP `publish_time`; `log_time` where it is 0);
+//! - [`samples`]: decoding the topics into samples, and the time base (event time = the time
+//!   the data belong to: a setpoint's MCAP `publish_time` = its DDS source timestamp = its
+//!   tick, a joint state's `header.stamp`; `log_time` where there is none), so that states
+//!   and setpoints are aligned by their stamps, whatever the transport did;
 //! - [`moves`]: the moves (from `/slew/status`, else from setpoint changes), their t = 0, their
 //!   window [t = 0, next t = 0) and their own setpoints [t = 0 - period/2, last status];
 //! - [`metrics`]: initial position, target, rise time, settling time (2 %, 5 %), command end,
 //!   peak residual after t_n + one period, overshoot;
-//! - [`timing`]: setpoint stream period error, gaps, lateness; per-topic sequence continuity
-//!   and one-hop latency; per move ticks sent/late/skipped, setpoints lost, period error and
-//!   end-to-end latency (playback -> plant -> recorder);
+//! - [`timing`]: setpoint stream gaps, and (transport timing, on log times) period error and
+//!   lateness; per-topic sequence continuity and one-hop latency; per move ticks
+//!   sent/late/skipped, setpoints lost, period error and end-to-end latency (playback ->
+//!   plant -> recorder);
 //! - [`report`]: the JSON and text output.
 //!
 //! Percentiles are nearest rank ([`crate::stats::percentile`]).
@@ -109,6 +112,7 @@ pub fn analyze(rec: &Recording, file: &str, o: &AnalyzeOptions) -> Analysis {
         .map(|(i, s)| move_report(i, s, &m, &d, o, rec_start))
         .collect();
     let sp_times: Vec<u64> = d.setpoint_arrays.iter().map(|p| p.0.t_ns).collect();
+    let sp_logs: Vec<u64> = d.setpoint_arrays.iter().map(|p| p.0.log_ns).collect();
     Analysis {
         file: file.to_string(),
         integrity: rec.integrity.clone(),
@@ -118,7 +122,8 @@ pub fn analyze(rec: &Recording, file: &str, o: &AnalyzeOptions) -> Analysis {
         topics: timing::topic_stats(rec),
         driven_joint: m.joint,
         driven_joint_name: m.joint.and_then(|j| d.joint_names.get(j).cloned()),
-        setpoints: (!sp_times.is_empty()).then(|| timing::setpoint_timing(&sp_times, &m.spans, o)),
+        setpoints: (!sp_times.is_empty())
+            .then(|| timing::setpoint_timing(&sp_times, &sp_logs, &m.spans, o)),
         moves: reports,
         decode_errors: d.decode_errors,
     }

@@ -20,7 +20,9 @@
 //! setpoint or joint state. Its *own setpoints* are those with event time t in
 //! [t0 - period/2, end]: end = the stamp of its last status for a status move (what this play
 //! sent, hold included), the window end (exclusive) for a setpoint move. The half period
-//! admits tick 0 published a little before its deadline.
+//! admits tick 0 published a little before its deadline (recordings whose setpoints carry
+//! their send time). slew's playback stamps each setpoint with its tick and its last status
+//! with the last tick's stamp, so there the own setpoints are exactly ticks 0 .. n-1.
 
 use std::collections::BTreeMap;
 

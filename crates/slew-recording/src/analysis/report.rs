@@ -135,7 +135,7 @@ impl Analysis {
         if let Some(t) = &self.setpoints {
             let _ = writeln!(
                 s,
-                "setpoints {}: {} intervals in {} runs, period error p50 {} us, p99 {} us, max {} us; {} gaps ({} periods without a setpoint), {} late (> {:.0} us)",
+                "setpoints {}: {} intervals in {} runs, period error p50 {} us, p99 {} us, max {} us; {} gaps ({} periods without a setpoint); transport: arrival period error p99 {} us, {} received late (> {:.0} us after their tick)",
                 t.topic,
                 t.intervals,
                 t.runs,
@@ -144,6 +144,7 @@ impl Analysis {
                 fmt_opt(t.period_error_us.max, 1.0, 1),
                 t.gaps,
                 t.gap_periods,
+                fmt_opt(t.arrival_period_error_us.p99, 1.0, 1),
                 t.late_ticks,
                 t.late_threshold_us
             );

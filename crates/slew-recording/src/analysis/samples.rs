@@ -1,13 +1,23 @@
 //! Decoding the slew topics of a recording into time-stamped samples.
 //!
 //! # Time base
-//! Every sample carries its *event time* `t`: the MCAP `publish_time` (the DDS source
-//! timestamp the publishing node stamped), or the `log_time` (when the recorder received the
-//! message) where the writer left `publish_time` at 0 ([`crate::read::event_time`]). All
-//! physical timing of the analysis (t = 0 of a move, rise, settling, setpoint periods) is on
-//! event times. A sample also keeps its `log_time` (the end of the end-to-end latency) and its
-//! MCAP sequence number (continuity). Series are sorted by event time; equal times keep the
-//! order of the file.
+//! Every sample carries its *event time* `t`, the time the data belongs to, not when it
+//! travelled:
+//! - a setpoint: the MCAP `publish_time`, which slew's recorder sets to the DDS source
+//!   timestamp; slew's playback stamps each setpoint with the time of its tick on the 500 Hz
+//!   grid (recordings made before that, and other publishers, have the send time there);
+//! - a joint state: its `header.stamp`, which slew's plant sets to the time of the state it
+//!   reports (= the tick of the setpoint it answers, see `slew_bus::plant`); the
+//!   `publish_time` when the stamp is zero;
+//! - either: the `log_time` (when the recorder received the message) where the writer left
+//!   `publish_time` at 0 ([`crate::read::event_time`]).
+//!
+//! So states and setpoints are aligned by their stamps, and every plant and command figure of
+//! the analysis (t = 0 of a move, rise, settling, residual, own setpoints) is on event times:
+//! it does not depend on how late a message was sent or received. A sample also keeps its
+//! `log_time` (transport timing: latency and arrival jitter, [`super::timing`]) and its MCAP
+//! sequence number (continuity). Series are sorted by event time; equal times keep the order
+//! of the file.
 //!
 //! Messages that do not decode as their topic's type are counted per topic and skipped.
 
@@ -36,6 +46,15 @@ impl Stamp {
             log_ns: m.log_time,
             sequence: m.sequence,
         }
+    }
+
+    /// A joint state's: its header stamp, else as [`Stamp::of`] (module doc).
+    fn of_state(m: &MessageRec, header_stamp: slew_msgs::Time) -> Stamp {
+        let mut s = Stamp::of(m);
+        if !header_stamp.is_zero() {
+            s.t_ns = header_stamp.to_nanos();
+        }
+        s
     }
 }
 
@@ -74,7 +93,8 @@ impl Series {
 pub struct Decoded {
     /// Every setpoint array (`data` of `Float64MultiArray`), sorted by event time.
     pub setpoint_arrays: Vec<(Stamp, Vec<f64>)>,
-    /// Every joint state (`position` of `JointState`), sorted by event time.
+    /// Every joint state (`position` of `JointState`), sorted by event time (its header
+    /// stamp).
     pub state_arrays: Vec<(Stamp, Vec<f64>)>,
     /// `name` of the first joint state.
     pub joint_names: Vec<String>,
@@ -103,7 +123,8 @@ pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
                 if d.joint_names.is_empty() {
                     d.joint_names = v.name.clone();
                 }
-                d.state_arrays.push((Stamp::of(m), v.position));
+                d.state_arrays
+                    .push((Stamp::of_state(m, v.header.stamp), v.position));
             }
             Err(_) => fail(&o.states_topic),
         }

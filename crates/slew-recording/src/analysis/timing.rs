@@ -1,16 +1,24 @@
 //! Timing, counts, losses and latency: of the whole setpoint stream, of each topic, and of
 //! each move's own setpoints ([`super::moves`]). Percentiles are [`crate::stats`]'s (nearest
-//! rank); times are event times ([`super::samples`]) unless said otherwise; `period` is the
-//! nominal setpoint period (`period_s`).
+//! rank); times are event times ([`super::samples`]: the times the data belong to, a
+//! setpoint's tick and a state's stamp) unless said otherwise; `period` is the nominal
+//! setpoint period (`period_s`). Counts, gaps and period errors are facts of the data (with
+//! tick-stamped setpoints the period error is that of the grid: nonzero only where ticks are
+//! missing); the *transport* figures (arrival period error, lateness, latency) are on log
+//! times, when the recorder received the messages, and are the only figures here that depend
+//! on scheduling and load.
 //!
 //! # Setpoint stream ([`SetpointTiming`])
 //! All setpoints (every array on the setpoint topic) are split into runs at move starts (a
 //! move starting within half a period of a setpoint begins a new run there) and at intervals
-//! longer than `pause_s`. Within a run, for each interval d between consecutive setpoints:
+//! longer than `pause_s`. Within a run, for each interval d between consecutive setpoints
+//! (event times) and the interval d_log between their log times:
 //! - period error = |d - period|;
 //! - d > 1.5 period is a gap, missing round(d / period) - 1 ticks;
-//! - lateness of a tick = (t - t_run) - k period, k = round((t - t_run) / period) (relative
-//!   to the run's first tick, so it can be negative; 0 for a run's first tick); the tick is
+//! - arrival period error = |d_log - period| (arrival jitter at the recorder);
+//! - lateness of a tick = (log - t_run) - k period, k = round((t - t_run) / period): its
+//!   receipt after its slot on the run's grid (t_run = the event time of the run's first tick;
+//!   with tick-stamped setpoints, log - t: the tick's deadline to the recorder); the tick is
 //!   late when its lateness > `late_s`.
 //!
 //! # Per topic ([`TopicStats`])
@@ -22,10 +30,12 @@
 //! - setpoints recorded = the move's own setpoints; setpoints lost = ticks sent (last status)
 //!   - setpoints recorded;
 //! - period error = |d - period| over the intervals between consecutive own setpoints (no run
-//!   split: a lost tick shows as one interval of two periods);
+//!   split: a lost tick shows as one interval of two periods); arrival period error the same
+//!   on their log times;
 //! - end-to-end latency, playback -> plant -> recorder: for each own setpoint (event time
 //!   t_u), the first joint state with event time t_y >= t_u; when t_y - t_u < period, the
-//!   latency is that state's log time - t_u (receipt by the recorder of the plant's answer);
+//!   latency is that state's log time - t_u (receipt by the recorder of the plant's answer;
+//!   with slew's stamps t_y = t_u, so this is the state's log time - its stamp);
 //! - sequence continuity of the own setpoints.
 
 use serde::Serialize;
@@ -80,11 +90,13 @@ pub struct SetpointTiming {
     pub intervals: usize,
     /// |interval - period| (us).
     pub period_error_us: Quantiles,
+    /// |log-time interval - period| (us): transport.
+    pub arrival_period_error_us: Quantiles,
     pub gaps: u64,
     pub gap_periods: u64,
     pub late_ticks: u64,
     pub late_threshold_us: f64,
-    /// Lateness after the absolute deadline (us; negative = early).
+    /// Receipt after the tick's slot on its run's grid (us; negative = early).
     pub lateness_us: Quantiles,
 }
 
@@ -107,6 +119,8 @@ pub struct MoveStream {
     pub states_recorded: u64,
     /// |interval - period| between consecutive own setpoints (us).
     pub period_error_us: Quantiles,
+    /// |log-time interval - period| between consecutive own setpoints (us): transport.
+    pub arrival_period_error_us: Quantiles,
     /// Setpoint publish -> recorder's receipt of the plant's answer (us).
     pub end_to_end_latency_us: Quantiles,
     /// Sequence continuity of the own setpoints.
@@ -144,6 +158,10 @@ pub fn move_stream(span: &MoveSpan, sp: &Series, ys: &Series, o: &AnalyzeOptions
         .windows(2)
         .map(|w| ((w[1] - w[0]) as f64 - dt).abs() / 1e3)
         .collect();
+    let arrival = sp.log_ns[own.clone()]
+        .windows(2)
+        .map(|w| ((i128::from(w[1]) - i128::from(w[0])) as f64 - dt).abs() / 1e3)
+        .collect();
     let (missing, ooo) = sequence_continuity(&sp.sequence[own.clone()]);
     let st = span.status.as_ref();
     MoveStream {
@@ -156,19 +174,27 @@ pub fn move_stream(span: &MoveSpan, sp: &Series, ys: &Series, o: &AnalyzeOptions
         setpoints_lost: st.map(|s| s.ticks_sent as i64 - own.len() as i64),
         states_recorded: ys.range(span.start, span.end).len() as u64,
         period_error_us: Quantiles::of(errors),
+        arrival_period_error_us: Quantiles::of(arrival),
         end_to_end_latency_us: Quantiles::of(end_to_end_latencies(sp, own, ys, o.period_s)),
         sequence_missing: missing,
         sequence_out_of_order: ooo,
     }
 }
 
-/// The timing of the whole setpoint stream `sp_times` (event times, sorted), split at the
-/// starts of `moves` (module doc).
-pub fn setpoint_timing(sp_times: &[u64], moves: &[MoveSpan], o: &AnalyzeOptions) -> SetpointTiming {
+/// The timing of the whole setpoint stream `sp_times` (event times, sorted; `sp_logs` their
+/// log times, in the same order), split at the starts of `moves` (module doc).
+pub fn setpoint_timing(
+    sp_times: &[u64],
+    sp_logs: &[u64],
+    moves: &[MoveSpan],
+    o: &AnalyzeOptions,
+) -> SetpointTiming {
+    let log_of = |i: usize| i128::from(sp_logs.get(i).copied().unwrap_or(sp_times[i]));
     let dt = o.period_s * 1e9;
     let pause = (o.pause_s * 1e9) as u64;
     let half = (dt / 2.0) as u64;
     let mut errors = Vec::new();
+    let mut arrival = Vec::new();
     let mut lateness = Vec::new();
     let (mut gaps, mut missing, mut late, mut runs) = (0u64, 0u64, 0u64, 0usize);
     let mut run_start = 0u64;
@@ -183,17 +209,23 @@ pub fn setpoint_timing(sp_times: &[u64], moves: &[MoveSpan], o: &AnalyzeOptions)
         if new_run {
             runs += 1;
             run_start = t;
-            lateness.push(0.0);
+            let lat = (log_of(i) - i128::from(t)) as f64;
+            lateness.push(lat / 1e3);
+            if lat > o.late_s * 1e9 {
+                late += 1;
+            }
             continue;
         }
         let d = (t - sp_times[i - 1]) as f64;
+        let d_log = (log_of(i) - log_of(i - 1)) as f64;
         errors.push((d - dt).abs() / 1e3);
+        arrival.push((d_log - dt).abs() / 1e3);
         if d > 1.5 * dt {
             gaps += 1;
             missing += ((d / dt).round() as u64).saturating_sub(1);
         }
         let k = ((t - run_start) as f64 / dt).round();
-        let lat = (t - run_start) as f64 - k * dt;
+        let lat = (log_of(i) - i128::from(run_start)) as f64 - k * dt;
         lateness.push(lat / 1e3);
         if lat > o.late_s * 1e9 {
             late += 1;
@@ -205,6 +237,7 @@ pub fn setpoint_timing(sp_times: &[u64], moves: &[MoveSpan], o: &AnalyzeOptions)
         runs,
         intervals: errors.len(),
         period_error_us: Quantiles::of(errors),
+        arrival_period_error_us: Quantiles::of(arrival),
         gaps,
         gap_periods: missing,
         late_ticks: late,
@@ -218,11 +251,7 @@ pub fn topic_stats(rec: &Recording) -> Vec<TopicStats> {
     rec.channels
         .values()
         .map(|c| {
-            let ms: Vec<_> = rec
-                .messages
-                .iter()
-                .filter(|m| m.channel_id == c.id)
-                .collect();
+            let ms: Vec<_> = rec.channel_messages(c.id).collect();
             let seq: Vec<u32> = ms.iter().map(|m| m.sequence).collect();
             let (missing, ooo) = sequence_continuity(&seq);
             let lat: Vec<f64> = ms
@@ -250,14 +279,21 @@ mod tests {
     fn timing_counts_gaps_and_late_ticks() {
         let mut t: Vec<u64> = (0..100u64).map(|k| 1_000_000_000 + k * 2_000_000).collect();
         t.retain(|&x| x != 1_000_000_000 + 50 * 2_000_000); // one missing tick
-        t[10] += 600_000; // one late tick (0.6 ms, not a gap)
+                                                            // stamped on the grid; received 100 us after, one of them 0.6 ms late (not a gap)
+        let mut logs: Vec<u64> = t.iter().map(|x| x + 100_000).collect();
+        logs[10] += 600_000;
         let o = AnalyzeOptions::default();
-        let s = setpoint_timing(&t, &[], &o);
+        let s = setpoint_timing(&t, &logs, &[], &o);
         assert_eq!(s.runs, 1);
         assert_eq!(s.gaps, 1);
         assert_eq!(s.gap_periods, 1);
         assert_eq!(s.late_ticks, 1);
         assert_eq!(s.period_error_us.max, Some(2000.0));
+        // the late receipt: intervals of 2.6 and 1.4 ms on the log times
+        assert_eq!(s.arrival_period_error_us.max, Some(2000.0));
+        assert_eq!(s.arrival_period_error_us.n, s.period_error_us.n);
+        assert_eq!(s.lateness_us.max, Some(700.0));
+        assert_eq!(s.lateness_us.p50, Some(100.0));
     }
 
     #[test]

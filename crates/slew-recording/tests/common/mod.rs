@@ -193,10 +193,15 @@ impl Synth {
 
     /// A joint state (joints `elevation`, `azimuth`, ...) stamped and published at `publish`.
     pub fn state(&mut self, publish: u64, log: u64, position: &[f64]) {
+        self.state_stamped(publish, publish, log, position);
+    }
+
+    /// A joint state with header stamp `stamp`, published at `publish`, logged at `log`.
+    pub fn state_stamped(&mut self, stamp: u64, publish: u64, log: u64, position: &[f64]) {
         let names = ["elevation", "azimuth", "roll"];
         let js = JointState {
             header: Header {
-                stamp: Time::from_nanos(publish),
+                stamp: Time::from_nanos(stamp),
                 frame_id: String::new(),
             },
             name: names[..position.len()]

@@ -18,8 +18,8 @@ fn busy_queue_plays_the_second_on_the_same_grid_right_after_the_first() {
     let mut s = settings(IdleMode::Stream);
     s.status_every_ticks = 2;
     let mut w = World::new(s);
-    let a = w.job("a", bang(), None, 0.0099);
-    let b = w.job("b", bang(), None, 0.0099);
+    let a = w.bang_job("a");
+    let b = w.bang_job("b");
     let t0 = stream_then(&mut w, a);
     w.play_at(t0 + 3 * DT + 1, b); // taken after tick 4 of a
     assert_eq!(w.play_out(20), ticks(0..9));
@@ -96,9 +96,9 @@ fn busy_queue_rejects_when_the_queue_is_full() {
     let mut s = settings(IdleMode::Stream);
     s.queue_depth = 1;
     let mut w = World::new(s);
-    let a = w.job("a", bang(), None, 0.0099);
-    let b = w.job("b", bang(), None, 0.0099);
-    let c = w.job("c", bang(), None, 0.0099);
+    let a = w.bang_job("a");
+    let b = w.bang_job("b");
+    let c = w.bang_job("c");
     let t0 = stream_then(&mut w, a);
     w.play_at(t0 + DT, b);
     w.play_at(t0 + DT, c);
@@ -123,9 +123,9 @@ fn busy_reject_aborts_the_new_play_with_the_reason_and_plays_on() {
     let mut s = settings(IdleMode::Stream);
     s.busy = BusyPolicy::Reject;
     let mut w = World::new(s);
-    let a = w.job("a", bang(), None, 0.0099);
-    let b = w.job("b", bang(), None, 0.0099);
-    let late = w.job("late", bang(), None, 0.0099);
+    let a = w.bang_job("a");
+    let b = w.bang_job("b");
+    let late = w.bang_job("late");
     let t0 = stream_then(&mut w, a);
     w.play_at(t0 + 2 * DT, b);
     // taken in the drain of a's last tick: still playing, so rejected too
@@ -167,7 +167,7 @@ fn busy_reject_aborts_the_new_play_with_the_reason_and_plays_on() {
         (0.0, 0, 0.0)
     );
     // idle again: a new Play is taken
-    let c = w.job("c", bang(), None, 0.0099);
+    let c = w.bang_job("c");
     w.play_at(w.now(), c);
     assert_eq!(w.step(), Step::Idle);
     assert_eq!(w.step(), Step::Started);

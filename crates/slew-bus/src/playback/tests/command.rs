@@ -45,15 +45,7 @@ fn on_time_every_tick_is_sent_on_the_grid() {
     assert_eq!(done.state, PlaybackStatus::STATE_DONE);
     assert_eq!(done.start_time, first.start_time);
     assert_eq!(done.progress, 1.0);
-    assert_eq!(
-        (
-            done.ticks_sent,
-            done.ticks_late,
-            done.ticks_skipped,
-            done.ticks_failed
-        ),
-        (9, 0, 0, 0)
-    );
+    assert_eq!(counts(done), (9, 0, 0, 0));
     assert_eq!(done.max_lateness_us, 0.0);
     let r = w.m.report();
     assert_eq!((r.commands, r.ticks_sent, r.idle_ticks), (1, 9, 0));
@@ -118,10 +110,7 @@ fn a_late_tick_is_sent_late_and_counted() {
         "the late tick keeps its value"
     );
     let done = &w.sink.statuses.last().unwrap().1;
-    assert_eq!(
-        (done.ticks_sent, done.ticks_late, done.ticks_skipped),
-        (9, 1, 0)
-    );
+    assert_eq!(counts(done), (9, 1, 0, 0));
     assert_eq!(done.max_lateness_us, 600.0);
     let r = w.m.report();
     assert_eq!(r.ticks_late, 1);
@@ -149,15 +138,7 @@ fn a_tick_beyond_skip_after_is_skipped_and_the_loop_jumps_to_the_current_tick() 
         "back on the grid"
     );
     let done = &w.sink.statuses.last().unwrap().1;
-    assert_eq!(
-        (
-            done.ticks_sent,
-            done.ticks_late,
-            done.ticks_skipped,
-            done.ticks_failed
-        ),
-        (19, 1, 10, 0)
-    );
+    assert_eq!(counts(done), (19, 1, 10, 0));
     assert_eq!(done.max_lateness_us, 21_500.0);
     assert_eq!(w.m.report().ticks_skipped, 10);
 }
@@ -234,7 +215,7 @@ fn run_loop_ends_on_the_stop_flag_and_on_a_closed_inbox() {
     assert_eq!((*e, last.ticks_sent), (Event::Stopped, 5));
     // silent and the sender gone: the loop ends once the queue is played
     let mut w = World::new(settings(IdleMode::Silent));
-    let j = w.job("b", bang(), None, 0.0099);
+    let j = w.bang_job("b");
     w.play_at(T, j);
     w.inbox.closed = true;
     let never = AtomicBool::new(false);

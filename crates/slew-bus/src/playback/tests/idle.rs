@@ -47,32 +47,64 @@ fn idle_refused_and_skipped_ticks_are_counted_and_the_grid_kept() {
 }
 
 /// Idle stream, the idle tick at T + 2 dt wakes `late` ns late and takes a Play: where is
-/// the command's tick 0?
+/// the command's tick 0, and what are the stamps?
 fn first_tick_after_late_idle_tick(late: u64) -> u64 {
     let mut w = World::new(settings(IdleMode::Stream));
-    let j = w.job("a", bang(), None, 0.0099);
+    let j = w.bang_job("a");
     w.play_at(T + DT + 1, j);
     w.late(T + 2 * DT, late);
     assert_eq!(w.step(), Step::Idle);
     assert_eq!(w.step(), Step::Idle);
     assert_eq!(w.step(), Step::Started);
     assert_eq!(w.step(), Step::Tick { k: 0 });
-    let t0 = w.sink.sent[2].t;
+    let t0 = w.sink.sent[2].stamp - SYS;
     assert_eq!(
         w.sink.statuses[0].1.start_time.to_nanos(),
         t0 + SYS,
-        "start_time is the time of tick 0"
+        "start_time is the stamp of tick 0"
     );
+    // every stamp is the tick's slot on the grid, however late it went out
+    let stamps: Vec<u64> = w.sink.sent.iter().map(|s| s.stamp).collect();
+    assert_eq!(stamps, [T + DT + SYS, T + 2 * DT + SYS, t0 + SYS]);
+    assert!(w.sink.sent[2].t >= t0);
     t0
 }
 
 #[test]
-fn a_command_starts_one_period_after_the_last_idle_tick_unless_that_went_out_late() {
-    assert_eq!(first_tick_after_late_idle_tick(0), T + 3 * DT);
-    // tick 0 must come more than dt/2 + 50 us after the idle publish returned
-    assert_eq!(first_tick_after_late_idle_tick(949_999), T + 3 * DT);
-    assert_eq!(first_tick_after_late_idle_tick(950_000), T + 4 * DT);
-    assert_eq!(first_tick_after_late_idle_tick(1_500_000), T + 4 * DT);
+fn a_command_starts_on_the_next_slot_after_the_last_idle_tick_however_late_that_went_out() {
+    for late in [0, 949_999, 950_000, 1_500_000, 2_500_000] {
+        assert_eq!(first_tick_after_late_idle_tick(late), T + 3 * DT, "{late}");
+    }
+}
+
+#[test]
+fn setpoints_are_stamped_with_their_ticks_not_their_send_times() {
+    let mut w = World::new(settings(IdleMode::Stream));
+    let j = w.bang_job("a");
+    w.play_at(T + DT + 1, j);
+    w.late(T + 4 * DT, 700_000); // tick 1 of the command wakes 0.7 ms late
+    w.late(T + 7 * DT, 1_900_000); // tick 4 almost a period late
+    for _ in 0..3 {
+        w.step();
+    }
+    w.play_out(20);
+    for _ in 0..3 {
+        assert_eq!(w.step(), Step::Idle);
+    }
+    let stamps: Vec<u64> = w.sink.sent.iter().map(|s| s.stamp - SYS).collect();
+    let grid: Vec<u64> = (1..=stamps.len() as u64).map(|i| T + i * DT).collect();
+    assert_eq!(stamps, grid, "idle, command and idle again: one exact grid");
+    let sent: Vec<u64> = w.sink.sent.iter().map(|s| s.t).collect();
+    assert_eq!(sent[3], T + 4 * DT + 700_000, "sent late, stamped on time");
+    assert_eq!(sent[6], T + 7 * DT + 1_900_000);
+    let (ev, done) = w.sink.statuses.last().unwrap();
+    assert_eq!(*ev, Event::Done);
+    let last_tick = T + (3 + done.ticks_sent - 1) * DT + SYS;
+    assert_eq!(
+        done.stamp.to_nanos(),
+        last_tick,
+        "done: the stamp of the last tick"
+    );
 }
 
 #[test]

@@ -33,21 +33,14 @@ const INITIAL: f64 = 0.25;
 
 fn settings(idle: IdleMode) -> LoopSettings {
     LoopSettings {
-        dt: 0.002,
-        sampling: Sampling::Area,
-        busy: BusyPolicy::Queue,
         queue_depth: 4,
-        late_threshold_ns: 500_000,
-        skip_after_ns: 20_000_000,
         status_every_ticks: 1000,
-        tail_tolerance: 1e-5,
-        tail_cap_s: 30.0,
-        fifo_priority: None,
         idle,
         joints: 2,
         driven: 1,
         initial: INITIAL,
         sample_capacity: 4096,
+        ..LoopSettings::default()
     }
 }
 
@@ -80,7 +73,10 @@ fn with_tail() -> Command {
 /// One setpoint publish as the fake publisher saw it.
 #[derive(Clone, Debug, PartialEq)]
 struct Sent {
+    /// When it was published (monotonic).
     t: u64,
+    /// Its source timestamp (system time).
+    stamp: u64,
     values: Vec<f64>,
     ok: bool,
 }
@@ -159,10 +155,11 @@ struct FakeSink {
 }
 
 impl Sink for FakeSink {
-    fn publish_setpoints(&mut self, values: &[f64]) -> Result<(), Refused> {
+    fn publish_setpoints(&mut self, values: &[f64], stamp: u64) -> Result<(), Refused> {
         let ok = !self.refuse.contains(&self.sent.len());
         self.sent.push(Sent {
             t: self.now.get(),
+            stamp,
             values: values.to_vec(),
             ok,
         });
@@ -178,11 +175,19 @@ impl Sink for FakeSink {
         }
     }
     fn publish_status(&mut self, s: &Status<'_>) -> Result<(), Refused> {
-        assert_eq!(
-            s.stamp_ns,
-            self.now.get() + SYS,
-            "a status is stamped when it is sent"
-        );
+        if matches!(s.event, Event::Progress | Event::Done) {
+            assert_eq!(
+                Some(s.stamp_ns),
+                self.sent.last().map(|x| x.stamp),
+                "a progress or done status is stamped with the tick just sent"
+            );
+        } else {
+            assert_eq!(
+                s.stamp_ns,
+                self.now.get() + SYS,
+                "a status is stamped when it is sent"
+            );
+        }
         self.statuses.push((s.event, s.to_msg()));
         Ok(())
     }
@@ -226,6 +231,11 @@ impl World {
 
     fn job(&self, id: &str, c: Command, start_sys: Option<u64>, hold_s: f64) -> Job {
         Job::new(id.to_string(), c, start_sys, hold_s, &self.s)
+    }
+
+    /// Job `id` of [`bang`], at once, held 9.9 ms after its arrival: ticks 0 to 8.
+    fn bang_job(&self, id: &str) -> Job {
+        self.job(id, bang(), None, 0.0099)
     }
 
     /// `m` becomes visible to the loop at monotonic time `at`.
@@ -295,6 +305,11 @@ impl World {
 /// `Tick { k }` for each k.
 fn ticks(ks: impl IntoIterator<Item = u64>) -> Vec<Step> {
     ks.into_iter().map(|k| Step::Tick { k }).collect()
+}
+
+/// The tick counters of a status: `(sent, late, skipped, failed)`.
+fn counts(s: &PlaybackStatus) -> (u64, u64, u64, u64) {
+    (s.ticks_sent, s.ticks_late, s.ticks_skipped, s.ticks_failed)
 }
 
 /// Setpoint `k` of `c` on top of `base`, as the machine computes it.

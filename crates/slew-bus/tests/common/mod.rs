@@ -1,0 +1,151 @@
+//! What the multi-process bus tests (`bus.rs`, `flood.rs`) share: where the repository, the
+//! scenario config and the `slew` binary are, where their output goes, a runtime, and
+//! [`Nodes`], the `slew` child processes of one test.
+
+// Each test binary uses a part of this module.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use slew_bus::config::{BusConfig, DemoCommand};
+
+/// `RUST_LOG` of a node started with [`Nodes::start`]: warnings, DDS libraries quiet.
+pub const QUIET_LOG: &str = "warn,rustdds=off,ros2_client=error";
+
+/// How long [`Nodes::stop`] waits for the nodes to exit after SIGINT before it kills them.
+const STOP_WAIT: Duration = Duration::from_secs(60);
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The shipped scenario config, `config/mace.toml`.
+pub fn config_path() -> PathBuf {
+    repo().join("config/mace.toml")
+}
+
+/// The `slew` binary: `SLEW_BIN`, else `slew` or the bus-only `slew-bus` in the target
+/// directory of this test. Panics if there is none.
+pub fn slew_bin() -> PathBuf {
+    if let Ok(p) = std::env::var("SLEW_BIN") {
+        return PathBuf::from(p);
+    }
+    let exe = std::env::current_exe().expect("current exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    ["slew", "slew-bus"]
+        .iter()
+        .map(|n| dir.join(n))
+        .find(|p| p.exists())
+        .unwrap_or_else(|| {
+            panic!(
+                "no slew binary in {}; run `cargo build` first or set SLEW_BIN",
+                dir.display()
+            )
+        })
+}
+
+/// The directory the test writes to (created): `SLEW_BUS_OUT`, else `<tmp>/<name>-<pid>`.
+pub fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::var("SLEW_BUS_OUT").map_or_else(
+        |_| std::env::temp_dir().join(format!("{name}-{}", std::process::id())),
+        PathBuf::from,
+    );
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The demo command of the config whose name says "no zeros" (the shipped one has one; panics
+/// if there is none).
+pub fn no_zeros_command(c: &BusConfig) -> &DemoCommand {
+    c.demo
+        .commands
+        .iter()
+        .find(|c| c.name.contains("no zeros"))
+        .expect("no-zeros command in mace.toml")
+}
+
+/// A two-worker tokio runtime for the test process's own participants.
+pub fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
+/// [`repo`] with stdin closed; stopped with SIGINT (then SIGKILL) when dropped.
+pub struct Nodes(Vec<(String, Child)>);
+
+impl Nodes {
+    /// One node per argument list, each with [`QUIET_LOG`] and this process's stderr.
+    pub fn start(specs: &[&[&str]]) -> Nodes {
+        let specs: Vec<_> = specs.iter().map(|a| (*a, QUIET_LOG, None)).collect();
+        Nodes::start_logged(&specs)
+    }
+
+    /// One node per `(arguments, RUST_LOG, stderr file)`; no file: this process's stderr.
+    pub fn start_logged(specs: &[(&[&str], &str, Option<&Path>)]) -> Nodes {
+        let bin = slew_bin();
+        let mut v = Vec::new();
+        for (args, log, stderr) in specs {
+            let err = match stderr {
+                Some(p) => Stdio::from(std::fs::File::create(p).unwrap()),
+                None => Stdio::inherit(),
+            };
+            let c = Command::new(&bin)
+                .args(*args)
+                .current_dir(repo())
+                .env("RUST_LOG", log)
+                .stdin(Stdio::null())
+                .stderr(err)
+                .spawn()
+                .unwrap_or_else(|e| panic!("start {} {args:?}: {e}", bin.display()));
+            v.push((args[0].to_string(), c));
+        }
+        Nodes(v)
+    }
+
+    /// The process id of the node started as `name` (its subcommand). Panics if none.
+    pub fn pid(&self, name: &str) -> u32 {
+        self.0.iter().find(|(n, _)| n == name).expect(name).1.id()
+    }
+
+    /// SIGINT every node and wait (SIGKILL what has not exited after [`STOP_WAIT`]); returns
+    /// the exit codes (`None`: killed or ended by a signal), in start order. Afterwards there
+    /// are no nodes.
+    pub fn stop(&mut self) -> Vec<(String, Option<i32>)> {
+        for (_, c) in &self.0 {
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
+        }
+        let t = Instant::now();
+        let mut codes = Vec::new();
+        for (name, c) in &mut self.0 {
+            let code = loop {
+                match c.try_wait() {
+                    Ok(Some(s)) => break s.code(),
+                    Ok(None) if t.elapsed() < STOP_WAIT => {
+                        std::thread::sleep(Duration::from_millis(50))
+                    }
+                    _ => {
+                        let _ = c.kill();
+                        let _ = c.wait();
+                        break None;
+                    }
+                }
+            };
+            codes.push((name.clone(), code));
+        }
+        self.0.clear();
+        codes
+    }
+}
+
+impl Drop for Nodes {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
