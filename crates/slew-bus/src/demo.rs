@@ -376,13 +376,15 @@ pub fn format_table(rep: &DemoReport) -> String {
     for (name, m, sim) in &rep.rows {
         let (r, st) = (&m.response, &m.stream);
         s.push_str(&format!(
-            "{:34} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9.3} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
+            "{:34} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
             name,
             nan(r.arrival_time_s),
             nan(r.command_end_s),
             nan(r.peak_residual).to_degrees() * 1e3,
             sim.to_degrees() * 1e3,
-            nan(r.settling_time_2pct_s),
+            // "-": not within 2 % by the end of the recorded window
+            r.settling_time_2pct_s
+                .map_or_else(|| "-".to_string(), |t| format!("{t:.3}")),
             st.ticks_sent.unwrap_or(0),
             st.setpoints_lost.unwrap_or(0),
             st.ticks_late_reported.unwrap_or(0),
@@ -394,7 +396,7 @@ pub fn format_table(rep: &DemoReport) -> String {
     s.push_str("resid: max |y - target| on /joint_states from t_n + 2 ms (from the recording); sim: the same\n");
     s.push_str("by offline simulation of the truth model with the 2 ms sampled command (no bus): with truth =\n");
     s.push_str("design model (config/mace.toml) it is the residual of the sampling itself. end: the last change of\n");
-    s.push_str("the setpoint; settle: from t = 0 until |y - target| stays within 2 % of the move. These figures are\n");
+    s.push_str("the setpoint; settle: from t = 0 until |y - target| stays within 2 % of the move (-: not by the\nend of the window). These figures are\n");
     s.push_str("on the stamps (setpoint = its tick, joint state = the tick it belongs to): load does not change them.\n");
     s.push_str("After the bar, transport timing: late/skip as the playback reports them; lat: a setpoint's tick ->\n");
     s.push_str("recorder's receipt of the state stamped with it (nearest-rank percentiles; slew analyze reports the same).\n");

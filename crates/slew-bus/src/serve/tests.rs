@@ -130,8 +130,8 @@ async fn abandoned_solves_free_their_worker_up_to_the_bound() {
     let a = submit(2400 * MS, 1); // abandoned at 800 ms with the abandon permit
     tokio::time::sleep(250 * MS).await;
     let b = submit(20 * MS, 2); // gets the freed worker at ~800 ms: done by ~820 ms
-    // (waiters take the worker in the order they first wait for it, and a ticket first waits
-    // when its task is polled: c's task must start after b's)
+                                // (waiters take the worker in the order they first wait for it, and a ticket first waits
+                                // when its task is polled: c's task must start after b's)
     tokio::time::sleep(20 * MS).await;
     let c = submit(2400 * MS, 3); // worker at ~820 ms, abandoned at 1070 ms, keeps the worker
     tokio::time::sleep(630 * MS).await;

@@ -52,6 +52,21 @@ struct Lp<'a> {
 }
 
 impl Lp<'_> {
+    /// The cell edges τ_i = T − i·T/n (i = 0..n−1) of horizon T, and the final value of the
+    /// command per unit of the LP's scale variable k (sign/dc_gain without rigid-body poles,
+    /// else 0: the command ends at zero).
+    fn grid(&self, horizon: f64) -> (Vec<f64>, f64) {
+        let n = self.cells;
+        let h = horizon / n as f64;
+        let edges = (0..n).map(|i| horizon - i as f64 * h).collect();
+        let final_per_k = if self.dm.rigid == 0 {
+            self.sign / self.dm.dc_gain
+        } else {
+            0.0
+        };
+        (edges, final_per_k)
+    }
+
     fn solve(&self, horizon: f64, accuracy: Accuracy) -> Option<LpResult> {
         let n = self.cells;
         let r = self.eq.tail.len();
@@ -60,13 +75,7 @@ impl Lp<'_> {
         let ns = if env.is_some() { groups.len() } else { 0 };
         let nv = n + r + 1 + ns;
         let kcol = n + r;
-        let h = horizon / n as f64;
-        let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
-        let final_per_k = if self.dm.rigid == 0 {
-            self.sign / self.dm.dc_gain
-        } else {
-            0.0
-        };
+        let (edges, final_per_k) = self.grid(horizon);
         let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
         let mut b = Vec::new();
         let push = |row: usize,

@@ -24,13 +24,7 @@ impl Lp<'_> {
         let ns = self.tail_samples.len();
         let kcol = n + r;
         let nv = kcol + 1 + ns;
-        let h = horizon / n as f64;
-        let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
-        let final_per_k = if self.dm.rigid == 0 {
-            self.sign / self.dm.dc_gain
-        } else {
-            0.0
-        };
+        let (edges, final_per_k) = self.grid(horizon);
         let mut a = DMatrix::zeros(m + ns, nv);
         for i in 0..m {
             let (coeff, f_end) = self.eq.cell_row(i, &edges);
