@@ -10,8 +10,12 @@
 //! briefly delayed task loses nothing. On stop (SIGINT/SIGTERM for `slew record`) at time T each
 //! task goes on taking what was published before T and is still in flight (a recorder that
 //! lags under load would otherwise drop it): it ends at the first sample published after T, or
-//! when its topic has been quiet for [`DRAIN_QUIET`], at most [`DRAIN_CAP`] after T. Then the
-//! queue drains and the file is finished (summary and statistics).
+//! when its topic has been quiet for [`DRAIN_QUIET_POLLS`] of the task's own [`DRAIN_POLL`]
+//! polls, at most [`DRAIN_CAP`] after T. Quiet is counted in polls, not in wall time, so a
+//! recorder starved of CPU (its polls come late) waits longer instead of mistaking the
+//! starvation for silence: that is what lost a playback's final status once on a saturated
+//! machine when quiet was a 500 ms timer. Then the queue drains and the file is finished
+//! (summary and statistics).
 
 use std::path::PathBuf;
 use std::sync::{mpsc, Arc};
@@ -37,10 +41,13 @@ pub enum RecordError {
     Thread,
 }
 
-/// After the stop: a topic with no sample for this long has nothing more in flight.
-pub const DRAIN_QUIET: Duration = Duration::from_millis(500);
-/// After the stop: the longest a topic goes on draining.
-pub const DRAIN_CAP: Duration = Duration::from_secs(3);
+/// After the stop: how often a draining topic task looks for silence.
+pub const DRAIN_POLL: Duration = Duration::from_millis(10);
+/// After the stop: a topic with no sample over this many consecutive polls (500 ms on a free
+/// machine) has nothing more in flight.
+pub const DRAIN_QUIET_POLLS: u32 = 50;
+/// After the stop: the longest a topic goes on draining (wall time).
+pub const DRAIN_CAP: Duration = Duration::from_secs(10);
 
 struct Entry {
     channel: u16,
@@ -67,14 +74,25 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
         let mut stream = std::pin::pin!(sub.async_stream());
         // (system time of the stop, when draining ends at the latest)
         let mut stopped: Option<(u64, tokio::time::Instant)> = None;
+        let mut poll = tokio::time::interval(DRAIN_POLL);
+        poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut quiet_polls = 0u32;
         loop {
             tokio::select! {
                 _ = stop.changed(), if stopped.is_none() => {
                     stopped = Some((rt::system_now_ns(), tokio::time::Instant::now() + DRAIN_CAP));
+                    poll.reset();
                 }
-                _ = tokio::time::sleep(DRAIN_QUIET), if stopped.is_some() => break,
+                _ = poll.tick(), if stopped.is_some() => {
+                    quiet_polls += 1;
+                    let cap = stopped.is_some_and(|(_, cap)| tokio::time::Instant::now() > cap);
+                    if quiet_polls >= DRAIN_QUIET_POLLS || cap {
+                        break;
+                    }
+                }
                 r = stream.next() => match r {
                     Some(Ok((m, info))) => {
+                        quiet_polls = 0;
                         let log_time = rt::system_now_ns();
                         let publish_time = info
                             .source_timestamp()

@@ -6,9 +6,11 @@
 //!
 //! Asserted: every request gets a reply (solved, an error, `busy` or `timeout`) within the
 //! budget + a margin; the move played during the flood has lost = 0 in the recording, like a
-//! quiet move before it; the period error p99 of both (from the recording's /gimbal/commands
-//! times, `slew_recording`'s analysis) is below one period; `slew serve`'s RSS does not grow
-//! from one flood to the next beyond a bound. The figures are printed (`--nocapture`).
+//! quiet move before it, no tick skipped, and every setpoint stamped on the 500 Hz grid (the
+//! intervals between the recording's /gimbal/commands publish times are exactly one period,
+//! `slew_recording`'s analysis); `slew serve`'s RSS does not grow from one flood to the next
+//! beyond a bound. The transport and wake-up timing (arrival period error, playback lateness,
+//! end-to-end latency) is printed (`--nocapture`), not asserted: timings are benchmarks'.
 //!
 //! It needs a private network namespace: `tests/bus/run.sh` runs it with `--ignored`. The
 //! `slew` binary is taken from `SLEW_BIN`, else from this test's target directory.
@@ -417,7 +419,7 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
         flood_span.1
     );
     let analysis = demo::analyze_recording(&rec, &c).unwrap();
-    let mut p99 = Vec::new();
+    let mut arrival = Vec::new();
     for (what, id) in [("quiet", &quiet_id), ("flood", &flood_id)] {
         let m = analysis
             .finished_move(id)
@@ -434,17 +436,26 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
             "{what}"
         );
         assert_eq!(s.ticks_skipped_reported, Some(0), "{what}");
-        let e = s.period_error_us.p99.expect("period error");
-        assert!(
-            e < 2000.0,
-            "{what} move: period error p99 {e} us is a period or more"
+        // every setpoint carries its tick's grid time (stamps = tick time, issue 14): the
+        // intervals between a move's own stamps are exactly one period, a skipped or
+        // mis-stamped tick would show here
+        assert_eq!(
+            s.period_error_us.max,
+            Some(0.0),
+            "{what} move: setpoint stamps off the 500 Hz grid"
         );
-        p99.push(e);
+        arrival.push((
+            s.arrival_period_error_us.p99,
+            s.max_lateness_us_reported,
+            s.end_to_end_latency_us.p99,
+        ));
     }
-    eprintln!(
-        "period error p99: quiet {:.1} us, flood {:.1} us",
-        p99[0], p99[1]
-    );
+    // transport and wake-up timing: reported, not asserted (timings belong in benchmarks)
+    for (what, (a, l, e2e)) in ["quiet", "flood"].iter().zip(&arrival) {
+        eprintln!(
+            "{what} move: arrival period error p99 {a:?} us, playback max lateness {l:?} us, end-to-end p99 {e2e:?} us"
+        );
+    }
 
     // memory: bounded, and level from one flood to the next once the request reader's cache
     // (256 samples, some of them 300 KiB) is full

@@ -115,29 +115,35 @@ impl Nodes {
     }
 
     /// SIGINT every node and wait (SIGKILL what has not exited after [`STOP_WAIT`]); returns
-    /// the exit codes (`None`: killed or ended by a signal), in start order. Afterwards there
-    /// are no nodes.
+    /// the exit codes (`None`: killed or ended by a signal), in start order. The recorder
+    /// (`record`) is stopped last, once the others have exited, so that it holds all they
+    /// published. Afterwards there are no nodes.
     pub fn stop(&mut self) -> Vec<(String, Option<i32>)> {
-        for (_, c) in &self.0 {
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGINT) };
-        }
-        let t = Instant::now();
-        let mut codes = Vec::new();
-        for (name, c) in &mut self.0 {
-            let code = loop {
-                match c.try_wait() {
-                    Ok(Some(s)) => break s.code(),
-                    Ok(None) if t.elapsed() < STOP_WAIT => {
-                        std::thread::sleep(Duration::from_millis(50))
+        let mut codes: Vec<_> = self.0.iter().map(|(n, _)| (n.clone(), None)).collect();
+        for recorders in [false, true] {
+            let phase: Vec<usize> = (0..self.0.len())
+                .filter(|&i| (self.0[i].0 == "record") == recorders)
+                .collect();
+            for &i in &phase {
+                unsafe { libc::kill(self.0[i].1.id() as libc::pid_t, libc::SIGINT) };
+            }
+            let t = Instant::now();
+            for &i in &phase {
+                let c = &mut self.0[i].1;
+                codes[i].1 = loop {
+                    match c.try_wait() {
+                        Ok(Some(s)) => break s.code(),
+                        Ok(None) if t.elapsed() < STOP_WAIT => {
+                            std::thread::sleep(Duration::from_millis(50))
+                        }
+                        _ => {
+                            let _ = c.kill();
+                            let _ = c.wait();
+                            break None;
+                        }
                     }
-                    _ => {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                        break None;
-                    }
-                }
-            };
-            codes.push((name.clone(), code));
+                };
+            }
         }
         self.0.clear();
         codes
