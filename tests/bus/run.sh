@@ -13,6 +13,9 @@
 #      --ignored), which start
 #      `slew serve|play|plant|record` as separate processes;
 #    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
+#    - faults (crates/slew-bus/tests/faults.rs, --ignored): plant, playback, solver service and
+#      recorder each killed with SIGKILL while the others run (and restarted), SIGTERM to every
+#      node: grid kept, gaps marked, no jump on resume, at most a chunk interval lost;
 #    - the demo's figures under load: `slew demo` once quiet and once while busy loops saturate
 #      every core, plant and command figures identical (crates/slew-bus/tests/load.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
@@ -38,6 +41,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
     cargo test -p slew-bus --test bus --no-run
     cargo test -p slew-bus --test flood --no-run
+    cargo test -p slew-bus --test faults --no-run
     cargo test -p slew-bus --test load --no-run
     cargo test -p slew-bus --test replay_roundtrip --no-run
     echo "== bus tests: python venv (.venv)"
@@ -85,6 +89,9 @@ cargo test --offline -p slew-bus --test bus -- --ignored --test-threads=1
 
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
 cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
+
+echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
+cargo test --offline -p slew-bus --test faults -- --ignored --nocapture --test-threads=1
 
 echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
 cargo test --offline -p slew-bus --test load -- --ignored --nocapture --test-threads=1

@@ -18,6 +18,13 @@
 //! [`MAX_STAMP_OFFSET_NS`] away from its receipt) is stamped with its receive time instead
 //! and counted ([`PlantReport::unstamped`]).
 //!
+//! Diagnostics: on `/diagnostics` (`diagnostic_msgs/DiagnosticArray`, transient-local) the
+//! plant says what it does ([`PlantState`]: waiting, streaming, or holding the last setpoint
+//! because setpoints stopped, level WARN) and the setpoint each joint holds, on every change
+//! and about once a second ([`diagnostics`]); a playback that starts late (a restart after a
+//! crash) reads the held setpoint there and resumes the stream from it, with no jump. A
+//! plant (re)started while setpoints already stream starts at rest at its first setpoint.
+//!
 //! What happens without setpoints is the `[plant] clock` setting ([`PlantClock`]):
 //! - `setpoints` (default): nothing. Simulated time is the setpoint grid: each setpoint
 //!   advances the plant one period, or `n` periods holding the previous setpoint (as a servo
@@ -49,7 +56,9 @@ use crate::command::Command;
 use crate::config::{BusConfig, PlantClock, Sampling};
 use crate::dds::{self, DdsError};
 use crate::rt;
-use slew_msgs::{Float64MultiArray, Header, JointState, Time};
+use slew_msgs::{
+    DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue, Time,
+};
 
 /// Seeded Gaussian noise (splitmix64 + Box-Muller): reproducible, no allocation.
 #[derive(Clone, Debug)]
@@ -107,18 +116,34 @@ impl PlantSim {
     pub fn new(ss: StateSpace, dt: f64, dc_gain: f64, y0: f64) -> Self {
         let zoh = ss.zoh(dt);
         let n = ss.order();
-        let (x, u) = if y0 == 0.0 || dc_gain.is_nan() || dc_gain.abs() <= 1e-12 {
-            (DVector::zeros(n), 0.0)
-        } else {
-            let u0 = y0 / dc_gain;
-            let x =
-                ss.a.clone()
-                    .lu()
-                    .solve(&(&ss.b * -u0))
-                    .unwrap_or_else(|| DVector::zeros(n));
-            (x, u0)
+        let mut p = PlantSim {
+            ss,
+            zoh,
+            x: DVector::zeros(n),
+            u: 0.0,
         };
-        PlantSim { ss, zoh, x, u }
+        if !(y0 == 0.0 || dc_gain.is_nan() || dc_gain.abs() <= 1e-12) {
+            p.rest_at(y0 / dc_gain);
+        }
+        p
+    }
+
+    /// Put the plant at rest holding input `u`: the equilibrium `x = -A^-1 B u` (the zero
+    /// state for `u = 0`, or when `A` is singular, a rigid-body mode: then only the input is
+    /// set).
+    pub fn rest_at(&mut self, u: f64) {
+        let n = self.ss.order();
+        self.x = if u == 0.0 {
+            DVector::zeros(n)
+        } else {
+            self.ss
+                .a
+                .clone()
+                .lu()
+                .solve(&(&self.ss.b * -u))
+                .unwrap_or_else(|| DVector::zeros(n))
+        };
+        self.u = u;
     }
 
     /// Advance one period holding the current input.
@@ -265,10 +290,103 @@ struct PlantLoop {
     timeout_ns: u64,
     clock: PlantClock,
     driven: usize,
-    joints: usize,
     noise: Noise,
     msg: JointState,
     fifo: Option<i32>,
+    names: Vec<String>,
+}
+
+/// What the plant is doing, as its diagnostics say ([`diagnostics`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlantState {
+    /// No setpoint yet: at rest at `joints.initial`.
+    Waiting,
+    /// Setpoints arrive.
+    Streaming,
+    /// Setpoints stopped (none for [`HOLD_REPORT_NS`]): the servo holds the last one.
+    Holding,
+}
+
+/// The plant's diagnostics are published on every change of [`PlantState`] and at least this
+/// often (the ROS convention of about 1 Hz).
+pub const DIAGNOSTICS_PERIOD_NS: u64 = 1_000_000_000;
+
+/// The plant reports [`PlantState::Holding`] when no setpoint has come for this long (a
+/// stream delayed by a few periods is not a stopped one).
+pub const HOLD_REPORT_NS: u64 = 200_000_000;
+
+/// The `name` of the plant's `DiagnosticStatus`.
+pub const DIAGNOSTICS_NAME: &str = "slew plant";
+
+/// The key of joint `name`'s held setpoint in the plant's diagnostics (value: the `f64` in
+/// Rust's shortest round-trip decimal form, so it parses back to the same bits).
+pub fn held_key(name: &str) -> String {
+    format!("held_setpoint/{name}")
+}
+
+/// The plant's diagnostics: level OK while waiting or streaming, WARN while holding (the
+/// setpoint stream stopped), with the state, the setpoint each joint holds
+/// ([`held_key`]), the stamp of the last setpoint and the counts.
+pub fn diagnostics(
+    state: PlantState,
+    names: &[String],
+    held: &[f64],
+    last_stamp_ns: Option<u64>,
+    now_ns: u64,
+    rep: &PlantReport,
+) -> DiagnosticArray {
+    let (level, message) = match state {
+        PlantState::Waiting => (DiagnosticStatus::OK, "waiting for the first setpoint"),
+        PlantState::Streaming => (DiagnosticStatus::OK, "receiving setpoints"),
+        PlantState::Holding => (
+            DiagnosticStatus::WARN,
+            "no setpoints: holding the last setpoint",
+        ),
+    };
+    let kv = |key: String, value: String| KeyValue { key, value };
+    let mut values = vec![kv("state".into(), format!("{state:?}").to_lowercase())];
+    values.extend(
+        names
+            .iter()
+            .zip(held)
+            .map(|(n, v)| kv(held_key(n), format!("{v:?}"))),
+    );
+    values.push(kv(
+        "last_setpoint_stamp_ns".into(),
+        last_stamp_ns.map_or_else(String::new, |t| t.to_string()),
+    ));
+    values.push(kv("setpoints".into(), rep.setpoints.to_string()));
+    values.push(kv("gaps".into(), rep.gaps.to_string()));
+    DiagnosticArray {
+        header: Header {
+            stamp: Time::from_nanos(now_ns),
+            frame_id: String::new(),
+        },
+        status: vec![DiagnosticStatus {
+            level,
+            name: DIAGNOSTICS_NAME.into(),
+            message: message.into(),
+            hardware_id: "simulated gimbal".into(),
+            values,
+        }],
+    }
+}
+
+/// The setpoints a plant's diagnostics say it holds, in the order of `names` (`None` unless
+/// the message is the plant's and names a finite value for every joint). A reader that joins
+/// late gets a transient-local history of several messages (RustDDS keeps at least 64 per
+/// writer whatever the depth): the newest by header stamp is the one that counts.
+pub fn held_setpoints(d: &DiagnosticArray, names: &[String]) -> Option<Vec<f64>> {
+    let st = d.status.iter().find(|s| s.name == DIAGNOSTICS_NAME)?;
+    names
+        .iter()
+        .map(|n| {
+            st.value(&held_key(n))?
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+        })
+        .collect()
 }
 
 impl PlantLoop {
@@ -302,10 +420,14 @@ impl PlantLoop {
         rx: mpsc::Receiver<Setpoint>,
         stop: Arc<AtomicBool>,
         out: Publisher<JointState>,
+        diag: Publisher<DiagnosticArray>,
     ) -> PlantReport {
         rt::setup_thread(self.fifo);
         let mut rep = PlantReport::default();
-        let mut others = vec![0.0; self.joints];
+        let mut others = self.msg.position.clone();
+        let mut state = PlantState::Waiting;
+        let mut last_diag: Option<u64> = None;
+        let mut last_arrival = 0u64;
         let mut next = rt::monotonic_now_ns() + self.dt_ns;
         // before the first setpoint a plant on `clock = "setpoints"` just waits
         let mut waiting = true;
@@ -314,10 +436,30 @@ impl PlantLoop {
         let mut last_stamp: Option<u64> = None;
         while !stop.load(Ordering::Relaxed) {
             let now = rt::monotonic_now_ns();
-            let wait = next.saturating_sub(now);
+            if last_diag.is_none_or(|t| now >= t + DIAGNOSTICS_PERIOD_NS) {
+                let d = diagnostics(
+                    state,
+                    &self.names,
+                    &others,
+                    last_stamp,
+                    rt::system_now_ns(),
+                    &rep,
+                );
+                if diag.publish(d).is_err() {
+                    tracing::warn!("diagnostics not published");
+                }
+                last_diag = Some(now);
+            }
+            let wait = next.saturating_sub(now).min(DIAGNOSTICS_PERIOD_NS);
             match rx.recv_timeout(Duration::from_nanos(wait)) {
                 Ok(sp) => {
                     waiting = false;
+                    if rep.setpoints == 0 {
+                        // a plant (re)started mid-stream starts at rest at its first setpoint
+                        // (no step into the structure); with the idle stream at
+                        // `joints.initial` this is the state it was created in
+                        self.sim.rest_at(sp.values[self.driven]);
+                    }
                     rep.setpoints += 1;
                     let n = if self.clock == PlantClock::Setpoints && sp.stamped {
                         periods_between(last_source, sp.stamp_ns, self.dt_ns)
@@ -337,6 +479,14 @@ impl PlantLoop {
                     last_source = sp.stamped.then_some(sp.stamp_ns);
                     last_stamp = Some(sp.stamp_ns);
                     next = rt::monotonic_now_ns() + self.timeout_ns;
+                    last_arrival = rt::monotonic_now_ns();
+                    if state != PlantState::Streaming {
+                        state = PlantState::Streaming;
+                        last_diag = None;
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) if rt::monotonic_now_ns() < next => {
+                    // woke for the diagnostics only
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) if self.clock == PlantClock::Setpoints => {
                     // simulated time stands still until the next setpoint
@@ -350,9 +500,20 @@ impl PlantLoop {
                         }
                     }
                     waiting = true;
-                    next = rt::monotonic_now_ns() + self.timeout_ns;
+                    let now = rt::monotonic_now_ns();
+                    next = now + self.timeout_ns;
+                    if state == PlantState::Streaming && now >= last_arrival + HOLD_REPORT_NS {
+                        state = PlantState::Holding;
+                        last_diag = None;
+                    }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if state == PlantState::Streaming
+                        && rt::monotonic_now_ns() >= last_arrival + HOLD_REPORT_NS
+                    {
+                        state = PlantState::Holding;
+                        last_diag = None;
+                    }
                     rep.hold_ticks += 1;
                     self.sim.advance();
                     // on the own clock from the last state's time (before any setpoint: now)
@@ -391,6 +552,11 @@ pub async fn run(
     let mut deep = cfg.qos.commands.clone();
     deep.depth = deep.depth.max(SETPOINT_HISTORY);
     let sub = dds::subscription::<Float64MultiArray>(&mut node, &cfg.topics.commands, &deep)?;
+    let diag = dds::publisher::<DiagnosticArray>(
+        &mut node,
+        &cfg.topics.diagnostics,
+        &cfg.qos.diagnostics,
+    )?;
     dds::spawn_spinner(&mut node)?;
     let lp = PlantLoop {
         sim: PlantSim::new(ss, dt, dc, cfg.joints.initial),
@@ -398,7 +564,6 @@ pub async fn run(
         timeout_ns: (dt * cfg.plant.hold_timeout_periods * 1e9).round() as u64,
         clock: cfg.plant.clock,
         driven,
-        joints,
         noise: Noise::new(cfg.plant.noise_seed, cfg.plant.noise_std),
         msg: JointState {
             header: Header::default(),
@@ -408,13 +573,14 @@ pub async fn run(
             effort: Vec::new(),
         },
         fifo: (cfg.plant.sched_fifo_priority > 0).then_some(cfg.plant.sched_fifo_priority),
+        names: cfg.joints.names.clone(),
     };
     let (tx, rx) = mpsc::channel::<Setpoint>();
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();
     let handle = std::thread::Builder::new()
         .name("slew-plant".into())
-        .spawn(move || lp.run(rx, sf, out))
+        .spawn(move || lp.run(rx, sf, out, diag))
         .map_err(|_| PlantError::Thread)?;
     tracing::info!(
         "plant ready: {} -> {}",
@@ -544,6 +710,45 @@ mod tests {
         assert!(p.velocity().abs() < 1e-9);
         let q = PlantSim::new(ss, 0.002, dc, 0.3);
         assert!((q.position() - 0.3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn at_rest_at_an_input_the_plant_does_not_move() {
+        let cfg = mace();
+        let truth = cfg.plant.truth_model().unwrap();
+        let (ss, dc) = (truth.realize(), truth.dc_gain());
+        let mut p = PlantSim::new(ss, 0.002, dc, 0.0);
+        p.rest_at(0.02);
+        let y0 = p.position();
+        assert!((y0 - 0.02 * dc).abs() < 1e-12);
+        for _ in 0..1000 {
+            p.advance();
+        }
+        assert!((p.position() - y0).abs() < 1e-12 && p.velocity().abs() < 1e-12);
+    }
+
+    #[test]
+    fn diagnostics_say_what_the_plant_holds_and_read_back_exactly() {
+        let names = vec!["elevation".to_string(), "azimuth".to_string()];
+        let held = [0.1 + 0.2, -1.0 / 3.0];
+        let rep = PlantReport::default();
+        let d = diagnostics(PlantState::Holding, &names, &held, Some(7), 9, &rep);
+        let st = &d.status[0];
+        assert_eq!(st.level, DiagnosticStatus::WARN);
+        assert_eq!(st.value("state"), Some("holding"));
+        assert_eq!(st.value("last_setpoint_stamp_ns"), Some("7"));
+        // bit for bit through the text
+        assert_eq!(held_setpoints(&d, &names), Some(held.to_vec()));
+        let ok = diagnostics(PlantState::Streaming, &names, &held, None, 9, &rep);
+        assert_eq!(ok.status[0].level, DiagnosticStatus::OK);
+        // another component's status, a missing joint, a non-finite value: not a held setpoint
+        let mut other = d.clone();
+        other.status[0].name = "another driver".into();
+        assert_eq!(held_setpoints(&other, &names), None);
+        assert_eq!(held_setpoints(&d, &["pitch".to_string()]), None);
+        let mut nan = d.clone();
+        nan.status[0].values[1].value = "NaN".into();
+        assert_eq!(held_setpoints(&nan, &names), None);
     }
 
     /// The figure of the sampling choice: residual after the move, design model = truth model.

@@ -15,7 +15,10 @@
 //! recorder starved of CPU (its polls come late) waits longer instead of mistaking the
 //! starvation for silence: that is what lost a playback's final status once on a saturated
 //! machine when quiet was a 500 ms timer. Then the queue drains and the file is finished
-//! (summary and statistics).
+//! (summary and statistics). While recording, the writer thread closes a chunk when its first
+//! message is `recorder.chunk_interval_s` old (and at least that often while messages come),
+//! so a recorder killed without warning (SIGKILL, power) loses at most about that much: `slew
+//! recover` restores every closed chunk.
 
 use std::path::PathBuf;
 use std::sync::{mpsc, Arc};
@@ -27,7 +30,9 @@ use ros2_client::{Context, Node};
 use crate::config::{BusConfig, QosSetting};
 use crate::dds::{self, DdsError};
 use crate::rt;
-use slew_msgs::{cdr, Float64MultiArray, JointState, Play, PlaybackStatus, RosType, Solution};
+use slew_msgs::{
+    cdr, DiagnosticArray, Float64MultiArray, JointState, Play, PlaybackStatus, RosType, Solution,
+};
 use slew_recording::writer::{RecordSummary, RecorderError, RecorderOptions};
 
 /// Errors of the record node.
@@ -166,20 +171,38 @@ pub async fn run(
     topic!(PlaybackStatus, &t.status, &q.status);
     topic!(Play, &t.play, &q.play);
     topic!(Solution, &t.solutions, &q.solutions);
+    topic!(DiagnosticArray, &t.diagnostics, &q.diagnostics);
     drop(tx);
     dds::spawn_spinner(&mut node)?;
     tracing::info!("recording to {}", out.display());
+    let interval = Duration::from_secs_f64(cfg.recorder.chunk_interval_s);
     let writer = std::thread::Builder::new()
         .name("slew-recorder".into())
         .spawn(move || -> Result<RecordSummary, RecorderError> {
-            for e in rx {
-                rec.write(
-                    e.channel,
-                    e.sequence,
-                    e.log_time,
-                    e.publish_time,
-                    &e.payload,
-                )?;
+            // when the open chunk's first message arrived (None: the chunk is empty)
+            let mut open_since: Option<std::time::Instant> = None;
+            loop {
+                let wait = open_since.map_or(Duration::from_secs(3600), |t| {
+                    interval.saturating_sub(t.elapsed())
+                });
+                match rx.recv_timeout(wait) {
+                    Ok(e) => {
+                        rec.write(
+                            e.channel,
+                            e.sequence,
+                            e.log_time,
+                            e.publish_time,
+                            &e.payload,
+                        )?;
+                        open_since.get_or_insert_with(std::time::Instant::now);
+                    }
+                    Err(mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                }
+                if open_since.is_some_and(|t| t.elapsed() >= interval) {
+                    rec.flush()?;
+                    open_since = None;
+                }
             }
             rec.finish()
         })

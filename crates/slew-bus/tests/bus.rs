@@ -16,7 +16,7 @@ use slew_bus::{dds, demo};
 use slew_msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 
 mod common;
-use common::{config_path, no_zeros_command, out_dir, rt, Nodes};
+use common::{config_path, no_zeros_command, out_dir, rt, start_bus, Nodes};
 
 /// Where this file's tests write, unless `SLEW_BUS_OUT` says.
 const OUT: &str = "slew-bus-tests";
@@ -99,15 +99,7 @@ fn service_round_trip_good_and_bad_requests() {
 #[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     let out = out_dir(OUT).join("play.mcap");
-    let _ = std::fs::remove_file(&out);
-    let cp = config_path().display().to_string();
-    let os = out.display().to_string();
-    let mut nodes = Nodes::start(&[
-        &["record", "--config", &cp, "--out", &os],
-        &["serve", "--config", &cp],
-        &["plant", "--config", &cp],
-        &["play", "--config", &cp],
-    ]);
+    let mut nodes = start_bus(&out);
     let c = cfg();
     let c2 = c.clone();
     let (id, done) = rt().block_on(async move {

@@ -20,7 +20,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use futures::StreamExt;
 use slew_bus::client::{SolveCaller, SolveClient};
 use slew_bus::config::BusConfig;
 use slew_bus::{dds, demo};
@@ -28,7 +27,7 @@ use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::stats::Quantiles;
 
 mod common;
-use common::{config_path, no_zeros_command, out_dir, rt, Nodes, QUIET_LOG};
+use common::{config_path, no_zeros_command, out_dir, rt, wait_status, Nodes, QUIET_LOG};
 
 const CLIENTS: usize = 8;
 const REQUESTS: usize = 25;
@@ -168,25 +167,6 @@ fn quantiles_ms(lat: &[Duration]) -> String {
         f(q.p99),
         f(q.max)
     )
-}
-
-/// The first status of command `id` at `state` or later.
-async fn wait_status<S, I, E>(st: &mut S, id: &str, state: u8) -> PlaybackStatus
-where
-    S: futures::Stream<Item = Result<(PlaybackStatus, I), E>> + Unpin,
-{
-    tokio::time::timeout(Duration::from_secs(60), async {
-        while let Some(r) = st.next().await {
-            if let Ok((s, _)) = r {
-                if s.command_id == id && s.state >= state {
-                    return s;
-                }
-            }
-        }
-        panic!("status stream ended");
-    })
-    .await
-    .expect("status")
 }
 
 /// The scenario with a 2 s budget (the shipped 5 s would only make the test longer).

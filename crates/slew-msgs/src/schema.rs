@@ -41,6 +41,21 @@ const MSG_FILES: &[(&str, &str, &str)] = &[
         include_str!("../ros_msgs/sensor_msgs/msg/JointState.msg"),
     ),
     (
+        "diagnostic_msgs",
+        "KeyValue",
+        include_str!("../ros_msgs/diagnostic_msgs/msg/KeyValue.msg"),
+    ),
+    (
+        "diagnostic_msgs",
+        "DiagnosticStatus",
+        include_str!("../ros_msgs/diagnostic_msgs/msg/DiagnosticStatus.msg"),
+    ),
+    (
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        include_str!("../ros_msgs/diagnostic_msgs/msg/DiagnosticArray.msg"),
+    ),
+    (
         "slew_interfaces",
         "Play",
         include_str!("../../../interfaces/slew_interfaces/msg/Play.msg"),

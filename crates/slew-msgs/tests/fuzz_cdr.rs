@@ -1,6 +1,6 @@
 //! `cdr::decode` on bytes from a peer: never a panic, always `Ok` or a [`CdrError`].
 //!
-//! Every message type of the bus (Time, Header, Float64MultiArray, JointState, Play,
+//! Every message type of the bus (Time, Header, Float64MultiArray, JointState, DiagnosticArray, Play,
 //! PlaybackStatus, Solution, SolveCommandRequest, SolveCommandResponse) is decoded from
 //! (1) arbitrary bytes behind a valid or arbitrary encapsulation header, (2) a valid encoding
 //! with bytes flipped, (3) every kind of strict prefix of a valid encoding (always
@@ -115,6 +115,30 @@ impl Sample for JointState {
                 velocity,
                 effort,
             })
+            .boxed()
+    }
+}
+impl Sample for DiagnosticArray {
+    fn strategy() -> BoxedStrategy<Self> {
+        let kv = (text(), text()).prop_map(|(key, value)| KeyValue { key, value });
+        let status = (
+            any::<u8>(),
+            text(),
+            text(),
+            text(),
+            prop::collection::vec(kv, 0..4),
+        )
+            .prop_map(
+                |(level, name, message, hardware_id, values)| DiagnosticStatus {
+                    level,
+                    name,
+                    message,
+                    hardware_id,
+                    values,
+                },
+            );
+        (Header::strategy(), prop::collection::vec(status, 0..3))
+            .prop_map(|(header, status)| DiagnosticArray { header, status })
             .boxed()
     }
 }
@@ -333,6 +357,7 @@ macro_rules! for_every_type {
         $f::<Header>();
         $f::<Float64MultiArray>();
         $f::<JointState>();
+        $f::<DiagnosticArray>();
         $f::<Play>();
         $f::<PlaybackStatus>();
         $f::<Solution>();

@@ -9,7 +9,9 @@
 //!   setpoint's tick, so there it is the setpoint's data time), `sequence` = the DDS sequence
 //!   number (both times in ns since the Unix epoch; the reader's [`crate::read::event_time`]
 //!   falls back to `log_time` where `publish_time` is 0);
-//! - zstd chunks, message indexes, statistics and summary, written by [`Recorder::finish`]
+//! - zstd chunks (closed by size, or by [`Recorder::flush`]: the record node closes one at
+//!   least every `recorder.chunk_interval_s`), message indexes, statistics and summary,
+//!   written by [`Recorder::finish`]
 //!   (called on normal end and on SIGINT/SIGTERM by the `record` node), see
 //!   <https://mcap.dev/spec> and <https://mcap.dev/spec/registry>.
 //!
@@ -184,6 +186,17 @@ impl Recorder {
             payload,
         )?;
         *count += 1;
+        Ok(())
+    }
+
+    /// Close the current chunk (if it holds anything) and write it through to the file: what
+    /// a crash loses afterwards is only what comes later (`slew recover` restores a file that
+    /// has chunks but no summary).
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        self.writer
+            .as_mut()
+            .ok_or(RecorderError::Finished)?
+            .flush()?;
         Ok(())
     }
 

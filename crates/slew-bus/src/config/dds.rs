@@ -77,6 +77,8 @@ pub struct Topics {
     pub status: String,
     pub solutions: String,
     pub solve_service: String,
+    /// The plant's `diagnostic_msgs/DiagnosticArray` (the ROS convention: `/diagnostics`).
+    pub diagnostics: String,
 }
 
 impl Default for Topics {
@@ -88,13 +90,14 @@ impl Default for Topics {
             status: "/slew/status".into(),
             solutions: "/slew/solutions".into(),
             solve_service: "/slew/solve".into(),
+            diagnostics: "/diagnostics".into(),
         }
     }
 }
 
 impl Topics {
     /// Every name with its key.
-    fn named(&self) -> [(&'static str, &str); 6] {
+    fn named(&self) -> [(&'static str, &str); 7] {
         [
             ("topics.commands", &self.commands),
             ("topics.joint_states", &self.joint_states),
@@ -102,6 +105,7 @@ impl Topics {
             ("topics.status", &self.status),
             ("topics.solutions", &self.solutions),
             ("topics.solve_service", &self.solve_service),
+            ("topics.diagnostics", &self.diagnostics),
         ]
     }
 
@@ -142,14 +146,19 @@ pub struct QosConfig {
     pub status: QosSetting,
     pub solutions: QosSetting,
     pub service: QosSetting,
+    /// The plant's diagnostics: transient-local, depth 1, so a playback that starts late (a
+    /// restart) gets the plant's last word, and with it the setpoint the plant holds.
+    pub diagnostics: QosSetting,
 }
 
 impl Default for QosConfig {
     fn default() -> Self {
+        // the 500 Hz streams keep 1 s: a reliable reader (the recorder on a loaded machine)
+        // that lags by less than that never makes the writer refuse a setpoint
         let stream = QosSetting {
             reliability: Reliability::Reliable,
             durability: Durability::Volatile,
-            depth: 8,
+            depth: 500,
             when_full: WhenFull::Fail,
         };
         let control = QosSetting {
@@ -171,6 +180,11 @@ impl Default for QosConfig {
             // not, so a burst deeper than that vanishes (see `crate::serve`)
             service: QosSetting {
                 depth: 256,
+                ..control.clone()
+            },
+            diagnostics: QosSetting {
+                durability: Durability::TransientLocal,
+                depth: 1,
                 ..control
             },
         }
@@ -191,6 +205,7 @@ impl QosConfig {
             ("status", &self.status),
             ("solutions", &self.solutions),
             ("service", &self.service),
+            ("diagnostics", &self.diagnostics),
         ] {
             ensure(
                 (1..=MAX_QOS_DEPTH).contains(&q.depth),

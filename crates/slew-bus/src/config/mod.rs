@@ -118,6 +118,9 @@ pub struct RecorderConfig {
     /// zstd level of the chunks (0 = no compression).
     pub zstd_level: u32,
     pub chunk_size: u64,
+    /// A chunk is closed (written to the file) when it is this old, however small: what a
+    /// recorder killed without warning loses is at most this much (s, 0.05..=60).
+    pub chunk_interval_s: f64,
 }
 
 impl Default for RecorderConfig {
@@ -125,6 +128,7 @@ impl Default for RecorderConfig {
         RecorderConfig {
             zstd_level: 3,
             chunk_size: 1 << 20,
+            chunk_interval_s: 0.5,
         }
     }
 }
@@ -170,6 +174,13 @@ impl BusConfig {
             "recorder.chunk_size",
             self.recorder.chunk_size,
             "a chunk size of at least 1 byte",
+        )?;
+        playback::check_in(
+            "recorder.chunk_interval_s",
+            self.recorder.chunk_interval_s,
+            0.05,
+            60.0,
+            "0.05 to 60 s",
         )?;
         problem::check_problem("design", "design.design", &self.problem)?;
         self.demo.check(&self.problem)

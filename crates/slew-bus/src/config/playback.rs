@@ -59,6 +59,10 @@ pub struct PlaybackConfig {
     pub wait_subscribers: usize,
     /// ... but at most this many seconds (then stream anyway, with a warning).
     pub wait_subscribers_s: f64,
+    /// At start, wait at most this long (s) for the plant's diagnostics and hold the setpoint
+    /// the plant reports it holds, so a restarted playback resumes where the servo is, with
+    /// no jump (0 = start at `joints.initial` without asking).
+    pub resume_wait_s: f64,
 }
 
 impl Default for PlaybackConfig {
@@ -78,6 +82,7 @@ impl Default for PlaybackConfig {
             idle: IdleMode::Stream,
             wait_subscribers: 0,
             wait_subscribers_s: 10.0,
+            resume_wait_s: 2.0,
         }
     }
 }
@@ -153,6 +158,13 @@ impl PlaybackConfig {
             0.0,
             600.0,
             "0 to 600 s",
+        )?;
+        check_in(
+            "playback.resume_wait_s",
+            self.resume_wait_s,
+            0.0,
+            60.0,
+            "0 to 60 s",
         )
     }
 }

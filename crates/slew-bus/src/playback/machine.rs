@@ -97,13 +97,16 @@ pub struct Machine {
 }
 
 impl Machine {
-    /// A machine at rest at `s.initial` (allocates everything it will use).
+    /// A machine at rest at `s.initial` (allocates everything it will use; a missing joint's
+    /// value is 0).
     pub fn new(s: LoopSettings) -> Machine {
         Machine {
             dt_ns: s.dt_ns(),
             queue: Queue::new(&s),
-            values: vec![s.initial; s.joints.max(1)],
-            held: s.initial,
+            values: (0..s.joints.max(1))
+                .map(|j| s.initial.get(j).copied().unwrap_or(0.0))
+                .collect(),
+            held: s.initial.get(s.driven).copied().unwrap_or(0.0),
             playing: None,
             idle_next: None,
             sys_offset: None,

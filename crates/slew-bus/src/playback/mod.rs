@@ -11,6 +11,10 @@
 //! reported), skipped (deadline passed by more than `skip_after_periods` periods: not sent, the
 //! loop jumps to the current tick), failed (publish refused).
 //!
+//! At start the node waits (at most `playback.resume_wait_s`) for the plant's diagnostics
+//! ([`crate::plant`]) and streams from the setpoint the plant holds: a playback restarted
+//! after a crash resumes where the servo is, with no jump.
+//!
 //! Commands are relative moves: setpoint = position before the move + the sampled command
 //! ([`Command::setpoint`]). After the move's arrival time the stream goes on for `hold_s`,
 //! or until the tail has decayed below `tail_tolerance` if that is later (capped at
@@ -39,9 +43,9 @@ use ros2_client::Context;
 
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::rt;
+use crate::{plant, rt};
 use resolve::Resolver;
-use slew_msgs::{Float64MultiArray, Play, PlaybackStatus, Solution};
+use slew_msgs::{DiagnosticArray, Float64MultiArray, Play, PlaybackStatus, Solution};
 
 mod inline;
 pub mod job;
@@ -120,6 +124,51 @@ async fn wait_for_subscribers(
     );
 }
 
+/// After the first diagnostics message, the history that comes with it is taken for this
+/// long before the newest message is chosen.
+const HISTORY_SETTLE: Duration = Duration::from_millis(300);
+
+/// The setpoints the plant says it holds (its transient-local diagnostics, [`crate::plant`]):
+/// of the messages that arrive within [`HISTORY_SETTLE`] of the first one, the newest by
+/// header stamp; waiting at most `playback.resume_wait_s` for the first. `None` when the
+/// plant says nothing in that time.
+async fn plant_held_setpoints(
+    node: &mut ros2_client::Node,
+    cfg: &BusConfig,
+    stop: &tokio::sync::watch::Receiver<bool>,
+) -> Result<Option<Vec<f64>>, DdsError> {
+    let secs = cfg.playback.resume_wait_s;
+    if secs <= 0.0 {
+        return Ok(None);
+    }
+    let sub =
+        dds::subscription::<DiagnosticArray>(node, &cfg.topics.diagnostics, &cfg.qos.diagnostics)?;
+    let mut stream = std::pin::pin!(sub.async_stream());
+    let mut stop = stop.clone();
+    let deadline = tokio::time::sleep(Duration::from_secs_f64(secs));
+    tokio::pin!(deadline);
+    // (stamp, values) of the newest message so far
+    let mut newest: Option<(slew_msgs::Time, Vec<f64>)> = None;
+    loop {
+        tokio::select! {
+            _ = &mut deadline => return Ok(newest.map(|n| n.1)),
+            _ = stop.changed() => return Ok(None),
+            Some(r) = stream.next() => {
+                if let Ok((d, _)) = r {
+                    if let Some(v) = plant::held_setpoints(&d, &cfg.joints.names) {
+                        if newest.as_ref().is_none_or(|n| d.header.stamp >= n.0) {
+                            if newest.is_none() {
+                                deadline.as_mut().reset(tokio::time::Instant::now() + HISTORY_SETTLE);
+                            }
+                            newest = Some((d.header.stamp, v));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Run the playback node until `stop` changes to `true`.
 pub async fn run(
     cfg: Arc<BusConfig>,
@@ -139,8 +188,20 @@ pub async fn run(
         dds::subscription::<Solution>(&mut node, &cfg.topics.solutions, &cfg.qos.solutions)?;
     dds::spawn_spinner(&mut node)?;
 
-    let settings = LoopSettings::from_config(&cfg)?;
+    let mut settings = LoopSettings::from_config(&cfg)?;
     wait_for_subscribers(&mut commands, &cfg, &stop).await;
+    match plant_held_setpoints(&mut node, &cfg, &stop).await? {
+        Some(v) => {
+            tracing::info!("the plant holds {v:?}: the stream starts there");
+            settings.initial = v;
+        }
+        None if cfg.playback.resume_wait_s > 0.0 => tracing::info!(
+            "no plant diagnostics within {} s: the stream starts at joints.initial = {}",
+            cfg.playback.resume_wait_s,
+            cfg.joints.initial
+        ),
+        None => {}
+    }
     let (tx, rx) = mpsc::channel();
     let (out_tx, out_rx) = mpsc::sync_channel(ports::SEND_QUEUE);
     let writers = DdsWriters { commands, status };

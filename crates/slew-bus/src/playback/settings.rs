@@ -25,7 +25,9 @@ pub struct LoopSettings {
     pub idle: IdleMode,
     pub joints: usize,
     pub driven: usize,
-    pub initial: f64,
+    /// The setpoint of every joint before the first command: `joints.initial`, or (a restart)
+    /// what the plant says it holds; `values.len() == joints`.
+    pub initial: Vec<f64>,
     /// Preallocated capacity of the timing samples.
     pub sample_capacity: usize,
 }
@@ -44,7 +46,7 @@ impl LoopSettings {
         Ok(LoopSettings {
             joints: cfg.joints.names.len(),
             driven: cfg.joints.driven_index()?,
-            initial: cfg.joints.initial,
+            initial: vec![cfg.joints.initial; cfg.joints.names.len()],
             ..LoopSettings::from_playback(&cfg.playback)
         })
     }
@@ -65,7 +67,7 @@ impl LoopSettings {
             idle: p.idle,
             joints: 1,
             driven: 0,
-            initial: 0.0,
+            initial: vec![0.0],
             sample_capacity: 1 << 16,
         }
     }

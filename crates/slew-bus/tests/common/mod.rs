@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use futures::StreamExt;
 use slew_bus::config::{BusConfig, DemoCommand};
+use slew_msgs::PlaybackStatus;
 
 /// `RUST_LOG` of a node started with [`Nodes::start`]: warnings, DDS libraries quiet.
 pub const QUIET_LOG: &str = "warn,rustdds=off,ros2_client=error";
@@ -76,6 +78,25 @@ pub fn rt() -> tokio::runtime::Runtime {
         .unwrap()
 }
 
+/// The first status of command `id` at `state` or later.
+pub async fn wait_status<S, I, E>(st: &mut S, id: &str, state: u8) -> PlaybackStatus
+where
+    S: futures::Stream<Item = Result<(PlaybackStatus, I), E>> + Unpin,
+{
+    tokio::time::timeout(Duration::from_secs(60), async {
+        while let Some(r) = st.next().await {
+            if let Ok((s, _)) = r {
+                if s.command_id == id && s.state >= state {
+                    return s;
+                }
+            }
+        }
+        panic!("status stream ended");
+    })
+    .await
+    .expect("status")
+}
+
 /// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
 /// [`repo`] with stdin closed; stopped with SIGINT (then SIGKILL) when dropped.
 pub struct Nodes(Vec<(String, Child)>);
@@ -109,6 +130,22 @@ impl Nodes {
         Nodes(v)
     }
 
+    /// Start one more node (as [`Nodes::start`]; e.g. a restart after [`Nodes::kill`]).
+    pub fn spawn(&mut self, args: &[&str]) {
+        let mut more = Nodes::start(&[args]);
+        self.0.append(&mut more.0);
+    }
+
+    /// Send `signal` to the node started as `name` and wait for it to end (at most
+    /// [`STOP_WAIT`], then SIGKILL); it is no longer one of the nodes. Returns its exit code
+    /// (`None`: ended by a signal). Panics if there is no such node.
+    pub fn signal(&mut self, name: &str, signal: i32) -> Option<i32> {
+        let i = self.0.iter().position(|(n, _)| n == name).expect(name);
+        let (_, mut c) = self.0.remove(i);
+        unsafe { libc::kill(c.id() as libc::pid_t, signal) };
+        exit_code(&mut c, Instant::now())
+    }
+
     /// The process id of the node started as `name` (its subcommand). Panics if none.
     pub fn pid(&self, name: &str) -> u32 {
         self.0.iter().find(|(n, _)| n == name).expect(name).1.id()
@@ -129,25 +166,46 @@ impl Nodes {
             }
             let t = Instant::now();
             for &i in &phase {
-                let c = &mut self.0[i].1;
-                codes[i].1 = loop {
-                    match c.try_wait() {
-                        Ok(Some(s)) => break s.code(),
-                        Ok(None) if t.elapsed() < STOP_WAIT => {
-                            std::thread::sleep(Duration::from_millis(50))
-                        }
-                        _ => {
-                            let _ = c.kill();
-                            let _ = c.wait();
-                            break None;
-                        }
-                    }
-                };
+                codes[i].1 = exit_code(&mut self.0[i].1, t);
             }
         }
         self.0.clear();
         codes
     }
+}
+
+/// Wait for `c` to exit (SIGKILL it once [`STOP_WAIT`] has passed since `since`): its exit
+/// code, `None` when ended by a signal.
+fn exit_code(c: &mut Child, since: Instant) -> Option<i32> {
+    loop {
+        match c.try_wait() {
+            Ok(Some(s)) => return s.code(),
+            Ok(None) if since.elapsed() < STOP_WAIT => {
+                std::thread::sleep(Duration::from_millis(10))
+            }
+            _ => {
+                let _ = c.kill();
+                let _ = c.wait();
+                return None;
+            }
+        }
+    }
+}
+
+/// The four nodes of the shipped scenario as separate processes, the recorder writing to
+/// `out` (removed first): `record`, `serve`, `plant`, `play`.
+pub fn start_bus(out: &Path) -> Nodes {
+    let _ = std::fs::remove_file(out);
+    let (cp, os) = (
+        config_path().display().to_string(),
+        out.display().to_string(),
+    );
+    Nodes::start(&[
+        &["record", "--config", &cp, "--out", &os],
+        &["serve", "--config", &cp],
+        &["plant", "--config", &cp],
+        &["play", "--config", &cp],
+    ])
 }
 
 impl Drop for Nodes {

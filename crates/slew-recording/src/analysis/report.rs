@@ -96,7 +96,7 @@ impl Analysis {
         }
         let _ = writeln!(
             s,
-            "{:<4} {:<14} {:<13} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11} {:>7} {:>6}",
+            "{:<4} {:<14} {:<13} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11} {:>7} {:>6} {:>9}",
             "move",
             "id",
             "kind",
@@ -108,13 +108,14 @@ impl Analysis {
             "t_n[s]",
             "resid[%]",
             "over[%]",
-            "lost"
+            "lost",
+            "no-state"
         );
         for m in &self.moves {
             let r = &m.response;
             let _ = writeln!(
                 s,
-                "{:<4} {:<14} {:<13} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11} {:>7} {:>6}",
+                "{:<4} {:<14} {:<13} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11} {:>7} {:>6} {:>9}",
                 m.index,
                 m.command_id.as_deref().unwrap_or("-"),
                 m.kind.as_deref().unwrap_or(&m.source),
@@ -129,7 +130,16 @@ impl Analysis {
                 m.stream
                     .setpoints_lost
                     .map(|l| l.to_string())
-                    .unwrap_or_else(|| "-".into())
+                    .unwrap_or_else(|| "-".into()),
+                m.stream.states_missing
+            );
+        }
+        for m in self.moves.iter().filter(|m| m.stream.state_gaps > 0) {
+            let _ = writeln!(
+                s,
+                "move {}: the plant did not answer {} of its setpoints ({} gaps in /joint_states: \
+                 the plant was down); its response figures cover only what was answered",
+                m.index, m.stream.states_missing, m.stream.state_gaps
             );
         }
         if let Some(t) = &self.setpoints {

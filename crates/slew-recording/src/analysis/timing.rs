@@ -36,7 +36,9 @@
 //!   t_u), the first joint state with event time t_y >= t_u; when t_y - t_u < period, the
 //!   latency is that state's log time - t_u (receipt by the recorder of the plant's answer;
 //!   with slew's stamps t_y = t_u, so this is the state's log time - its stamp);
-//! - sequence continuity of the own setpoints.
+//! - sequence continuity of the own setpoints;
+//! - states missing: own setpoints with no joint state in `[t_u, t_u + period)` (the plant
+//!   was down: killed, restarting), and the gaps they form ([`unanswered`]).
 
 use serde::Serialize;
 
@@ -117,6 +119,10 @@ pub struct MoveStream {
     pub setpoints_lost: Option<i64>,
     /// Joint states in the window.
     pub states_recorded: u64,
+    /// Own setpoints the plant did not answer (no joint state within a period of the tick):
+    /// a plant down or restarting; and the gaps they form (maximal runs of such ticks).
+    pub states_missing: u64,
+    pub state_gaps: u64,
     /// |interval - period| between consecutive own setpoints (us).
     pub period_error_us: Quantiles,
     /// |log-time interval - period| between consecutive own setpoints (us): transport.
@@ -149,6 +155,30 @@ pub fn end_to_end_latencies(
     out
 }
 
+/// `(setpoints without an answer, gaps)` among `sp[rng]`: a setpoint at t_u is answered when a
+/// joint state has an event time in `[t_u, t_u + period)`; a gap is a maximal run of
+/// unanswered setpoints.
+pub fn unanswered(
+    sp: &Series,
+    rng: std::ops::Range<usize>,
+    ys: &Series,
+    period_s: f64,
+) -> (u64, u64) {
+    let dt = period_s * 1e9;
+    let (mut missing, mut gaps, mut in_gap) = (0u64, 0u64, false);
+    for i in rng {
+        let tu = sp.t_ns[i];
+        let j = ys.t_ns.partition_point(|&t| t < tu);
+        let answered = ys.t_ns.get(j).is_some_and(|&ty| ((ty - tu) as f64) < dt);
+        if !answered {
+            missing += 1;
+            gaps += u64::from(!in_gap);
+        }
+        in_gap = !answered;
+    }
+    (missing, gaps)
+}
+
 /// The stream figures of the move `span` (module doc).
 pub fn move_stream(span: &MoveSpan, sp: &Series, ys: &Series, o: &AnalyzeOptions) -> MoveStream {
     let own = span.own_setpoints(sp, o.period_s);
@@ -163,6 +193,7 @@ pub fn move_stream(span: &MoveSpan, sp: &Series, ys: &Series, o: &AnalyzeOptions
         .map(|w| ((i128::from(w[1]) - i128::from(w[0])) as f64 - dt).abs() / 1e3)
         .collect();
     let (missing, ooo) = sequence_continuity(&sp.sequence[own.clone()]);
+    let (states_missing, state_gaps) = unanswered(sp, own.clone(), ys, o.period_s);
     let st = span.status.as_ref();
     MoveStream {
         setpoints_recorded: own.len() as u64,
@@ -173,6 +204,8 @@ pub fn move_stream(span: &MoveSpan, sp: &Series, ys: &Series, o: &AnalyzeOptions
         max_lateness_us_reported: st.map(|s| s.max_lateness_us),
         setpoints_lost: st.map(|s| s.ticks_sent as i64 - own.len() as i64),
         states_recorded: ys.range(span.start, span.end).len() as u64,
+        states_missing,
+        state_gaps,
         period_error_us: Quantiles::of(errors),
         arrival_period_error_us: Quantiles::of(arrival),
         end_to_end_latency_us: Quantiles::of(end_to_end_latencies(sp, own, ys, o.period_s)),
@@ -294,6 +327,34 @@ mod tests {
         assert_eq!(s.arrival_period_error_us.n, s.period_error_us.n);
         assert_eq!(s.lateness_us.max, Some(700.0));
         assert_eq!(s.lateness_us.p50, Some(100.0));
+    }
+
+    fn series(t: Vec<u64>) -> Series {
+        let n = t.len();
+        Series {
+            log_ns: t.clone(),
+            t_ns: t,
+            v: vec![0.0; n],
+            sequence: vec![0; n],
+        }
+    }
+
+    #[test]
+    fn setpoints_the_plant_did_not_answer_are_counted_in_gaps() {
+        let dt = 2_000_000u64;
+        let sp = series((0..20u64).map(|k| k * dt).collect());
+        // states for ticks 0..5, 8..15 (3 missing), 17..20 (2 missing); one 1 ns late is fine
+        let ys = series(
+            (0..20u64)
+                .filter(|k| !(5..8).contains(k) && !(15..17).contains(k))
+                .map(|k| k * dt + u64::from(k == 9))
+                .collect(),
+        );
+        assert_eq!(unanswered(&sp, 0..20, &ys, 0.002), (5, 2));
+        assert_eq!(unanswered(&sp, 0..5, &ys, 0.002), (0, 0));
+        // a state a whole period after its tick is the next tick's, not an answer
+        let late = series(vec![dt]);
+        assert_eq!(unanswered(&sp, 0..1, &late, 0.002), (1, 1));
     }
 
     #[test]

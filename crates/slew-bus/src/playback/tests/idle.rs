@@ -208,3 +208,17 @@ fn a_start_time_more_than_60_s_ahead_is_rejected() {
         SYS + T + 60_000_000_000
     );
 }
+
+#[test]
+fn a_resumed_playback_streams_the_values_it_was_given_for_every_joint() {
+    // a restart: the plant said it holds (0.1, 0.7); the stream resumes there, no jump
+    let mut w = World::new(LoopSettings {
+        initial: vec![0.1, 0.7],
+        ..settings(IdleMode::Stream)
+    });
+    for _ in 0..3 {
+        assert_eq!(w.step(), Step::Idle);
+    }
+    assert_eq!(w.sink.sent.len(), 3);
+    assert!(w.sink.sent.iter().all(|s| s.values == [0.1, 0.7]));
+}

@@ -38,7 +38,7 @@ fn settings(idle: IdleMode) -> LoopSettings {
         idle,
         joints: 2,
         driven: 1,
-        initial: INITIAL,
+        initial: vec![INITIAL; 2],
         sample_capacity: 4096,
         ..LoopSettings::default()
     }
