@@ -134,6 +134,9 @@ pub enum BusCommand {
     Demo(DemoArgs),
     /// Measure a long stream over separate node processes (period error, lost, latency, CPU).
     BenchBus(BenchArgs),
+    /// Call /slew/solve with a problem file and print the answer as `slew solve` does; with
+    /// --play publish a Play of it, with --wait follow it until done.
+    Send(crate::send::SendArgs),
 }
 
 /// Install the stderr tracing subscriber, unless one is installed already. `SLEW_LOG` (or
@@ -249,6 +252,25 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                 Ok(())
             } else {
                 Err(ExitCode::from(1))
+            }
+        }
+        BusCommand::Send(a) => {
+            let cfg = load(&a.config, |_| ())?;
+            match runtime()?.block_on(crate::send::run(&cfg, &a)) {
+                Ok(out) => {
+                    print!("{out}");
+                    Ok(())
+                }
+                Err(e) => {
+                    eprintln!("slew send: {e}");
+                    if a.json {
+                        println!(
+                            "{}",
+                            serde_json::json!({"error": {"kind": e.kind(), "message": e.to_string()}})
+                        );
+                    }
+                    Err(ExitCode::from(e.exit_code()))
+                }
             }
         }
         BusCommand::BenchBus(a) => {

@@ -79,6 +79,45 @@ pub async fn wait_for_subscription<M: serde::Serialize>(
     rearmed(limit, || publisher.wait_for_subscription(node)).await
 }
 
+/// How long the number of subscriptions a publisher is matched with must stay the same before
+/// [`wait_for_playback`] takes discovery as settled.
+pub const SETTLED: Duration = Duration::from_millis(500);
+
+/// Wait at most `limit` until a playback is there to take a Play: `play` is matched with a
+/// subscription, `status` with a publisher (the playback's status writer), and the number of
+/// `play`'s subscriptions has not changed for [`SETTLED`]. A Play topic has more readers than
+/// the playback (the recorder), and on a volatile topic a sample published before the
+/// playback's reader matched is never delivered to it: publishing at the first match lost a
+/// Play once, when the recorder had matched first. `true` if settled in time.
+pub async fn wait_for_playback<M: serde::Serialize, S: 'static>(
+    play: &Publisher<M>,
+    status: &ros2_client::Subscription<S>,
+    node: &Node,
+    limit: Duration,
+) -> bool {
+    let until = Instant::now() + limit;
+    if !wait_for_subscription(play, node, limit).await
+        || !rearmed(until.saturating_duration_since(Instant::now()), || {
+            status.wait_for_publisher(node)
+        })
+        .await
+    {
+        return false;
+    }
+    let mut count = play.get_subscription_count(node);
+    let mut since = Instant::now();
+    while Instant::now() < until {
+        tokio::time::sleep(REARM).await;
+        let now = play.get_subscription_count(node);
+        if now != count {
+            (count, since) = (now, Instant::now());
+        } else if since.elapsed() >= SETTLED {
+            return true;
+        }
+    }
+    false
+}
+
 /// Errors of [`SolveClient::connect`].
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {

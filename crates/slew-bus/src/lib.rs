@@ -30,5 +30,6 @@ pub mod recorder;
 pub mod republish;
 pub mod rt;
 pub mod seconds;
+pub mod send;
 pub mod serve;
 pub mod solve;

@@ -35,6 +35,13 @@ pub fn parse_run_seconds(s: &str) -> Result<Duration, String> {
     duration("--duration", v, MAX_RUN_S).map_err(|e| e.to_string())
 }
 
+/// `clap` parser of any other seconds flag (`slew send --hold`, `--timeout`): finite, 0 to
+/// [`MAX_RUN_S`] (clap names the flag in its error).
+pub fn parse_seconds(s: &str) -> Result<Duration, String> {
+    let v: f64 = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    duration("the value", v, MAX_RUN_S).map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

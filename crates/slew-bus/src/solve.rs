@@ -17,8 +17,8 @@ pub const MAX_PROBLEM_BYTES: usize = 256 * 1024;
 
 /// The kinds whose command `slew_interfaces/msg/Solution` carries (steps, and a tail at t_n).
 pub const CARRIED_KINDS: &str = "a kind whose command is steps and a tail (time-optimal, robust, \
-     tail:SECONDS, no-tail, staircase, a shaper such as zvd, step, pulse); smooth and sampled \
-     cannot be played yet";
+     tail:SECONDS, no-tail, staircase, a shaper such as zvd, sampled[:PERIOD], step, pulse); \
+     smooth cannot be played yet";
 
 /// Why a request produced no command. [`SolveFailure::kind`] is the response's `error_kind`.
 #[derive(Debug, thiserror::Error)]
@@ -32,9 +32,9 @@ pub enum SolveFailure {
         method: String,
         reason: AnalysisError,
     },
-    /// The kind's command has polynomial pieces or a sample period, which the Solution message
-    /// cannot carry yet (`not_playable`).
-    #[error("{kind} cannot be played yet: its command has polynomial pieces or a sample period, which slew_interfaces/msg/Solution does not carry (expected {CARRIED_KINDS})")]
+    /// The kind's command has polynomial pieces, which the Solution message cannot carry yet
+    /// (`not_playable`).
+    #[error("{kind} cannot be played yet: its command has polynomial pieces, which slew_interfaces/msg/Solution does not carry (expected {CARRIED_KINDS})")]
     NotPlayable { kind: CommandKind },
     /// The solver refused the problem or found no command (the solver's kind: `parse`,
     /// `model`, `limits`, `unstable`, `no_solution`, ...).
@@ -88,12 +88,10 @@ pub fn parse_method(method: &str) -> Result<CommandKind, SolveFailure> {
     })
 }
 
-/// Whether the command of `kind` is steps and a tail at t_n, which the Solution message carries.
+/// Whether the command of `kind` is steps and a tail at t_n, which the Solution message carries
+/// (a sampled command is steps on multiples of its period; a smooth one has polynomial pieces).
 pub fn carried_by_solution_msg(kind: &CommandKind) -> bool {
-    !matches!(
-        kind,
-        CommandKind::Smooth { .. } | CommandKind::Sampled { .. }
-    )
+    !matches!(kind, CommandKind::Smooth { .. })
 }
 
 /// Parse `problem_toml` and design its command of kind `method`; `command_id` is stored in the
@@ -205,15 +203,16 @@ pub fn to_msg(command_id: &str, kind: &CommandKind, s: &slew_solver::Solution) -
 }
 
 /// The bus form of a command designed outside the solver: steps only (`slew_design` gives
-/// tails only to the solver's kinds), not verified by the PMP test (`pmp = "not_applicable"`,
-/// no residual). Anything else is refused as not playable.
+/// tails only to the solver's kinds; a sampled command's steps fall on multiples of its
+/// period, which the steps carry), not verified by the PMP test (`pmp = "not_applicable"`, no
+/// residual). Anything else is refused as not playable.
 fn designed_to_msg(
     command_id: &str,
     d: &Designed,
     start: Instant,
 ) -> Result<msgs::Solution, SolveFailure> {
     let c = &d.command;
-    if !c.pieces.is_empty() || d.sample_period.is_some() || !c.tail.is_empty() {
+    if !c.pieces.is_empty() || !c.tail.is_empty() {
         return Err(SolveFailure::NotPlayable { kind: d.kind });
     }
     Ok(msgs::Solution {

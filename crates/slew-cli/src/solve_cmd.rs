@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::Args;
 use serde::Serialize;
 use serde_json::json;
-use slew_solver::{solve, Problem, Solution, SolveError};
+use slew_solver::{solve, Problem, SolveError};
 
 #[path = "batch.rs"]
 mod batch;
@@ -60,16 +60,11 @@ pub fn run(args: &SolveArgs) -> ExitCode {
     match result {
         Ok(sol) if args.json => print_json(&sol, "solution"),
         Ok(sol) => {
-            let label = match std::fs::read_to_string(problem)
+            let label = std::fs::read_to_string(problem)
                 .ok()
                 .and_then(|t| Problem::from_toml_str(&t).ok())
-            {
-                Some(p) if p.design.staircase => "positive-staircase",
-                Some(p) if p.design.tail_settle.is_some() => "tail-limited time-efficient",
-                Some(p) if !p.design.robust.is_empty() => "robust time-optimal",
-                _ => "time-optimal",
-            };
-            print!("{}", table(&sol, label));
+                .map_or("time-optimal", |p| p.command_label());
+            print!("{}", sol.table(label));
             ExitCode::SUCCESS
         }
         Err(e) => fail(args.json, e.kind(), e.to_string()),
@@ -103,60 +98,6 @@ fn fail(json: bool, kind: &str, message: String) -> ExitCode {
     ExitCode::from(2)
 }
 
-/// A readable rendering of a solution.
-pub fn table(s: &Solution, label: &str) -> String {
-    use std::fmt::Write;
-    let mut out = String::new();
-    let levels = s.levels();
-    let _ = writeln!(
-        out,
-        "{label} command: {} switches, arrival t_n = {:.6} s",
-        s.switch_times.len(),
-        s.arrival_time
-    );
-    let _ = writeln!(
-        out,
-        "{:>4}  {:>12}  {:>12}  {:>12}",
-        "j", "t_j [s]", "a_j", "level after"
-    );
-    let mut acc = 0.0;
-    for (j, (&t, &a)) in s.switch_times.iter().zip(&s.amplitudes).enumerate() {
-        acc += a;
-        let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}  {:>12.6}", j, t, a, acc);
-    }
-    debug_assert_eq!(levels.len() + 1, s.amplitudes.len());
-    if !s.tail.is_empty() {
-        let _ = writeln!(out, "tail after t_n (τ = t − t_n): Σ c·τ^k/k!·e^(zτ)");
-        for term in &s.tail {
-            let _ = writeln!(
-                out,
-                "  z = {:>10.6} {:+.6}i   c = {:>10.6} {:+.6}i{}",
-                term.zero[0],
-                term.zero[1],
-                term.coefficient[0],
-                term.coefficient[1],
-                if term.power > 0 {
-                    format!("   k = {}", term.power)
-                } else {
-                    String::new()
-                }
-            );
-        }
-    }
-    let _ = writeln!(out, "final command level: {:.6}", s.final_value);
-    let v = &s.verification;
-    let _ = writeln!(
-        out,
-        "verification: PMP {:?}, max residual after t_n {:.2e}, peak |u| {:.6}",
-        v.pmp, v.max_residual, v.peak_command
-    );
-    for n in &s.notes {
-        let _ = writeln!(out, "note: {n}");
-    }
-    let _ = writeln!(out, "solved in {:.0} µs", s.solve_time_us);
-    out
-}
-
 /// `--kind K` other than time-optimal: designed by slew-design.
 fn run_kind(args: &SolveArgs, path: &Path, kind: &str) -> ExitCode {
     let kind: slew_design::CommandKind = match kind.parse() {
@@ -170,20 +111,7 @@ fn run_kind(args: &SolveArgs, path: &Path, kind: &str) -> ExitCode {
     match slew_design::design(&problem, &kind) {
         Ok(d) if args.json => print_json(&d, "command"),
         Ok(d) => {
-            println!(
-                "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
-                d.kind,
-                d.command.steps.len(),
-                d.move_time,
-                d.peak_command()
-            );
-            println!("{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
-            for (j, s) in d.command.steps.iter().enumerate() {
-                println!("{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
-            }
-            for n in &d.notes {
-                println!("note: {n}");
-            }
+            print!("{}", d.table());
             ExitCode::SUCCESS
         }
         Err(e) => fail(args.json, "design", e.to_string()),

@@ -35,6 +35,29 @@ impl Designed {
         }
     }
 
+    /// The command as a table, headed `{kind} command: ...` (what `slew solve --kind` and
+    /// `slew send --kind` print).
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "{} command: {} steps, move time {:.6} s, peak |u| {:.6}",
+            self.kind,
+            self.command.steps.len(),
+            self.move_time,
+            self.peak_command()
+        );
+        let _ = writeln!(out, "{:>4}  {:>12}  {:>12}", "j", "t_j [s]", "a_j");
+        for (j, s) in self.command.steps.iter().enumerate() {
+            let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}", j, s.time, s.amplitude);
+        }
+        for n in &self.notes {
+            let _ = writeln!(out, "note: {n}");
+        }
+        out
+    }
+
     /// The command as atoms for the analytic residual (see [`crate::atoms`]).
     pub fn atoms(&self) -> Vec<Atom> {
         crate::atoms::of(&self.command)

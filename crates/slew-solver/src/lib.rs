@@ -46,6 +46,7 @@ pub mod pmp;
 mod problem;
 mod solution;
 mod staircase;
+mod table;
 mod tail;
 mod transversality;
 

@@ -6,7 +6,8 @@
 
 string command_id
 
-# "time_optimal" or "step".
+# The command kind, spelt as `slew solve --kind` spells it ("time-optimal", "robust:1,2",
+# "tail:6", "zvd", "ei", "staircase", "step", ...). Shapers and the step are steps only.
 string method
 
 float64[] switch_times

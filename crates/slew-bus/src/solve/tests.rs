@@ -77,14 +77,30 @@ fn bad_requests_have_kinds() {
     let rigid =
         "[system]\npoles = [[0.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
     assert_eq!(kind(&mace_text(|p| p.motion.dy = 1.0), "step"), "step");
-    // kinds whose command the Solution message cannot carry are refused by name
-    for method in ["smooth", "sampled:0.002"] {
-        let e = solve_text(&mace_text(|_| ()), method, "x").unwrap_err();
-        assert_eq!(e.kind(), "not_playable");
-        assert!(e.to_string().contains(method), "{e}");
-    }
+    // a kind whose command the Solution message cannot carry is refused by name
+    let e = solve_text(&mace_text(|_| ()), "smooth", "x").unwrap_err();
+    assert_eq!(e.kind(), "not_playable");
+    assert!(e.to_string().contains("smooth"), "{e}");
     // a kind that does not apply is the design's kind
     assert_eq!(kind(rigid, "zvd"), "not_applicable");
+}
+
+#[test]
+fn a_sampled_command_travels_as_its_steps_on_the_sample_grid() {
+    let one_mode = "[system]\nmodes = [{ hz = 1.55, zeta = 0.04 }]\n[limits]\nu_min = -0.05\nu_max = 0.05\n[move]\ndy = 0.0175\n";
+    let s = solve_text(one_mode, "sampled:0.02", "x").unwrap();
+    assert_eq!(s.method, "sampled:0.02");
+    assert_eq!(s.pmp, "not_applicable");
+    for t in &s.switch_times {
+        let k = t / 0.02;
+        assert!(
+            (k - k.round()).abs() < 1e-9,
+            "switch at {t} s is off the 0.02 s grid"
+        );
+    }
+    // the steps sum to the final level dy / G(0)
+    let sum: f64 = s.amplitudes.iter().sum();
+    assert!((sum - 0.0175).abs() < 1e-12 && (s.final_value - 0.0175).abs() < 1e-12);
 }
 
 #[test]

@@ -1,0 +1,408 @@
+//! `slew send`: the command-line client of the bus. It calls `/slew/solve` with a problem file
+//! and prints the answer as `slew solve` prints its own (the same table or JSON, plus the
+//! `command_id`); with `--play` it publishes a Play of the answer on `/slew/play`, and with
+//! `--wait` follows `/slew/status` until the move is done (progress on stderr). A user tries
+//! the service this way without ROS installed; the multi-process tests drive the nodes with it.
+//!
+//! Exit codes: 0 solved (and, with `--wait`, done); 2 the service refused the problem (its
+//! `error_kind` and message, as `slew solve` reports a bad problem); 1 anything else: no
+//! service, no reply within `--timeout`, the move aborted or rejected, or no final status
+//! within the move's length plus `--timeout`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use futures::StreamExt;
+use serde_json::json;
+use slew_design::{CommandKind, Designed};
+use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest, SolveCommandResponse};
+use slew_solver::{PmpStatus, Problem, Solution, TailTerm, Verification};
+
+use crate::client::{ClientError, SolveClient};
+use crate::config::BusConfig;
+use crate::dds::{self, DdsError};
+
+/// `slew send` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SendArgs {
+    /// Problem file (TOML: [system], [limits], [move], optional [design]), as for `slew solve`.
+    pub problem: PathBuf,
+    /// Command kind, spelt as for `slew solve --kind` (default: time-optimal).
+    #[arg(long)]
+    pub kind: Option<String>,
+    /// Print the answer as JSON (with its command_id) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Scenario configuration (DDS domain, interfaces, topics, QoS).
+    #[arg(long, default_value = "config/mace.toml")]
+    pub config: PathBuf,
+    /// Then publish a Play of the command on /slew/play.
+    #[arg(long)]
+    pub play: bool,
+    /// With --play: follow /slew/status until the move is done.
+    #[arg(long, requires = "play")]
+    pub wait: bool,
+    /// With --play: seconds the final value is streamed after arrival (default: the
+    /// playback's `hold_s`).
+    #[arg(long, requires = "play", value_parser = crate::seconds::parse_seconds)]
+    pub hold: Option<Duration>,
+    /// How long to wait for the service, for its reply, and (beyond the move's own length)
+    /// for the move's final status.
+    #[arg(long, default_value = "30", value_parser = crate::seconds::parse_seconds)]
+    pub timeout: Duration,
+}
+
+/// Why `slew send` did not succeed.
+#[derive(Debug, thiserror::Error)]
+pub enum SendError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error(transparent)]
+    Client(#[from] ClientError),
+    #[error("the solver service did not answer within {0:?}")]
+    NoReply(Duration),
+    #[error("the call failed: {0}")]
+    Call(String),
+    /// The service answered with an error (exit code 2).
+    #[error("{message}")]
+    Refused { kind: String, message: String },
+    #[error("cannot publish the Play: {0}")]
+    Publish(String),
+    #[error("move {id} {state}: {message}")]
+    Aborted {
+        id: String,
+        state: &'static str,
+        message: String,
+    },
+    #[error("no final status of move {id} within {secs:.1} s")]
+    NoStatus { id: String, secs: f64 },
+}
+
+impl SendError {
+    /// The process exit code: 2 for a problem the service refused, 1 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            SendError::Refused { .. } => 2,
+            _ => 1,
+        }
+    }
+
+    /// The machine name printed in `--json` errors.
+    pub fn kind(&self) -> &str {
+        match self {
+            SendError::Refused { kind, .. } => kind,
+            SendError::Read { .. } => "read",
+            SendError::Dds(_) | SendError::Client(_) => "no_service",
+            SendError::NoReply(_) | SendError::NoStatus { .. } => "timeout",
+            SendError::Call(_) | SendError::Publish(_) => "bus",
+            SendError::Aborted { .. } => "aborted",
+        }
+    }
+}
+
+/// The answer as `slew solve` would give it: the solver's [`Solution`] for the time-optimal
+/// family (verified, `pmp` other than `not_applicable`), else a [`Designed`] command.
+#[derive(Debug)]
+pub enum Answer {
+    Solved(Solution),
+    Designed(Designed),
+}
+
+/// The response as the solver's own types (peer input: `None` when it does not make a command).
+pub fn answer(r: &SolveCommandResponse, kind: CommandKind) -> Option<Answer> {
+    let pmp = match r.pmp.as_str() {
+        "optimal" => Some(PmpStatus::Optimal),
+        "not_optimal" => Some(PmpStatus::NotOptimal),
+        _ => None,
+    };
+    match pmp {
+        Some(pmp) => {
+            let n = r.tail_zeros_re.len();
+            let ok = [
+                r.tail_zeros_im.len(),
+                r.tail_coefficients_re.len(),
+                r.tail_coefficients_im.len(),
+                r.tail_powers.len(),
+            ]
+            .iter()
+            .all(|&l| l == n)
+                && r.switch_times.len() == r.amplitudes.len();
+            ok.then(|| {
+                Answer::Solved(Solution {
+                    switch_times: r.switch_times.clone(),
+                    amplitudes: r.amplitudes.clone(),
+                    tail: (0..n)
+                        .map(|i| TailTerm {
+                            zero: [r.tail_zeros_re[i], r.tail_zeros_im[i]],
+                            coefficient: [r.tail_coefficients_re[i], r.tail_coefficients_im[i]],
+                            power: r.tail_powers[i],
+                        })
+                        .collect(),
+                    final_value: r.final_value,
+                    arrival_time: r.arrival_time,
+                    verification: Verification {
+                        pmp,
+                        max_residual: r.max_residual,
+                        peak_command: r.peak_command,
+                    },
+                    notes: Vec::new(),
+                    solve_time_us: r.solve_time_us,
+                })
+            })
+        }
+        None => {
+            let msg = r.solution(&kind.to_string())?;
+            let command = crate::command::from_msg(&msg).ok()?;
+            Some(Answer::Designed(Designed {
+                kind,
+                command,
+                move_time: r.arrival_time,
+                sample_period: None,
+                notes: Vec::new(),
+            }))
+        }
+    }
+}
+
+/// What `slew send` prints on stdout: the table of [`Answer`] (headed as `slew solve` heads
+/// it: `label` for the time-optimal family) and the id, or the JSON of the answer with a
+/// `command_id` field.
+pub fn render(
+    r: &SolveCommandResponse,
+    kind: CommandKind,
+    label: &str,
+    json: bool,
+) -> Result<String, SendError> {
+    let a = answer(r, kind).ok_or_else(|| SendError::Call(format!(
+        "the service answered {} with a command that does not check (switch times {}, amplitudes {}, tail {} terms)",
+        r.command_id,
+        r.switch_times.len(),
+        r.amplitudes.len(),
+        r.tail_zeros_re.len()
+    )))?;
+    if json {
+        let mut v = match &a {
+            Answer::Solved(s) => serde_json::to_value(s),
+            Answer::Designed(d) => serde_json::to_value(d),
+        }
+        .map_err(|e| SendError::Call(e.to_string()))?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("command_id".into(), json!(r.command_id));
+        }
+        return serde_json::to_string_pretty(&v)
+            .map(|s| s + "\n")
+            .map_err(|e| SendError::Call(e.to_string()));
+    }
+    let table = match &a {
+        Answer::Solved(s) => s.table(label),
+        Answer::Designed(d) => d.table(),
+    };
+    Ok(format!("{table}command_id: {}\n", r.command_id))
+}
+
+/// The kind and the label of the request: `--kind` parsed (an unknown one is refused here, as
+/// the service would refuse it) and, for the time-optimal family, the problem's label.
+fn kind_of(args: &SendArgs, text: &str) -> Result<(CommandKind, &'static str), SendError> {
+    let kind = crate::solve::parse_method(args.kind.as_deref().unwrap_or("")).map_err(|e| {
+        SendError::Refused {
+            kind: e.kind().into(),
+            message: e.to_string(),
+        }
+    })?;
+    let label = match kind {
+        CommandKind::TimeOptimal => Problem::from_toml_str(text)
+            .map(|p| p.command_label())
+            .unwrap_or("time-optimal"),
+        _ => "",
+    };
+    Ok((kind, label))
+}
+
+/// Run `slew send`: what to print on stdout, or why not.
+pub async fn run(cfg: &BusConfig, args: &SendArgs) -> Result<String, SendError> {
+    let text = std::fs::read_to_string(&args.problem).map_err(|source| SendError::Read {
+        path: args.problem.clone(),
+        source,
+    })?;
+    let (kind, label) = kind_of(args, &text)?;
+    let c = tokio::time::timeout(
+        args.timeout,
+        SolveClient::connect(cfg, "slew_send", |node| dds::player_endpoints(node, cfg)),
+    )
+    .await
+    .map_err(|_| SendError::NoReply(args.timeout))??;
+    let r = tokio::time::timeout(
+        args.timeout,
+        c.client.call(SolveCommandRequest {
+            problem_toml: text,
+            method: args.kind.clone().unwrap_or_default(),
+        }),
+    )
+    .await
+    .map_err(|_| SendError::NoReply(args.timeout))?
+    .map_err(|e| SendError::Call(format!("{e:?}")))?;
+    if !r.error_kind.is_empty() {
+        return Err(SendError::Refused {
+            kind: r.error_kind,
+            message: r.error_message,
+        });
+    }
+    let out = render(&r, kind, label, args.json)?;
+    if !args.play {
+        return Ok(out);
+    }
+    let (play, status) = &c.extra;
+    if !crate::client::wait_for_playback(play, status, &c.node, args.timeout).await {
+        return Err(SendError::Publish(format!(
+            "no playback on {} and {} within {:?}",
+            cfg.topics.play, cfg.topics.status, args.timeout
+        )));
+    }
+    let mut st = std::pin::pin!(status.async_stream());
+    play.publish(Play {
+        command_id: r.command_id.clone(),
+        hold_s: args.hold.map_or(0.0, |d| d.as_secs_f64()),
+        ..Default::default()
+    })
+    .map_err(|e| SendError::Publish(format!("{e:?}")))?;
+    eprintln!("slew send: Play {} published", r.command_id);
+    if !args.wait {
+        return Ok(out);
+    }
+    // the move's own length (arrival, hold, a tail up to the playback's cap) plus the timeout
+    let hold = args.hold.map_or(cfg.playback.hold_s, |d| d.as_secs_f64());
+    let secs = r.arrival_time + hold + cfg.playback.tail_cap_s + args.timeout.as_secs_f64();
+    let id = r.command_id.clone();
+    let fin = tokio::time::timeout(Duration::from_secs_f64(secs), async {
+        let mut last_tenth = -1i64;
+        while let Some(s) = st.next().await {
+            let Ok((s, _)) = s else { continue };
+            if s.command_id != id {
+                continue;
+            }
+            if s.state >= PlaybackStatus::STATE_DONE {
+                return Some(s);
+            }
+            let tenth = (s.progress * 10.0).floor() as i64;
+            if tenth != last_tenth {
+                last_tenth = tenth;
+                eprintln!(
+                    "slew send: {id} {} {:.0} % ({} ticks)",
+                    PlaybackStatus::state_name(s.state),
+                    s.progress * 100.0,
+                    s.ticks_sent
+                );
+            }
+        }
+        None
+    })
+    .await
+    .ok()
+    .flatten()
+    .ok_or_else(|| SendError::NoStatus {
+        id: id.clone(),
+        secs,
+    })?;
+    if fin.state != PlaybackStatus::STATE_DONE {
+        return Err(SendError::Aborted {
+            id,
+            state: PlaybackStatus::state_name(fin.state),
+            message: fin.message,
+        });
+    }
+    eprintln!(
+        "slew send: {id} done: {} ticks sent, {} late, {} skipped, {} refused, max lateness {:.0} us",
+        fin.ticks_sent, fin.ticks_late, fin.ticks_skipped, fin.ticks_failed, fin.max_lateness_us
+    );
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn problem() -> Problem {
+        Problem::from_toml_str(
+            "[system]\nmodes = [{ hz = 1.0, zeta = 0.0 }]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.5\n",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_solver_answer_prints_as_slew_solve_prints_it() {
+        let p = problem();
+        let sol = slew_solver::solve(&p).unwrap();
+        let msg = crate::solve::to_msg("id-1", &CommandKind::TimeOptimal, &sol);
+        let r = SolveCommandResponse::from_solution(&msg);
+        let text = render(&r, CommandKind::TimeOptimal, p.command_label(), false).unwrap();
+        // the notes do not travel in the response; everything else is the same table
+        let want = Solution {
+            notes: Vec::new(),
+            ..sol.clone()
+        }
+        .table("time-optimal");
+        assert_eq!(text, format!("{want}command_id: id-1\n"));
+        let j: serde_json::Value =
+            serde_json::from_str(&render(&r, CommandKind::TimeOptimal, "", true).unwrap()).unwrap();
+        assert_eq!(j["command_id"], "id-1");
+        assert_eq!(j["switch_times"], json!(sol.switch_times));
+        assert_eq!(j["verification"]["pmp"], "optimal");
+    }
+
+    #[test]
+    fn a_designed_answer_prints_as_slew_solve_kind_prints_it() {
+        let p = problem();
+        let kind: CommandKind = "zvd".parse().unwrap();
+        let d = slew_design::design(&p, &kind).unwrap();
+        let msg = crate::solve::solve(&p, &kind, "id-2").unwrap();
+        let r = SolveCommandResponse::from_solution(&msg);
+        let text = render(&r, kind, "", false).unwrap();
+        let want = Designed {
+            notes: Vec::new(),
+            ..d
+        }
+        .table();
+        assert_eq!(text, format!("{want}command_id: id-2\n"));
+    }
+
+    #[test]
+    fn a_malformed_answer_is_an_error_not_a_panic() {
+        let r = SolveCommandResponse {
+            command_id: "x".into(),
+            pmp: "optimal".into(),
+            switch_times: vec![0.0, 1.0],
+            amplitudes: vec![1.0],
+            ..Default::default()
+        };
+        assert!(render(&r, CommandKind::TimeOptimal, "", false).is_err());
+        let r = SolveCommandResponse {
+            pmp: "not_applicable".into(),
+            switch_times: vec![f64::NAN],
+            amplitudes: vec![1.0],
+            ..Default::default()
+        };
+        assert!(render(&r, CommandKind::Step, "", false).is_err());
+    }
+
+    #[test]
+    fn an_unknown_kind_is_refused_before_the_bus() {
+        let a = SendArgs {
+            problem: "p.toml".into(),
+            kind: Some("zvq".into()),
+            json: false,
+            config: "c.toml".into(),
+            play: false,
+            wait: false,
+            hold: None,
+            timeout: Duration::from_secs(1),
+        };
+        let e = kind_of(&a, "").unwrap_err();
+        assert_eq!((e.kind(), e.exit_code()), ("bad_method", 2));
+        assert!(e.to_string().contains("zvq"), "{e}");
+    }
+}
