@@ -1,40 +1,91 @@
-//! The pool's admission, budget and abandonment with fake solves of controlled duration; the
+//! The pool's admission, budget and abandonment with fake solves the test ends itself; the
 //! cache; the store.
+//!
+//! The pool's tests run on tokio's paused clock: time moves only when the test advances it
+//! (and never while a solve runs on the blocking pool, which inhibits the clock's
+//! auto-advance), and a fake solve returns only when the test releases it. So each outcome is
+//! a consequence of the order of events the test sets up, whatever the machine's load, and
+//! every time asserted is exact.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
-use tokio::time::Instant;
+use tokio::time::{advance, Instant};
 
 use super::cache::{normalised_key, SolutionCache, MAX_ALIASES};
-use super::pool::{Finished, Limits, Pool, PoolStats, Stage};
+use super::pool::{Finished, Limits, Pool, Stage};
 use super::request::{solve_cached, Solved};
 use super::SolutionStore;
 use slew_msgs::Solution;
 
-/// The tests' unit of time: a "millisecond" stretched 3x, so every margin below (written in
-/// these units, >= 200 of them) is >= 600 ms of wall time against a loaded machine's
-/// scheduling noise. Budgets are given in the same unit.
-const MS: Duration = Duration::from_micros(3000);
+const MS: Duration = Duration::from_millis(1);
 
-/// A fake solve: sleeps `d`, tracking how many run at once (`now`, `peak`).
+/// Fake solves that run until released, tracking how many run at once (`now`, `peak`) and
+/// how many have ended.
 #[derive(Clone, Default)]
 struct Gauge {
     now: Arc<AtomicUsize>,
     peak: Arc<AtomicUsize>,
+    ended: Arc<AtomicUsize>,
+}
+
+/// Ends its fake solve.
+struct Release {
+    tx: mpsc::Sender<()>,
+    gauge: Gauge,
+}
+
+impl Release {
+    /// Let the solve return, and wait (real time) until it has and the runtime took its result.
+    async fn now(self) {
+        let before = self.gauge.ended.load(Ordering::SeqCst);
+        self.tx.send(()).expect("the solve started");
+        let t = std::time::Instant::now();
+        while self.gauge.ended.load(Ordering::SeqCst) == before {
+            assert!(
+                t.elapsed() < Duration::from_secs(30),
+                "the solve did not end"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        settle().await;
+    }
 }
 
 impl Gauge {
-    fn job(&self, d: Duration, v: u32) -> impl FnOnce() -> u32 + Send + 'static {
+    /// A solve returning `v` once released.
+    fn gated(&self, v: u32) -> (impl FnOnce() -> u32 + Send + 'static, Release) {
+        let (tx, rx) = mpsc::channel();
         let g = self.clone();
-        move || {
+        let job = move || {
             let n = g.now.fetch_add(1, Ordering::SeqCst) + 1;
             g.peak.fetch_max(n, Ordering::SeqCst);
-            std::thread::sleep(d);
+            let _ = rx.recv();
             g.now.fetch_sub(1, Ordering::SeqCst);
+            g.ended.fetch_add(1, Ordering::SeqCst);
             v
-        }
+        };
+        (
+            job,
+            Release {
+                tx,
+                gauge: self.clone(),
+            },
+        )
+    }
+
+    fn running(&self) -> usize {
+        self.now.load(Ordering::SeqCst)
+    }
+}
+
+/// Let every task that can make progress do so (real time for a solve to start on the
+/// blocking pool; virtual time does not move).
+async fn settle() {
+    for _ in 0..50 {
+        tokio::task::yield_now().await;
+        std::thread::sleep(Duration::from_micros(200));
     }
 }
 
@@ -65,36 +116,44 @@ fn stage(f: &Finished<u32>) -> Option<Stage> {
     }
 }
 
-// Durations are long against scheduling noise: the margins below are >= 200 ms, as a loaded
-// 2-core machine can delay a thread's wake-up by tens of ms.
+/// Advance the paused clock by `ms` and let the tasks run.
+async fn at_plus(ms: u64) {
+    advance(MS * u32::try_from(ms).expect("ms")).await;
+    settle().await;
+}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
     let pool = Pool::new(limits(1, 2, 600, 0));
     let g = Gauge::default();
     // one solving, two waiting, the next two refused at once
-    let a = spawn(&pool, g.job(300 * MS, 1));
-    tokio::time::sleep(20 * MS).await;
-    let b = spawn(&pool, g.job(600 * MS, 2));
-    let c = spawn(&pool, g.job(600 * MS, 3));
+    let (ja, ra) = g.gated(1);
+    let a = spawn(&pool, ja);
+    settle().await;
+    assert_eq!(g.running(), 1);
+    at_plus(20).await;
+    let (jb, rb) = g.gated(2);
+    let b = spawn(&pool, jb);
+    let (jc, _rc) = g.gated(3);
+    let c = spawn(&pool, jc);
     for _ in 0..2 {
-        let busy = pool
-            .submit(Instant::now(), g.job(MS, 9), |_| ())
-            .err()
-            .expect("busy");
+        let (j, _r) = g.gated(9);
+        let busy = pool.submit(Instant::now(), j, |_| ()).err().expect("busy");
         assert_eq!((busy.queue_depth, busy.workers), (2, 1));
         assert!(busy.to_string().contains("serve.queue_depth = 2"), "{busy}");
     }
+    // a ends at 300 ms; b takes the worker, c waits; both reach their budget at 620 ms
+    at_plus(280).await;
+    ra.now().await;
+    assert_eq!(g.running(), 1, "b solving");
+    at_plus(320).await;
     let (a, ta) = a.await.unwrap();
     let (b, tb) = b.await.unwrap();
     let (c, tc) = c.await.unwrap();
     assert!(matches!(a, Finished::Done { value: 1, .. }), "{a:?}");
-    // b got the worker at ~300 ms and was still solving at its budget (620 ms); c never got one
     assert_eq!(stage(&b), Some(Stage::Solving), "{b:?}");
     assert_eq!(stage(&c), Some(Stage::Waiting), "{c:?}");
-    for t in [ta, tb, tc] {
-        assert!(t <= 850 * MS, "ended {t:?} after receipt (budget 600 ms)");
-    }
+    assert_eq!((ta, tb, tc), (300 * MS, 600 * MS, 600 * MS));
     let s = pool.stats();
     assert_eq!((s.admitted, s.busy), (3, 2));
     assert_eq!((s.timeout_solving, s.timeout_waiting), (1, 1));
@@ -104,55 +163,64 @@ async fn a_full_queue_refuses_and_every_admitted_request_ends_by_its_budget() {
     let budget = format!("{} s", (600 * MS).as_secs_f64());
     assert!(msg.contains(&budget) && msg.contains("abandoned"), "{msg}");
     assert!(c.refusal().unwrap().1.contains("not solved"));
-    // b's solve ends at ~900 ms: its late result is counted, the worker comes back
-    tokio::time::sleep(500 * MS).await;
+    // b's solve ends later: its late result is counted and the worker comes back
+    rb.now().await;
     let s = pool.stats();
     assert_eq!((s.late_results, s.abandoned, s.abandoned_peak), (1, 0, 1));
     assert_eq!(g.peak.load(Ordering::SeqCst), 1);
-    let (d, _) = spawn(&pool, g.job(MS, 4)).await.unwrap();
+    let (d, _) = spawn(&pool, || 4).await.unwrap();
     assert!(matches!(d, Finished::Done { value: 4, .. }), "{d:?}");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn abandoned_solves_free_their_worker_up_to_the_bound() {
     // workers 1, max_abandoned 1: at most two solves run at once
     let pool = Pool::new(limits(1, 8, 800, 1));
     let g = Gauge::default();
     let late = Arc::new(Mutex::new(Vec::new()));
-    let submit = |d: Duration, v: u32| {
+    let submit = |v: u32| {
+        let (job, release) = g.gated(v);
         let late = late.clone();
         let t0 = Instant::now();
         let fut = pool
-            .submit(t0, g.job(d, v), move |v| late.lock().unwrap().push(v))
+            .submit(t0, job, move |v| late.lock().unwrap().push(v))
             .expect("admitted");
-        tokio::spawn(async move { (fut.await, t0.elapsed()) })
+        (
+            tokio::spawn(async move { (fut.await, t0.elapsed()) }),
+            release,
+        )
     };
-    let a = submit(2400 * MS, 1); // abandoned at 800 ms with the abandon permit
-    tokio::time::sleep(250 * MS).await;
-    let b = submit(20 * MS, 2); // gets the freed worker at ~800 ms: done by ~820 ms
-                                // (waiters take the worker in the order they first wait for it, and a ticket first waits
-                                // when its task is polled: c's task must start after b's)
-    tokio::time::sleep(20 * MS).await;
-    let c = submit(2400 * MS, 3); // worker at ~820 ms, abandoned at 1070 ms, keeps the worker
-    tokio::time::sleep(630 * MS).await;
-    let d = submit(20 * MS, 4); // waits behind c: times out at ~1700 ms
+    let (a, ra) = submit(1); // abandoned at 800 ms with the abandon permit
+    settle().await;
+    at_plus(250).await;
+    let (b, rb) = submit(2); // gets the worker a frees at 800 ms
+    settle().await;
+    at_plus(20).await;
+    let (c, rc) = submit(3); // waits behind b for the worker
+    settle().await;
+    at_plus(530).await; // 800 ms: a abandoned, b solving
+    assert_eq!(g.running(), 2, "a (abandoned) and b");
+    rb.now().await; // b done at 800 ms; c takes the worker
+    assert_eq!(g.running(), 2, "a (abandoned) and c");
+    at_plus(100).await;
+    let (d, _rd) = submit(4); // 900 ms: waits behind c, which keeps the worker when abandoned
+    settle().await;
+    at_plus(170).await; // 1070 ms: c's budget (abandon permit taken: c keeps the worker)
+    at_plus(630).await; // 1700 ms: d's budget
     let (a, _) = a.await.unwrap();
     let (b, tb) = b.await.unwrap();
     let (c, _) = c.await.unwrap();
     let (d, td) = d.await.unwrap();
     assert_eq!(stage(&a), Some(Stage::Solving), "{a:?}");
     assert!(matches!(b, Finished::Done { value: 2, .. }), "{b:?}");
-    assert!(tb <= 800 * MS, "{tb:?}");
+    assert_eq!(tb, 550 * MS);
     assert_eq!(stage(&c), Some(Stage::Solving), "{c:?}");
     assert_eq!(stage(&d), Some(Stage::Waiting), "{d:?}");
-    assert!(td <= 1050 * MS, "{td:?}");
+    assert_eq!(td, 800 * MS);
     assert_eq!(pool.stats().abandoned_peak, 2);
-    // both late results arrive (a at ~2.4 s, c at ~3.2 s) and are handed to `late`
-    let t = Instant::now();
-    let settled = |s: PoolStats| s.late_results == 2 && s.abandoned == 0;
-    while !settled(pool.stats()) && t.elapsed() < 5000 * MS {
-        tokio::time::sleep(50 * MS).await;
-    }
+    // both late results arrive and are handed to `late`
+    ra.now().await;
+    rc.now().await;
     let s = pool.stats();
     assert_eq!((s.late_results, s.abandoned), (2, 0), "{s:?}");
     let mut got = late.lock().unwrap().clone();
@@ -161,29 +229,33 @@ async fn abandoned_solves_free_their_worker_up_to_the_bound() {
     assert_eq!(g.peak.load(Ordering::SeqCst), 2, "workers + max_abandoned");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn a_panicking_solve_is_reported_and_frees_its_worker() {
-    // a long budget: printing the panic's backtrace alone can take a second
-    let pool = Pool::new(limits(1, 4, 30_000, 0));
+    let pool = Pool::new(limits(1, 4, 1000, 0));
     let (p, _) = spawn(&pool, || panic!("solver bug")).await.unwrap();
     assert!(matches!(p, Finished::Panicked), "{p:?}");
     assert_eq!(p.refusal().unwrap().0, "internal");
     let (ok, t) = spawn(&pool, || 7).await.unwrap();
     assert!(matches!(ok, Finished::Done { value: 7, .. }), "{ok:?}");
-    assert!(t < 1000 * MS, "{t:?}");
+    assert_eq!(t, Duration::ZERO, "no time passes while a solve runs");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn a_dropped_ticket_gives_its_queue_slot_back() {
     let pool = Pool::new(limits(1, 1, 1000, 0));
     let g = Gauge::default();
-    let running = spawn(&pool, g.job(100 * MS, 1));
-    tokio::time::sleep(10 * MS).await;
-    let waiting = pool.submit(Instant::now(), g.job(MS, 2), |_| ()).unwrap();
-    assert!(pool.submit(Instant::now(), g.job(MS, 3), |_| ()).is_err());
+    let (j1, r1) = g.gated(1);
+    let running = spawn(&pool, j1);
+    settle().await;
+    let (j2, _r2) = g.gated(2);
+    let waiting = pool.submit(Instant::now(), j2, |_| ()).unwrap();
+    let (j3, _r3) = g.gated(3);
+    assert!(pool.submit(Instant::now(), j3, |_| ()).is_err());
     drop(waiting);
     assert_eq!(pool.stats().waiting, 0);
-    assert!(pool.submit(Instant::now(), g.job(MS, 4), |_| ()).is_ok());
+    let (j4, _r4) = g.gated(4);
+    assert!(pool.submit(Instant::now(), j4, |_| ()).is_ok());
+    r1.now().await;
     running.await.unwrap();
 }
 
@@ -255,17 +327,9 @@ fn a_repeated_request_is_answered_from_the_cache_with_its_own_id() {
         "{:?}",
         reply.notes
     );
-    // the exact look-up the receive loop does: microseconds
-    let t = std::time::Instant::now();
+    // the exact look-up the receive loop does (its speed is a benchmark's, not asserted here)
     let hit = super::request::lock(&cache).get_text("", PROBLEM);
-    let dt = t.elapsed();
     assert_eq!(hit.unwrap().command_id, "x-1");
-    eprintln!(
-        "cache hit in {:.1} us (solve {:.0} us)",
-        dt.as_secs_f64() * 1e6,
-        first.solve_time_us
-    );
-    assert!(dt < 5 * MS, "{dt:?}");
     // failures are typed as solve_text's and not cached
     let e = solve_cached(&cache, "[system\n", "", "x-3").unwrap_err();
     assert_eq!(e.kind(), "parse");
