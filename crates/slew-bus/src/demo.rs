@@ -153,7 +153,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
 
     // the demo's own node: solver client, Play publisher, status subscription
     let SolveClient {
-        node,
+        mut node,
         client,
         extra: (play_pub, status_sub),
     } = SolveClient::connect(&cfg, "demo", |node| dds::player_endpoints(node, &cfg)).await?;
@@ -223,6 +223,8 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     let mut off_schedule = Vec::new();
     // (the stamp of tick 0, ticks) of the last move played
     let mut last: Option<(u64, u64)> = None;
+    // the stamp of the last move's final status
+    let mut last_done: Option<u64> = None;
     for (name, id, arrival) in solved {
         let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
         let play = Play {
@@ -265,6 +267,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     off_schedule.push((name.clone(), late));
                 }
                 last = Some((t0, s.ticks_sent + s.ticks_skipped + s.ticks_failed));
+                last_done = Some(s.stamp.to_nanos());
                 played.push((name, id));
             }
             Ok(Some(s)) => failures.push((name, format!("aborted: {}", s.message))),
@@ -275,6 +278,16 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     // time to take what is still in flight
     tokio::time::sleep(Duration::from_nanos(DEMO_GAP_TICKS * dt_ns) + Duration::from_millis(300))
         .await;
+    // a recorder running behind on a loaded machine is stopped only once it holds the last
+    // move's final status
+    if let Some(t) = last_done {
+        let wait = Duration::from_secs(60);
+        if !recorder::wait_recorded(&mut node, &cfg, &cfg.topics.status, t, wait).await? {
+            tracing::warn!(
+                "the recorder has not taken the last move's final status after {wait:?}: stopping it anyway"
+            );
+        }
+    }
     let _ = stop_tx.send(true);
     let join_err = |node: &'static str, m: String| DemoError::Node { node, message: m };
     let summary = rec_task

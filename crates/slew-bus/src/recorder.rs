@@ -15,12 +15,17 @@
 //! recorder starved of CPU (its polls come late) waits longer instead of mistaking the
 //! starvation for silence: that is what lost a playback's final status once on a saturated
 //! machine when quiet was a 500 ms timer. Then the queue drains and the file is finished
-//! (summary and statistics). While recording, the writer thread closes a chunk when its first
+//! (summary and statistics). Progress: on `/diagnostics` (status `slew recorder`, twice a
+//! second) the recorder says, per topic, how many messages it took and the publish time of
+//! the newest ([`progress`]); a recorder running behind on a loaded machine shows it (WARN, its
+//! lag), and [`wait_recorded`] lets a caller (the demo, the tests) stop it only once it holds
+//! what they published. While recording, the writer thread closes a chunk when its first
 //! message is `recorder.chunk_interval_s` old (and at least that often while messages come),
 //! so a recorder killed without warning (SIGKILL, power) loses at most about that much: `slew
 //! recover` restores every closed chunk.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
@@ -31,7 +36,8 @@ use crate::config::{BusConfig, QosSetting};
 use crate::dds::{self, DdsError};
 use crate::rt;
 use slew_msgs::{
-    cdr, DiagnosticArray, Float64MultiArray, JointState, Play, PlaybackStatus, RosType, Solution,
+    cdr, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, JointState, KeyValue, Play,
+    PlaybackStatus, RosType, Solution, Time,
 };
 use slew_recording::writer::{RecordSummary, RecorderError, RecorderOptions};
 
@@ -62,6 +68,110 @@ struct Entry {
     payload: Vec<u8>,
 }
 
+/// What one topic task has taken: messages, and the publish time of the newest (ns).
+#[derive(Default)]
+struct Taken {
+    messages: AtomicU64,
+    newest_ns: AtomicU64,
+}
+
+/// The `name` of the recorder's `DiagnosticStatus`.
+pub const DIAGNOSTICS_NAME: &str = "slew recorder";
+
+/// How often the recorder reports its progress.
+pub const PROGRESS_PERIOD: Duration = Duration::from_millis(500);
+
+/// A lag (now − newest publish time taken on the busiest topic) above this is reported WARN.
+pub const BEHIND_NS: u64 = 1_000_000_000;
+
+/// The key of `topic`'s newest publish time in the recorder's diagnostics.
+pub fn newest_key(topic: &str) -> String {
+    format!("newest_publish_ns{topic}")
+}
+
+/// The recorder's progress as diagnostics: per topic `messages<topic>` and
+/// [`newest_key`]`(topic)` (ns; 0 before the first message), and `lag_ms`, the time since the
+/// newest publish time taken on any topic.
+fn progress(topics: &[(String, Arc<Taken>)], now_ns: u64) -> DiagnosticArray {
+    let newest = topics
+        .iter()
+        .map(|(_, t)| t.newest_ns.load(Ordering::Relaxed))
+        .max()
+        .unwrap_or(0);
+    let lag = now_ns.saturating_sub(newest);
+    let mut values = vec![KeyValue {
+        key: "lag_ms".into(),
+        value: format!("{:.1}", lag as f64 / 1e6),
+    }];
+    for (topic, t) in topics {
+        values.push(KeyValue {
+            key: format!("messages{topic}"),
+            value: t.messages.load(Ordering::Relaxed).to_string(),
+        });
+        values.push(KeyValue {
+            key: newest_key(topic),
+            value: t.newest_ns.load(Ordering::Relaxed).to_string(),
+        });
+    }
+    let behind = newest > 0 && lag > BEHIND_NS;
+    DiagnosticArray {
+        header: Header {
+            stamp: Time::from_nanos(now_ns),
+            frame_id: String::new(),
+        },
+        status: vec![DiagnosticStatus {
+            level: if behind {
+                DiagnosticStatus::WARN
+            } else {
+                DiagnosticStatus::OK
+            },
+            name: DIAGNOSTICS_NAME.into(),
+            message: if behind {
+                format!(
+                    "behind: the newest message taken was published {:.1} s ago",
+                    lag as f64 / 1e9
+                )
+            } else {
+                "recording".into()
+            },
+            hardware_id: String::new(),
+            values,
+        }],
+    }
+}
+
+/// Wait at most `limit` until the recorder's diagnostics say it has taken a message of `topic`
+/// published at `t_ns` or later (reading the diagnostics on `node`); `true` if it has. For a
+/// caller about to stop the recorder: what it published is then in the file.
+pub async fn wait_recorded(
+    node: &mut Node,
+    cfg: &BusConfig,
+    topic: &str,
+    t_ns: u64,
+    limit: Duration,
+) -> Result<bool, DdsError> {
+    let sub =
+        dds::subscription::<DiagnosticArray>(node, &cfg.topics.diagnostics, &cfg.qos.diagnostics)?;
+    let mut stream = std::pin::pin!(sub.async_stream());
+    let key = newest_key(topic);
+    let seen = tokio::time::timeout(limit, async {
+        while let Some(r) = stream.next().await {
+            let Ok((d, _)) = r else { continue };
+            let newest = d
+                .status
+                .iter()
+                .filter(|s| s.name == DIAGNOSTICS_NAME)
+                .filter_map(|s| s.value(&key)?.parse::<u64>().ok())
+                .max();
+            if newest.is_some_and(|n| n >= t_ns) {
+                return;
+            }
+        }
+    })
+    .await;
+    Ok(seen.is_ok())
+}
+
 fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     node: &mut Node,
     topic: &str,
@@ -69,6 +179,7 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     channel: u16,
     tx: mpsc::Sender<Entry>,
     mut stop: tokio::sync::watch::Receiver<bool>,
+    taken: Arc<Taken>,
 ) -> Result<tokio::task::JoinHandle<u64>, DdsError> {
     let mut deep = q.clone();
     deep.depth = deep.depth.max(1024);
@@ -112,6 +223,8 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                         match cdr::encode(&m) {
                             Ok(payload) => {
                                 n += 1;
+                                taken.messages.fetch_add(1, Ordering::Relaxed);
+                                taken.newest_ns.fetch_max(publish_time, Ordering::Relaxed);
                                 let e = Entry {
                                     channel,
                                     sequence: info.sequence_number().clamp(0, i64::from(u32::MAX)) as u32,
@@ -153,9 +266,12 @@ pub async fn run(
     let t = &cfg.topics;
     let q = &cfg.qos;
     let mut tasks = Vec::new();
+    let mut taken: Vec<(String, Arc<Taken>)> = Vec::new();
     macro_rules! topic {
         ($ty:ty, $name:expr, $qos:expr) => {{
             let ch = rec.add_channel($name, <$ty as RosType>::FULL_NAME, Some($qos))?;
+            let t = Arc::new(Taken::default());
+            taken.push(($name.to_string(), t.clone()));
             tasks.push(spawn_topic::<$ty>(
                 &mut node,
                 $name,
@@ -163,6 +279,7 @@ pub async fn run(
                 ch,
                 tx.clone(),
                 stop.clone(),
+                t,
             )?);
         }};
     }
@@ -173,7 +290,21 @@ pub async fn run(
     topic!(Solution, &t.solutions, &q.solutions);
     topic!(DiagnosticArray, &t.diagnostics, &q.diagnostics);
     drop(tx);
+    let diag = dds::publisher::<DiagnosticArray>(&mut node, &t.diagnostics, &cfg.qos.diagnostics)?;
     dds::spawn_spinner(&mut node)?;
+    let (done_tx, mut done_rx) = tokio::sync::oneshot::channel::<()>();
+    let reporter = tokio::spawn(async move {
+        let mut every = tokio::time::interval(PROGRESS_PERIOD);
+        loop {
+            tokio::select! {
+                _ = every.tick() => {}
+                _ = &mut done_rx => break,
+            }
+            if diag.publish(progress(&taken, rt::system_now_ns())).is_err() {
+                tracing::debug!("recorder progress not published");
+            }
+        }
+    });
     tracing::info!("recording to {}", out.display());
     let interval = Duration::from_secs_f64(cfg.recorder.chunk_interval_s);
     let writer = std::thread::Builder::new()
@@ -213,6 +344,8 @@ pub async fn run(
     for t in tasks {
         let _ = t.await;
     }
+    let _ = done_tx.send(());
+    let _ = reporter.await;
     let summary = tokio::task::spawn_blocking(move || writer.join())
         .await
         .map_err(|_| RecordError::Thread)?

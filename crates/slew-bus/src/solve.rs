@@ -15,11 +15,6 @@ use slew_msgs as msgs;
 /// Largest problem text accepted from the bus (bytes).
 pub const MAX_PROBLEM_BYTES: usize = 256 * 1024;
 
-/// The kinds whose command `slew_interfaces/msg/Solution` carries (steps, and a tail at t_n).
-pub const CARRIED_KINDS: &str = "a kind whose command is steps and a tail (time-optimal, robust, \
-     tail:SECONDS, no-tail, staircase, a shaper such as zvd, sampled[:PERIOD], step, pulse); \
-     smooth cannot be played yet";
-
 /// Why a request produced no command. [`SolveFailure::kind`] is the response's `error_kind`.
 #[derive(Debug, thiserror::Error)]
 pub enum SolveFailure {
@@ -32,10 +27,6 @@ pub enum SolveFailure {
         method: String,
         reason: AnalysisError,
     },
-    /// The kind's command has polynomial pieces, which the Solution message cannot carry yet
-    /// (`not_playable`).
-    #[error("{kind} cannot be played yet: its command has polynomial pieces, which slew_interfaces/msg/Solution does not carry (expected {CARRIED_KINDS})")]
-    NotPlayable { kind: CommandKind },
     /// The solver refused the problem or found no command (the solver's kind: `parse`,
     /// `model`, `limits`, `unstable`, `no_solution`, ...).
     #[error(transparent)]
@@ -58,7 +49,6 @@ impl SolveFailure {
         match self {
             SolveFailure::TooLarge { .. } => "too_large",
             SolveFailure::BadMethod { .. } => "bad_method",
-            SolveFailure::NotPlayable { .. } => "not_playable",
             SolveFailure::Solve(e) => e.kind(),
             SolveFailure::Design(e) => e.kind(),
             SolveFailure::StepGain { .. } | SolveFailure::StepLimits { .. } => "step",
@@ -88,12 +78,6 @@ pub fn parse_method(method: &str) -> Result<CommandKind, SolveFailure> {
     })
 }
 
-/// Whether the command of `kind` is steps and a tail at t_n, which the Solution message carries
-/// (a sampled command is steps on multiples of its period; a smooth one has polynomial pieces).
-pub fn carried_by_solution_msg(kind: &CommandKind) -> bool {
-    !matches!(kind, CommandKind::Smooth { .. })
-}
-
 /// Parse `problem_toml` and design its command of kind `method`; `command_id` is stored in the
 /// result.
 pub fn solve_text(
@@ -105,8 +89,8 @@ pub fn solve_text(
     solve(&problem, &kind, command_id)
 }
 
-/// The checks of [`solve_text`] before solving, in its order: the text's size, the method, a
-/// kind the Solution message carries, the problem text.
+/// The checks of [`solve_text`] before solving, in its order: the text's size, the method, the
+/// problem text.
 pub fn parse_request(
     problem_toml: &str,
     method: &str,
@@ -117,9 +101,6 @@ pub fn parse_request(
         });
     }
     let kind = parse_method(method)?;
-    if !carried_by_solution_msg(&kind) {
-        return Err(SolveFailure::NotPlayable { kind });
-    }
     Ok((Problem::from_toml_str(problem_toml)?, kind))
 }
 
@@ -139,7 +120,7 @@ pub fn solve(
             None => {
                 let start = Instant::now();
                 let d = slew_design::design(problem, kind)?;
-                designed_to_msg(command_id, &d, start)
+                Ok(designed_to_msg(command_id, &d, start))
             }
         },
     }
@@ -182,44 +163,56 @@ pub fn to_msg(command_id: &str, kind: &CommandKind, s: &slew_solver::Solution) -
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_else(|| format!("{:?}", s.verification.pmp));
-    msgs::Solution {
-        command_id: command_id.to_string(),
-        method: kind.to_string(),
-        switch_times: s.switch_times.clone(),
-        amplitudes: s.amplitudes.clone(),
-        tail_zeros_re: s.tail.iter().map(|t| t.zero[0]).collect(),
-        tail_zeros_im: s.tail.iter().map(|t| t.zero[1]).collect(),
-        tail_coefficients_re: s.tail.iter().map(|t| t.coefficient[0]).collect(),
-        tail_coefficients_im: s.tail.iter().map(|t| t.coefficient[1]).collect(),
-        tail_powers: s.tail.iter().map(|t| t.power).collect(),
-        final_value: s.final_value,
-        arrival_time: s.arrival_time,
-        pmp,
-        max_residual: s.verification.max_residual,
-        peak_command: s.verification.peak_command,
-        solve_time_us: s.solve_time_us,
-        notes: s.notes.clone(),
-    }
+    with_tail(
+        msgs::Solution {
+            command_id: command_id.to_string(),
+            method: kind.to_string(),
+            switch_times: s.switch_times.clone(),
+            amplitudes: s.amplitudes.clone(),
+            final_value: s.final_value,
+            arrival_time: s.arrival_time,
+            pmp,
+            max_residual: s.verification.max_residual,
+            peak_command: s.verification.peak_command,
+            solve_time_us: s.solve_time_us,
+            notes: s.notes.clone(),
+            ..Default::default()
+        },
+        &s.tail,
+    )
 }
 
-/// The bus form of a command designed outside the solver: steps only (`slew_design` gives
-/// tails only to the solver's kinds; a sampled command's steps fall on multiples of its
-/// period, which the steps carry), not verified by the PMP test (`pmp = "not_applicable"`, no
-/// residual). Anything else is refused as not playable.
-fn designed_to_msg(
-    command_id: &str,
-    d: &Designed,
-    start: Instant,
-) -> Result<msgs::Solution, SolveFailure> {
+/// `m` with the five tail arrays of `tail` (the message's tail convention: from t_n, the last
+/// switch time).
+fn with_tail(mut m: msgs::Solution, tail: &[slew_command::TailTerm]) -> msgs::Solution {
+    m.tail_zeros_re = tail.iter().map(|t| t.zero[0]).collect();
+    m.tail_zeros_im = tail.iter().map(|t| t.zero[1]).collect();
+    m.tail_coefficients_re = tail.iter().map(|t| t.coefficient[0]).collect();
+    m.tail_coefficients_im = tail.iter().map(|t| t.coefficient[1]).collect();
+    m.tail_powers = tail.iter().map(|t| t.power).collect();
+    m
+}
+
+/// The bus form of a command designed outside the solver: its steps (a zero step at t = 0
+/// first when it has none there, as the message's switch times start at 0; a sampled
+/// command's steps fall on multiples of its period), its polynomial pieces (a smooth move) and
+/// its tail, if any (from the last switch time, the message's t_n: a zero step at the tail's
+/// start is added when the steps end before it). Not verified by the PMP test (`pmp =
+/// "not_applicable"`, no residual).
+fn designed_to_msg(command_id: &str, d: &Designed, start: Instant) -> msgs::Solution {
     let c = &d.command;
-    if !c.pieces.is_empty() || !c.tail.is_empty() {
-        return Err(SolveFailure::NotPlayable { kind: d.kind });
+    let mut steps: Vec<(f64, f64)> = c.steps.iter().map(|s| (s.time, s.amplitude)).collect();
+    if steps.first().is_none_or(|s| s.0 != 0.0) {
+        steps.insert(0, (0.0, 0.0));
     }
-    Ok(msgs::Solution {
+    if !c.tail.is_empty() && steps.last().is_some_and(|s| s.0 < c.tail_start) {
+        steps.push((c.tail_start, 0.0));
+    }
+    let m = msgs::Solution {
         command_id: command_id.to_string(),
         method: d.kind.to_string(),
-        switch_times: c.steps.iter().map(|s| s.time).collect(),
-        amplitudes: c.steps.iter().map(|s| s.amplitude).collect(),
+        switch_times: steps.iter().map(|s| s.0).collect(),
+        amplitudes: steps.iter().map(|s| s.1).collect(),
         final_value: c.final_value(),
         arrival_time: d.move_time,
         pmp: "not_applicable".into(),
@@ -227,8 +220,21 @@ fn designed_to_msg(
         peak_command: d.peak_command(),
         solve_time_us: start.elapsed().as_secs_f64() * 1e6,
         notes: d.notes.clone(),
+        piece_starts: c.pieces.iter().map(|p| p.start).collect(),
+        piece_ends: c.pieces.iter().map(|p| p.end).collect(),
+        piece_sizes: c
+            .pieces
+            .iter()
+            .map(|p| p.coefficients.len() as u32)
+            .collect(),
+        piece_coefficients: c
+            .pieces
+            .iter()
+            .flat_map(|p| p.coefficients.iter().copied())
+            .collect(),
         ..Default::default()
-    })
+    };
+    with_tail(m, &c.tail)
 }
 
 #[cfg(test)]

@@ -76,11 +76,13 @@ fn service_round_trip_good_and_bad_requests() {
         let st = call(no_zeros_problem(&c), "step").await;
         assert_eq!(st.error_kind, "");
         assert_eq!(st.switch_times, vec![0.0]);
-        // a shaper (steps only) is served; a kind the Solution message cannot carry is refused
+        // a shaper (steps) and a smooth move (polynomial pieces) are served
         let zvd = call(no_zeros_problem(&c), "zvd-conv").await;
         assert_eq!(zvd.error_kind, "", "{}", zvd.error_message);
         assert!(zvd.arrival_time > r.arrival_time);
-        assert_eq!(call(no_zeros_problem(&c), "smooth").await.error_kind, "not_playable");
+        let smooth = call(no_zeros_problem(&c), "smooth").await;
+        assert_eq!(smooth.error_kind, "", "{}", smooth.error_message);
+        assert_eq!(smooth.piece_starts.len(), 1);
         // bad requests: typed error kinds, the server keeps serving
         assert_eq!(call("[system\nnot toml".into(), "").await.error_kind, "parse");
         assert_eq!(call(no_zeros_problem(&c), "warp").await.error_kind, "bad_method");
@@ -105,7 +107,7 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     let (id, done) = rt().block_on(async move {
         let c = c2;
         let SolveClient {
-            node,
+            mut node,
             client,
             extra: (play, status),
         } = SolveClient::connect(&c, "test_player", |node| dds::player_endpoints(node, &c))
@@ -147,7 +149,7 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
         })
         .await
         .expect("no done status");
-        tokio::time::sleep(Duration::from_millis(500)).await;
+        common::recorded(&mut node, &c, &done).await;
         drop(node);
         (r.command_id, done)
     });

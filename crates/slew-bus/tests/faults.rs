@@ -31,7 +31,7 @@ use slew_msgs::{
 use slew_recording::read::Recording;
 
 mod common;
-use common::{config_path, no_zeros_command, out_dir, rt, start_bus, wait_status, Nodes};
+use common::{config_path, no_zeros_command, out_dir, recorded, rt, start_bus, wait_status, Nodes};
 
 const OUT: &str = "slew-fault-tests";
 const DT_NS: u64 = 2_000_000;
@@ -145,7 +145,7 @@ fn plant_killed_mid_move_the_grid_holds_and_the_gap_is_marked() {
     let mut nodes = start_bus(&out);
     let c = cfg();
     let (id, done, kill_at, restart_at) = rt().block_on(async {
-        let s = session(&c, "fault_player", true).await;
+        let mut s = session(&c, "fault_player", true).await;
         let id = solve_and_play(&s, &c, Some(2.0)).await;
         let mut st = std::pin::pin!(s.status.async_stream());
         wait_status(&mut st, &id, PlaybackStatus::STATE_PLAYING).await;
@@ -156,7 +156,7 @@ fn plant_killed_mid_move_the_grid_holds_and_the_gap_is_marked() {
         let restart_at = now();
         nodes.spawn(&plant_args);
         let done = wait_status(&mut st, &id, PlaybackStatus::STATE_DONE).await;
-        tokio::time::sleep(Duration::from_millis(500)).await;
+        recorded(&mut s.node, &c, &done).await;
         (id, done, kill_at, restart_at)
     });
     assert_clean_exit(&nodes.stop());

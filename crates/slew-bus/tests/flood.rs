@@ -27,7 +27,7 @@ use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::stats::Quantiles;
 
 mod common;
-use common::{config_path, no_zeros_command, out_dir, rt, wait_status, Nodes, QUIET_LOG};
+use common::{config_path, no_zeros_command, out_dir, recorded, rt, wait_status, Nodes, QUIET_LOG};
 
 const CLIENTS: usize = 8;
 const REQUESTS: usize = 25;
@@ -205,7 +205,7 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
     let (quiet_id, flood_id, replies, rss, flood_span, move_ends) = rt.block_on(async move {
         let c = c2;
         let SolveClient {
-            node,
+            mut node,
             client,
             extra: (play, status),
         } = SolveClient::connect(&c, "flood_player", |node| {
@@ -312,7 +312,7 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
             flood_done.message
         );
         let move_end = flood_done.start_time.to_nanos() + flood_done.ticks_sent * 2_000_000;
-        tokio::time::sleep(Duration::from_millis(500)).await;
+        recorded(&mut node, &c, &flood_done).await;
         drop(clients);
         drop(node);
         (

@@ -229,10 +229,9 @@ fn solutions_from_peers() {
 // ---------------------------------------------------------------- the service
 
 /// The `error_kind`s of the service besides the solver's own ([`SolveError::KINDS`]).
-const SERVICE_KINDS: [&str; 13] = [
+const SERVICE_KINDS: [&str; 12] = [
     "too_large",
     "bad_method",
-    "not_playable",
     "step",
     "shaping",
     "bad_kind",

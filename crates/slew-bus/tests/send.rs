@@ -39,6 +39,7 @@ const KINDS: &[&str] = &[
     "staircase",
     "robust",
     "sampled:0.02",
+    "smooth",
     "step",
 ];
 

@@ -34,6 +34,6 @@ pub use command::Command;
 pub use parts::{derivative, Impulse, PolyPiece, Step, TailTerm};
 pub use sample::Sampling;
 pub use validate::{
-    CommandError, TailArrays, MAX_DURATION_S, MAX_MAGNITUDE, MAX_SWITCHES, MAX_TAIL_POWER,
-    MAX_TAIL_RATE, MAX_TAIL_TERMS,
+    CommandError, PieceArrays, TailArrays, MAX_DURATION_S, MAX_MAGNITUDE, MAX_PIECES,
+    MAX_PIECE_SIZE, MAX_SWITCHES, MAX_TAIL_POWER, MAX_TAIL_RATE, MAX_TAIL_TERMS,
 };

@@ -1,7 +1,7 @@
 //! A command received from a peer (the bus), checked before it is played: nothing here may
 //! panic, and the work a command can ask per setpoint is bounded.
 
-use crate::{Command, Step, TailTerm};
+use crate::{Command, PolyPiece, Step, TailTerm};
 
 /// Most switches a received command may have (bounded work per 2 ms tick).
 pub const MAX_SWITCHES: usize = 4096;
@@ -18,6 +18,11 @@ pub const MAX_MAGNITUDE: f64 = 1e12;
 /// Largest real or imaginary part of a received tail zero (rad/s): `Im z τ` stays finite, so
 /// the tail's cosines are numbers.
 pub const MAX_TAIL_RATE: f64 = 1e9;
+
+/// Most polynomial pieces a received command may have.
+pub const MAX_PIECES: usize = 256;
+/// Most coefficients of one received piece (degree 15).
+pub const MAX_PIECE_SIZE: u32 = 16;
 
 /// Why a command cannot be built or played.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,6 +49,27 @@ pub enum CommandError {
     TooMany(usize),
     #[error("a command with a tail cannot be shaped (its tail starts at one time, t_n)")]
     TailNotShapeable,
+    #[error("the piece arrays do not match: {starts} starts, {ends} ends, {sizes} sizes, and the sizes sum to {sum} but there are {coefficients} coefficients")]
+    PieceLengthMismatch {
+        starts: usize,
+        ends: usize,
+        sizes: usize,
+        sum: u64,
+        coefficients: usize,
+    },
+    #[error("piece {index} on [{start}, {end}) s is not accepted: expected 0 <= start < end <= 3600 s and 1 to 16 coefficients")]
+    BadPiece { index: usize, start: f64, end: f64 },
+}
+
+/// The polynomial pieces of a received command as four arrays (as
+/// `slew_interfaces/msg/Solution` carries them): piece `i` is `Σ_k c_k (t − starts[i])^k` on
+/// `[starts[i], ends[i])`, its coefficients the next `sizes[i]` values of `coefficients`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PieceArrays<'a> {
+    pub starts: &'a [f64],
+    pub ends: &'a [f64],
+    pub sizes: &'a [u32],
+    pub coefficients: &'a [f64],
 }
 
 /// The tail of a received command as five parallel arrays (as `slew_interfaces/msg/Solution`
@@ -156,9 +182,124 @@ impl Command {
     }
 }
 
+impl Command {
+    /// `self` with the pieces of `p` added, checked: equal lengths, sizes summing to the number
+    /// of coefficients, at most [`MAX_PIECES`] pieces of 1 to [`MAX_PIECE_SIZE`] coefficients,
+    /// every value finite, coefficients at most [`MAX_MAGNITUDE`], each piece on
+    /// `0 <= start < end <=` [`MAX_DURATION_S`]. (Bounded work per setpoint, finite values.)
+    pub fn with_pieces(mut self, p: PieceArrays<'_>) -> Result<Command, CommandError> {
+        let sum: u64 = p.sizes.iter().map(|&n| u64::from(n)).sum();
+        if p.starts.len() != p.ends.len()
+            || p.starts.len() != p.sizes.len()
+            || sum != p.coefficients.len() as u64
+        {
+            return Err(CommandError::PieceLengthMismatch {
+                starts: p.starts.len(),
+                ends: p.ends.len(),
+                sizes: p.sizes.len(),
+                sum,
+                coefficients: p.coefficients.len(),
+            });
+        }
+        if p.starts.len() > MAX_PIECES {
+            return Err(CommandError::TooMany(p.starts.len()));
+        }
+        let mut all = p.starts.iter().chain(p.ends).chain(p.coefficients);
+        if all.any(|v| !v.is_finite()) {
+            return Err(CommandError::NotFinite);
+        }
+        if let Some(v) = p.coefficients.iter().find(|v| v.abs() > MAX_MAGNITUDE) {
+            return Err(CommandError::TooLarge(*v));
+        }
+        let mut at = 0usize;
+        for (index, ((&start, &end), &n)) in p.starts.iter().zip(p.ends).zip(p.sizes).enumerate() {
+            let on_time = 0.0 <= start && start < end && end <= MAX_DURATION_S;
+            if !(on_time && (1..=MAX_PIECE_SIZE).contains(&n)) {
+                return Err(CommandError::BadPiece { index, start, end });
+            }
+            let n = n as usize;
+            self.pieces.push(PolyPiece {
+                start,
+                end,
+                coefficients: p.coefficients[at..at + n].to_vec(),
+            });
+            at += n;
+        }
+        Ok(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pieces_are_checked_before_they_are_kept() {
+        let base = || Command::from_arrays(&[0.0], &[0.0], TailArrays::default()).unwrap();
+        let good = PieceArrays {
+            starts: &[0.0, 1.0],
+            ends: &[1.0, 2.0],
+            sizes: &[2, 1],
+            coefficients: &[0.0, 1.0, 1.0],
+        };
+        let c = base().with_pieces(good).unwrap();
+        assert_eq!(c.pieces.len(), 2);
+        assert_eq!(c.pieces[0].coefficients, vec![0.0, 1.0]);
+        assert_eq!(c.value_at(0.5), 0.5);
+        assert_eq!(c.end_time(), 2.0);
+        let bad = |p: PieceArrays<'_>| base().with_pieces(p).unwrap_err();
+        assert!(matches!(
+            bad(PieceArrays {
+                sizes: &[2, 2],
+                ..good
+            }),
+            CommandError::PieceLengthMismatch { sum: 4, .. }
+        ));
+        assert!(matches!(
+            bad(PieceArrays {
+                ends: &[1.0],
+                ..good
+            }),
+            CommandError::PieceLengthMismatch { .. }
+        ));
+        assert_eq!(
+            bad(PieceArrays {
+                coefficients: &[0.0, f64::NAN, 1.0],
+                ..good
+            }),
+            CommandError::NotFinite
+        );
+        assert_eq!(
+            bad(PieceArrays {
+                coefficients: &[0.0, 1e13, 1.0],
+                ..good
+            }),
+            CommandError::TooLarge(1e13)
+        );
+        for (starts, ends) in [
+            ([-1.0, 1.0], [1.0, 2.0]),
+            ([0.0, 2.0], [1.0, 2.0]),
+            ([0.0, 1.0], [1.0, 4000.0]),
+        ] {
+            let e = bad(PieceArrays {
+                starts: &starts,
+                ends: &ends,
+                ..good
+            });
+            assert!(matches!(e, CommandError::BadPiece { .. }), "{e}");
+        }
+        let e = bad(PieceArrays {
+            sizes: &[0, 3],
+            ..good
+        });
+        assert!(matches!(e, CommandError::BadPiece { index: 0, .. }), "{e}");
+        let e = bad(PieceArrays {
+            sizes: &[17, 0],
+            coefficients: &[0.0; 17],
+            ..good
+        });
+        assert!(matches!(e, CommandError::BadPiece { index: 0, .. }), "{e}");
+    }
 
     const T: [f64; 3] = [0.0, 0.0031, 0.005];
     const A: [f64; 3] = [1.0, -2.0, 1.0];

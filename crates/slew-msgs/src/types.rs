@@ -231,8 +231,33 @@ pub struct Solution {
     pub peak_command: f64,
     pub solve_time_us: f64,
     pub notes: Vec<String>,
+    pub piece_starts: Vec<f64>,
+    pub piece_ends: Vec<f64>,
+    pub piece_sizes: Vec<u32>,
+    pub piece_coefficients: Vec<f64>,
 }
 ros_type!(Solution, "slew_interfaces", "Solution");
+
+impl Solution {
+    /// Decode a recorded Solution; `legacy` (the recording's schema has no `piece_starts`: it
+    /// was written before the message carried polynomial pieces) reads the old layout, whose
+    /// payload ends where the piece fields begin, as a Solution without pieces.
+    pub fn decode_recorded(payload: &[u8], legacy: bool) -> Result<Solution, crate::CdrError> {
+        if !legacy {
+            return crate::cdr::decode(payload);
+        }
+        // the four empty sequences the old layout lacks: up to 3 bytes of padding to a 4-byte
+        // boundary and four zero lengths (trailing bytes beyond them are ignored)
+        let mut p = payload.to_vec();
+        p.extend_from_slice(&[0u8; 3 + 16]);
+        crate::cdr::decode(&p)
+    }
+
+    /// Whether a `ros2msg` schema text of Solution is the layout before polynomial pieces.
+    pub fn is_legacy_schema(schema: &str) -> bool {
+        !schema.contains("piece_starts")
+    }
+}
 
 /// `slew_interfaces/srv/SolveCommand` request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -260,6 +285,10 @@ pub struct SolveCommandResponse {
     pub solve_time_us: f64,
     pub error_kind: String,
     pub error_message: String,
+    pub piece_starts: Vec<f64>,
+    pub piece_ends: Vec<f64>,
+    pub piece_sizes: Vec<u32>,
+    pub piece_coefficients: Vec<f64>,
 }
 
 impl SolveCommandResponse {
@@ -314,11 +343,61 @@ fn exchange_shared(s: &mut Solution, r: &mut SolveCommandResponse) {
     swap(&mut s.max_residual, &mut r.max_residual);
     swap(&mut s.peak_command, &mut r.peak_command);
     swap(&mut s.solve_time_us, &mut r.solve_time_us);
+    swap(&mut s.piece_starts, &mut r.piece_starts);
+    swap(&mut s.piece_ends, &mut r.piece_ends);
+    swap(&mut s.piece_sizes, &mut r.piece_sizes);
+    swap(&mut s.piece_coefficients, &mut r.piece_coefficients);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_solution_recorded_before_pieces_decodes_without_pieces() {
+        let s = Solution {
+            command_id: "a".into(),
+            method: "zvd".into(),
+            switch_times: vec![0.0, 0.5],
+            amplitudes: vec![0.5, 0.5],
+            final_value: 1.0,
+            notes: vec!["ab".into()],
+            ..Default::default()
+        };
+        // the old layout: the first 16 fields, as a tuple encodes them (CDR has no names)
+        let old = crate::cdr::encode(&(
+            &s.command_id,
+            &s.method,
+            &s.switch_times,
+            &s.amplitudes,
+            &s.tail_zeros_re,
+            &s.tail_zeros_im,
+            &s.tail_coefficients_re,
+            &s.tail_coefficients_im,
+            &s.tail_powers,
+            s.final_value,
+            s.arrival_time,
+            &s.pmp,
+            s.max_residual,
+            s.peak_command,
+            s.solve_time_us,
+            &s.notes,
+        ))
+        .unwrap();
+        assert_eq!(
+            Solution::decode_recorded(&old, false),
+            Err(crate::CdrError::Truncated)
+        );
+        assert_eq!(Solution::decode_recorded(&old, true).unwrap(), s);
+        let new = crate::cdr::encode(&s).unwrap();
+        assert_eq!(Solution::decode_recorded(&new, false).unwrap(), s);
+        assert!(Solution::is_legacy_schema(
+            "string command_id\nstring[] notes\n"
+        ));
+        assert!(!Solution::is_legacy_schema(
+            crate::schema::msg_text("slew_interfaces", "Solution").unwrap()
+        ));
+    }
 
     #[test]
     fn time_conversions() {
@@ -348,8 +427,13 @@ mod tests {
             peak_command: 1.0,
             solve_time_us: 12.0,
             notes: vec!["a note".into()],
+            piece_starts: vec![0.0],
+            piece_ends: vec![0.5],
+            piece_sizes: vec![2],
+            piece_coefficients: vec![0.0, 1.0],
         };
         let r = SolveCommandResponse::from_solution(&s);
+        assert_eq!(r.piece_coefficients, vec![0.0, 1.0]);
         assert_eq!(r.command_id, "id");
         assert_eq!(r.tail_powers, vec![1]);
         assert_eq!(r.solve_time_us, 12.0);

@@ -183,6 +183,16 @@ impl Sample for PlaybackStatus {
             .boxed()
     }
 }
+/// The four piece arrays of Solution and SolveCommandResponse.
+#[allow(clippy::type_complexity)]
+fn pieces() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, Vec<u32>, Vec<f64>)> {
+    (
+        floats(),
+        floats(),
+        prop::collection::vec(any::<u32>(), 0..4),
+        floats(),
+    )
+}
 impl Sample for Solution {
     fn strategy() -> BoxedStrategy<Self> {
         (
@@ -200,8 +210,9 @@ impl Sample for Solution {
                 any::<f64>(),
             ),
             (any::<f64>(), prop::collection::vec(text(), 0..3)),
+            pieces(),
         )
-            .prop_map(|(a, b, c, d)| Solution {
+            .prop_map(|(a, b, c, d, p)| Solution {
                 command_id: a.0,
                 method: a.1,
                 switch_times: a.2,
@@ -218,6 +229,10 @@ impl Sample for Solution {
                 peak_command: c.4,
                 solve_time_us: d.0,
                 notes: d.1,
+                piece_starts: p.0,
+                piece_ends: p.1,
+                piece_sizes: p.2,
+                piece_coefficients: p.3,
             })
             .boxed()
     }

@@ -6,7 +6,6 @@ use serde::Serialize;
 
 use crate::read::{Integrity, Recording};
 use crate::timestamp::utc;
-use slew_msgs::{cdr, Solution};
 
 /// One channel.
 #[derive(Clone, Debug, Serialize)]
@@ -64,8 +63,8 @@ pub struct Info {
 /// The commands recorded on `solutions_topic` (each id once, the last recorded wins).
 pub fn commands(rec: &Recording, solutions_topic: &str) -> Vec<CommandInfo> {
     let mut out: Vec<CommandInfo> = Vec::new();
-    for m in rec.topic_messages(solutions_topic) {
-        let Ok(s) = cdr::decode::<Solution>(&m.data) else {
+    for r in crate::analysis::recorded_solutions(rec, solutions_topic) {
+        let Ok(s) = r else {
             continue;
         };
         let c = CommandInfo {

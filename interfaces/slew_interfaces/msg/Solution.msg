@@ -28,3 +28,11 @@ float64 max_residual
 float64 peak_command
 float64 solve_time_us
 string[] notes
+
+# Polynomial pieces (a smooth command), added to the sum above: piece i is
+#   sum_k c_k (t - piece_starts[i])^k   on   piece_starts[i] <= t < piece_ends[i],
+# its coefficients c_0, c_1, ... the next piece_sizes[i] values of piece_coefficients.
+float64[] piece_starts
+float64[] piece_ends
+uint32[] piece_sizes
+float64[] piece_coefficients

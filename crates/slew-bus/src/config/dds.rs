@@ -153,12 +153,13 @@ pub struct QosConfig {
 
 impl Default for QosConfig {
     fn default() -> Self {
-        // the 500 Hz streams keep 1 s: a reliable reader (the recorder on a loaded machine)
-        // that lags by less than that never makes the writer refuse a setpoint
+        // the 500 Hz streams keep 10 s: a reliable reader (the recorder on a loaded machine)
+        // that lags by less than that never makes the writer refuse a setpoint (RustDDS's
+        // reliable writer refuses a sample while its history is full of unacknowledged ones)
         let stream = QosSetting {
             reliability: Reliability::Reliable,
             durability: Durability::Volatile,
-            depth: 500,
+            depth: 5000,
             when_full: WhenFull::Fail,
         };
         let control = QosSetting {
@@ -170,7 +171,11 @@ impl Default for QosConfig {
             commands: stream.clone(),
             joint_states: stream,
             play: control.clone(),
-            status: control.clone(),
+            // 12 s of statuses at 20 Hz, for the same reason as the streams'
+            status: QosSetting {
+                depth: 256,
+                ..control.clone()
+            },
             solutions: QosSetting {
                 durability: Durability::TransientLocal,
                 depth: 32,

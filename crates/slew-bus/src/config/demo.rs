@@ -83,13 +83,6 @@ impl DemoConfig {
                 &c.name,
                 "a name no other demo command has",
             )?;
-            let kind = c.kind();
-            ensure(
-                solve::carried_by_solution_msg(&kind),
-                format!("{key}.method"),
-                kind.to_string(),
-                solve::CARRIED_KINDS,
-            )?;
             if c.design.is_some() {
                 check_problem("design", &format!("{key}.design"), &c.problem(base))?;
             }

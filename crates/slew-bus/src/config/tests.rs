@@ -169,7 +169,6 @@ fn a_wrong_value_in_any_table_is_named() {
         (format!("{MIN}[demo]\nsettle_s = 0.5\n"), "demo.settle_s"),
         (edit("name = \"second\"", "name = \"first\""), "demo.commands[1].name"),
         (edit("method = \"step\"", "method = \"warp\""), "demo.commands[1].method"),
-        (edit("method = \"step\"", "method = \"smooth\""), "demo.commands[1].method"),
         (
             edit("name = \"first\"", "name = \"first\"\ndesign = { sample_period = -1.0 }"),
             "demo.commands[0].design",

@@ -77,12 +77,27 @@ fn bad_requests_have_kinds() {
     let rigid =
         "[system]\npoles = [[0.0, 0.0]]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
     assert_eq!(kind(&mace_text(|p| p.motion.dy = 1.0), "step"), "step");
-    // a kind whose command the Solution message cannot carry is refused by name
-    let e = solve_text(&mace_text(|_| ()), "smooth", "x").unwrap_err();
-    assert_eq!(e.kind(), "not_playable");
-    assert!(e.to_string().contains("smooth"), "{e}");
     // a kind that does not apply is the design's kind
     assert_eq!(kind(rigid, "zvd"), "not_applicable");
+}
+
+#[test]
+fn a_smooth_command_travels_with_its_pieces_and_plays_as_designed() {
+    let text = mace_text(|_| ());
+    let problem = slew_solver::Problem::from_toml_str(&text).unwrap();
+    let kind: CommandKind = "smooth".parse().unwrap();
+    let d = slew_design::design(&problem, &kind).unwrap();
+    let s = solve_text(&text, "smooth", "x").unwrap();
+    assert_eq!(s.piece_starts.len(), d.command.pieces.len());
+    assert_eq!(s.switch_times[0], 0.0);
+    // what the playback builds from the message is the designed command, value for value
+    let c = crate::command::from_msg(&s).unwrap();
+    assert_eq!(c.pieces, d.command.pieces);
+    for k in 0..2000 {
+        let t = k as f64 * 0.001;
+        assert_eq!(c.value_at(t), d.command.value_at(t), "t = {t}");
+    }
+    assert_eq!(s.final_value, d.command.final_value());
 }
 
 #[test]

@@ -97,6 +97,33 @@ where
     .expect("status")
 }
 
+/// Wait until the recorder's diagnostics say it holds the status `s` (at most 120 s; a
+/// recorder starved of CPU can run seconds behind); panics if it never does. Before stopping
+/// the recorder, so that the recording holds the move's final status.
+pub async fn recorded(node: &mut ros2_client::Node, c: &BusConfig, s: &PlaybackStatus) {
+    let t = Instant::now();
+    let ok = slew_bus::recorder::wait_recorded(
+        node,
+        c,
+        &c.topics.status,
+        s.stamp.to_nanos(),
+        Duration::from_secs(120),
+    )
+    .await
+    .expect("a diagnostics reader");
+    assert!(
+        ok,
+        "the recorder never took the status of {} published at {} ns",
+        s.command_id,
+        s.stamp.to_nanos()
+    );
+    eprintln!(
+        "the recorder held the final status of {} {:.0} ms after the test got it",
+        s.command_id,
+        t.elapsed().as_secs_f64() * 1e3
+    );
+}
+
 /// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
 /// [`repo`] with stdin closed; stopped with SIGINT (then SIGKILL) when dropped.
 pub struct Nodes(Vec<(String, Child)>);

@@ -106,6 +106,23 @@ pub struct Decoded {
     pub decode_errors: BTreeMap<String, u64>,
 }
 
+/// The Solutions recorded on `topic`, in file order, each decoded by the layout of its
+/// channel's schema ([`Solution::decode_recorded`]: recordings made before the message carried
+/// polynomial pieces read as Solutions without pieces).
+pub fn recorded_solutions<'a>(
+    rec: &'a Recording,
+    topic: &'a str,
+) -> impl Iterator<Item = Result<Solution, slew_msgs::CdrError>> + 'a {
+    rec.topic_messages(topic).map(move |m| {
+        let legacy = rec
+            .channels
+            .get(&m.channel_id)
+            .and_then(|c| rec.schemas.get(&c.schema_id))
+            .is_some_and(|s| Solution::is_legacy_schema(&String::from_utf8_lossy(&s.data)));
+        Solution::decode_recorded(&m.data, legacy)
+    })
+}
+
 /// Decode the slew topics of a recording (the topics of `o`).
 pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
     let mut d = Decoded::default();
@@ -135,8 +152,8 @@ pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
             Err(_) => fail(&o.status_topic),
         }
     }
-    for m in rec.topic_messages(&o.solutions_topic) {
-        match cdr::decode::<Solution>(&m.data) {
+    for r in recorded_solutions(rec, &o.solutions_topic) {
+        match r {
             Ok(v) => {
                 d.solutions.insert(v.command_id.clone(), v);
             }
