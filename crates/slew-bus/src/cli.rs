@@ -323,12 +323,13 @@ where
 
 fn print_play(r: playback::LoopReport) {
     eprintln!(
-        "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed (fifo: {}); idle stream: {} sent, {} failed, {} skipped",
+        "play: {} commands, {} ticks sent, {} late, {} skipped, {} failed, {} non-finite held (fifo: {}); idle stream: {} sent, {} failed, {} skipped",
         r.commands,
         r.ticks_sent,
         r.ticks_late,
         r.ticks_skipped,
         r.ticks_failed,
+        r.non_finite,
         r.rt.fifo,
         r.idle_ticks,
         r.idle_failed,

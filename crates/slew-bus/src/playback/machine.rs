@@ -249,7 +249,13 @@ impl Machine {
             self.report.ticks_skipped += behind;
         }
         let k = p.k;
-        let v = p.base + p.job.setpoint(k, s);
+        let mut v = p.base + p.job.setpoint(k, s);
+        if !v.is_finite() {
+            // never a NaN or an infinity on the wire (a servo's forward controller would take
+            // it): the setpoint before it is held, and counted
+            v = p.last_value;
+            self.report.non_finite += 1;
+        }
         self.values[s.driven] = v;
         let stamp = self.stamp(p.t0_mono + k * dt_ns);
         let before_publish = clock.monotonic_ns();

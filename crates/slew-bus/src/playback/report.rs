@@ -33,6 +33,9 @@ pub struct LoopReport {
     pub idle_skipped: u64,
     /// Status messages the publisher refused (counted, not logged, on the loop thread).
     pub status_failed: u64,
+    /// Command ticks whose setpoint came out NaN or infinite: the previous setpoint was sent
+    /// instead (a received command is checked to make finite setpoints, so 0 unless a bug).
+    pub non_finite: u64,
     /// Wake-up lateness of every sent command tick (us), up to the preallocated capacity.
     pub lateness_us: Vec<f32>,
     /// Wake-to-wake period error of consecutive ticks (us), same capacity.

@@ -224,3 +224,34 @@ fn run_loop_ends_on_the_stop_flag_and_on_a_closed_inbox() {
     let events: Vec<Event> = w.sink.statuses.iter().map(|x| x.0).collect();
     assert_eq!(events, [Event::Started, Event::Done]);
 }
+
+#[test]
+fn a_setpoint_that_comes_out_non_finite_is_never_sent() {
+    // not a command a peer can send (from_msg checks every value), one built here on purpose
+    let mut w = World::new(settings(IdleMode::Silent));
+    let c = Command {
+        steps: vec![
+            slew_command::Step {
+                time: 0.0,
+                amplitude: 0.5,
+            },
+            slew_command::Step {
+                time: 0.004,
+                amplitude: f64::NAN,
+            },
+        ],
+        ..Command::default()
+    };
+    let job = w.job("nan", c, None, 0.0);
+    w.play_at(T, job);
+    assert_eq!(w.step(), Step::Waited);
+    assert_eq!(w.step(), Step::Started);
+    w.play_out(100);
+    let sent: Vec<f64> = w.sink.sent.iter().map(|s| s.values[1]).collect();
+    assert!(sent.iter().all(|v| v.is_finite()), "{sent:?}");
+    assert!(sent.len() >= 3);
+    // the NaN step spoils every tick's mean (NaN x 0 s is NaN): each tick holds the setpoint
+    // before the move
+    assert!(sent.iter().all(|&v| v == INITIAL), "{sent:?}");
+    assert_eq!(w.m.report().non_finite, sent.len() as u64);
+}
