@@ -91,7 +91,14 @@ impl BusTarget for Bus {
         } else {
             Stamps::Sent
         };
-        republish_with(rec, &a.topics, p, &cfg, a.clock, a.wait, stamps)
+        let r = Republish {
+            topics: &a.topics,
+            pacing: p,
+            clock: a.clock,
+            wait_s: a.wait,
+            stamps,
+        };
+        republish(rec, &cfg, &r)
     }
 }
 
@@ -108,30 +115,44 @@ pub enum Stamps {
 /// The longest `--wait` for subscribers before republishing, seconds.
 pub const MAX_WAIT_S: f64 = 60.0;
 
-/// Republish `rec` (the `topics`, or all) onto the bus of `cfg`, paced by `pacing`, after
+/// What [`republish`] sends and how: the `topics` (empty: all), paced by `pacing`, after
 /// waiting `wait_s` for subscribers to match (at most [`MAX_WAIT_S`]; NaN or negative is
-/// `BadNumber`); with `clock`, also `/clock`. Messages are stamped when sent.
-pub fn republish(
-    rec: &Recording,
-    topics: &[String],
-    pacing: &Pacing,
-    cfg: &BusConfig,
-    clock: bool,
-    wait_s: f64,
-) -> Result<ReplayReport, ReplayError> {
-    republish_with(rec, topics, pacing, cfg, clock, wait_s, Stamps::Sent)
+/// `BadNumber`), with `/clock` if `clock`, stamped as `stamps` says.
+#[derive(Clone, Copy, Debug)]
+pub struct Republish<'a> {
+    pub topics: &'a [String],
+    pub pacing: &'a Pacing,
+    pub clock: bool,
+    pub wait_s: f64,
+    pub stamps: Stamps,
 }
 
-/// [`republish`] with the source timestamps `stamps`.
-pub fn republish_with(
+impl<'a> Republish<'a> {
+    /// Every topic at `pacing`, after 2 s for subscribers, no `/clock`, stamped when sent.
+    pub fn new(pacing: &'a Pacing) -> Self {
+        Republish {
+            topics: &[],
+            pacing,
+            clock: false,
+            wait_s: 2.0,
+            stamps: Stamps::Sent,
+        }
+    }
+}
+
+/// Republish `rec` onto the bus of `cfg` as `r` says.
+pub fn republish(
     rec: &Recording,
-    topics: &[String],
-    pacing: &Pacing,
     cfg: &BusConfig,
-    clock: bool,
-    wait_s: f64,
-    stamps: Stamps,
+    r: &Republish<'_>,
 ) -> Result<ReplayReport, ReplayError> {
+    let Republish {
+        topics,
+        pacing,
+        clock,
+        wait_s,
+        stamps,
+    } = *r;
     let wait = crate::seconds::duration("--wait", wait_s, f64::MAX)
         .map_err(|_| ReplayError::BadNumber {
             option: "--wait",

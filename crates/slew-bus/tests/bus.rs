@@ -106,24 +106,12 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
     let c2 = c.clone();
     let (id, done) = rt().block_on(async move {
         let c = c2;
-        let SolveClient {
+        let common::Session {
             mut node,
             client,
-            extra: (play, status),
-        } = SolveClient::connect(&c, "test_player", |node| dds::player_endpoints(node, &c))
-            .await
-            .expect("service");
-        assert_eq!(
-            client.attempts, 1,
-            "issue 14: solver service matched only on attempt {}",
-            client.attempts
-        );
-        assert!(
-            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
-            "playback"
-        );
-        // the recorder and the plant discover each other meanwhile
-        tokio::time::sleep(Duration::from_secs(3)).await;
+            play,
+            status,
+        } = common::session(&c, "test_player", true).await;
         let r = client
             .call(SolveCommandRequest {
                 problem_toml: no_zeros_problem(&c),

@@ -22,7 +22,6 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
-use slew_bus::client::SolveClient;
 use slew_bus::config::BusConfig;
 use slew_bus::{dds, demo, plant};
 use slew_msgs::{
@@ -31,7 +30,10 @@ use slew_msgs::{
 use slew_recording::read::Recording;
 
 mod common;
-use common::{config_path, no_zeros_command, out_dir, recorded, rt, start_bus, wait_status, Nodes};
+use common::{
+    config_path, no_zeros_command, out_dir, recorded, rt, session, start_bus, wait_status, Nodes,
+    Session,
+};
 
 const OUT: &str = "slew-fault-tests";
 const DT_NS: u64 = 2_000_000;
@@ -67,38 +69,6 @@ fn largest_gap(t: &[u64]) -> (u64, usize) {
         .map(|i| (t[i] - t[i - 1], i))
         .max()
         .unwrap_or((0, 0))
-}
-
-/// The test's participant: a solve client, a Play publisher and a status reader.
-struct Session {
-    node: ros2_client::Node,
-    client: slew_bus::client::SolveCaller,
-    play: ros2_client::Publisher<Play>,
-    status: ros2_client::Subscription<PlaybackStatus>,
-}
-
-async fn session(c: &BusConfig, name: &str, wait_playback: bool) -> Session {
-    let SolveClient {
-        node,
-        client,
-        extra: (play, status),
-    } = SolveClient::connect(c, name, |node| dds::player_endpoints(node, c))
-        .await
-        .expect("service");
-    if wait_playback {
-        assert!(
-            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
-            "playback"
-        );
-        // the recorder and the plant discover the others meanwhile
-        tokio::time::sleep(Duration::from_secs(3)).await;
-    }
-    Session {
-        node,
-        client,
-        play,
-        status,
-    }
 }
 
 /// Solve the no-zeros command of the scenario; its command id.

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use slew_bus::client::{SolveCaller, SolveClient};
 use slew_bus::config::BusConfig;
-use slew_bus::{dds, demo};
+use slew_bus::demo;
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::stats::Quantiles;
 
@@ -204,23 +204,12 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
     let c2 = c.clone();
     let (quiet_id, flood_id, replies, rss, flood_span, move_ends) = rt.block_on(async move {
         let c = c2;
-        let SolveClient {
+        let common::Session {
             mut node,
             client,
-            extra: (play, status),
-        } = SolveClient::connect(&c, "flood_player", |node| {
-            Ok((
-                dds::publisher::<Play>(node, &c.topics.play, &c.qos.play)?,
-                dds::subscription::<PlaybackStatus>(node, &c.topics.status, &c.qos.status)?,
-            ))
-        })
-        .await
-        .expect("service");
-        assert_eq!(
-            client.attempts, 1,
-            "issue 14: solver service matched only on attempt {}",
-            client.attempts
-        );
+            play,
+            status,
+        } = common::session(&c, "flood_player", true).await;
         let mut clients = Vec::new();
         for i in 0..CLIENTS {
             let cl = SolveClient::connect(&c, &format!("flood_client_{i}"), |_| Ok(()))
@@ -233,11 +222,6 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
             );
             clients.push(cl);
         }
-        assert!(
-            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
-            "playback"
-        );
-        tokio::time::sleep(Duration::from_secs(3)).await;
         let solve = |text: String| {
             let f = client.call(SolveCommandRequest {
                 problem_toml: text,

@@ -418,7 +418,11 @@ fn seconds_are_checked_before_they_become_durations() {
     };
     let rec = slew_recording::read::Recording::default();
     for w in [f64::NAN, -1.0, f64::INFINITY, 1e300] {
-        let e = slew_bus::republish::republish(&rec, &[], &pacing, &cfg, false, w).unwrap_err();
+        let r = slew_bus::republish::Republish {
+            wait_s: w,
+            ..slew_bus::republish::Republish::new(&pacing)
+        };
+        let e = slew_bus::republish::republish(&rec, &cfg, &r).unwrap_err();
         assert!(e.to_string().contains("--wait"), "{w}: {e}");
     }
     // a peer's arrival time (the demo waits for the command this long)

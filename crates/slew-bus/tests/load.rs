@@ -248,64 +248,55 @@ fn compare(q: &MoveReport, l: &MoveReport, noise: f64, last: bool) -> Vec<String
             q.kind, q.state, l.kind, l.state
         ))
     });
-    check(same(
-        "initial position",
-        rq.initial_position,
-        rl.initial_position,
-        pos,
-    ));
-    check(same("target", rq.target, rl.target, pos));
-    check(same("move size", rq.move_size, rl.move_size, pos));
-    check(same(
-        "peak residual",
-        rq.peak_residual,
-        rl.peak_residual,
-        2.0 * pos,
-    ));
-    check(same(
-        "peak residual %",
-        rq.peak_residual_pct,
-        rl.peak_residual_pct,
-        pct(2.0 * pos) + 1e-9,
-    ));
-    check(same(
-        "overshoot %",
-        rq.overshoot_pct,
-        rl.overshoot_pct,
-        pct(2.0 * pos) + 1e-9,
-    ));
-    check(same(
-        "arrival time",
-        rq.arrival_time_s,
-        rl.arrival_time_s,
-        0.0,
-    ));
-    check(same(
-        "command end",
-        rq.command_end_s,
-        rl.command_end_s,
-        1e-9,
-    ));
-    check(same("t10", rq.t10_s, rl.t10_s, time));
-    check(same("t90", rq.t90_s, rl.t90_s, time));
-    check(same(
-        "rise time",
-        rq.rise_time_s,
-        rl.rise_time_s,
-        2.0 * time,
-    ));
-    check(same(
-        "settling 2 %",
-        rq.settling_time_2pct_s,
-        rl.settling_time_2pct_s,
-        time,
-    ));
-    check(same(
-        "settling 5 %",
-        rq.settling_time_5pct_s,
-        rl.settling_time_5pct_s,
-        time,
-    ));
+    // (figure, quiet, loaded, tolerance)
+    let figures = [
+        (
+            "initial position",
+            rq.initial_position,
+            rl.initial_position,
+            pos,
+        ),
+        ("target", rq.target, rl.target, pos),
+        ("move size", rq.move_size, rl.move_size, pos),
+        (
+            "peak residual",
+            rq.peak_residual,
+            rl.peak_residual,
+            2.0 * pos,
+        ),
+        (
+            "peak residual %",
+            rq.peak_residual_pct,
+            rl.peak_residual_pct,
+            pct(2.0 * pos) + 1e-9,
+        ),
+        (
+            "overshoot %",
+            rq.overshoot_pct,
+            rl.overshoot_pct,
+            pct(2.0 * pos) + 1e-9,
+        ),
+        ("arrival time", rq.arrival_time_s, rl.arrival_time_s, 0.0),
+        ("command end", rq.command_end_s, rl.command_end_s, 1e-9),
+        ("t10", rq.t10_s, rl.t10_s, time),
+        ("t90", rq.t90_s, rl.t90_s, time),
+        ("rise time", rq.rise_time_s, rl.rise_time_s, 2.0 * time),
+        (
+            "settling 2 %",
+            rq.settling_time_2pct_s,
+            rl.settling_time_2pct_s,
+            time,
+        ),
+        (
+            "settling 5 %",
+            rq.settling_time_5pct_s,
+            rl.settling_time_5pct_s,
+            time,
+        ),
+    ];
+    for (what, a, b, tol) in figures {
+        check(same(what, a, b, tol));
+    }
     let counts = |s: &slew_recording::analysis::MoveStream| {
         (
             s.ticks_sent,

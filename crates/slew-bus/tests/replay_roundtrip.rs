@@ -95,7 +95,8 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         rate,
         ..Default::default()
     };
-    let rep = slew_bus::republish::republish(&rec, &[], &pacing, &cfg, false, 2.0).unwrap();
+    let r = slew_bus::republish::Republish::new(&pacing);
+    let rep = slew_bus::republish::republish(&rec, &cfg, &r).unwrap();
     assert_eq!(rep.publish_failures, 0);
     std::thread::sleep(std::time::Duration::from_millis(500));
     stop_tx.send(true).unwrap();
@@ -215,21 +216,18 @@ fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
         rt.spawn(async move { slew_bus::plant::run(cfg, &ctx, stop_rx).await })
     };
     // the fresh plant and the recorder discover each other while the replayer waits 3 s; at
-    // the recorded rate, the setpoint QoS (reliable, keep-last 8) leaves a lagging plant the
-    // 16 ms it has on the live bus
+    // the recorded rate, the setpoint QoS (reliable, the scenario's keep-last depth) leaves a
+    // lagging plant the slack it has on the live bus
     let pacing = Pacing {
         rate: 1.0,
         ..Default::default()
     };
-    let rep = slew_bus::republish::republish(
-        &rec,
-        std::slice::from_ref(&topics.commands),
-        &pacing,
-        &cfg,
-        false,
-        3.0,
-    )
-    .unwrap();
+    let r = slew_bus::republish::Republish {
+        topics: std::slice::from_ref(&topics.commands),
+        wait_s: 3.0,
+        ..slew_bus::republish::Republish::new(&pacing)
+    };
+    let rep = slew_bus::republish::republish(&rec, &cfg, &r).unwrap();
     assert_eq!(rep.publish_failures, 0);
     assert_eq!(rep.messages, commands as u64);
     std::thread::sleep(std::time::Duration::from_millis(500));

@@ -10,8 +10,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
+use slew_bus::client::SolveClient;
 use slew_bus::config::{BusConfig, DemoCommand};
-use slew_msgs::PlaybackStatus;
+use slew_bus::dds;
+use slew_msgs::{Play, PlaybackStatus};
 
 /// `RUST_LOG` of a node started with [`Nodes::start`]: warnings, DDS libraries quiet.
 pub const QUIET_LOG: &str = "warn,rustdds=off,ros2_client=error";
@@ -122,6 +124,46 @@ pub async fn recorded(node: &mut ros2_client::Node, c: &BusConfig, s: &PlaybackS
         s.command_id,
         t.elapsed().as_secs_f64() * 1e3
     );
+}
+
+/// The test's participant: a solve client, a Play publisher and a status reader.
+pub struct Session {
+    pub node: ros2_client::Node,
+    pub client: slew_bus::client::SolveCaller,
+    pub play: ros2_client::Publisher<Play>,
+    pub status: ros2_client::Subscription<PlaybackStatus>,
+}
+
+/// A participant with [`Session`]'s endpoints, matched with the solver service on the first
+/// participant (issue 14: asserted); with `wait_playback`, also with the playback's Play reader,
+/// then 3 s for the other nodes to discover each other.
+pub async fn session(c: &BusConfig, name: &str, wait_playback: bool) -> Session {
+    let SolveClient {
+        node,
+        client,
+        extra: (play, status),
+    } = SolveClient::connect(c, name, |node| dds::player_endpoints(node, c))
+        .await
+        .expect("service");
+    assert_eq!(
+        client.attempts, 1,
+        "issue 14: solver service matched only on attempt {}",
+        client.attempts
+    );
+    if wait_playback {
+        assert!(
+            slew_bus::client::wait_for_subscription(&play, &node, Duration::from_secs(30)).await,
+            "playback"
+        );
+        // the recorder and the plant discover the others meanwhile
+        tokio::time::sleep(Duration::from_secs(3)).await;
+    }
+    Session {
+        node,
+        client,
+        play,
+        status,
+    }
 }
 
 /// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
