@@ -87,6 +87,7 @@ fn send_solves_plays_and_refuses_like_the_service_offline() {
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
         ids.push((*k, j["command_id"].as_str().unwrap().to_string()));
     }
+    common::recorder_caught_up(&c);
     let codes = nodes.stop();
     for (n, code) in &codes {
         assert_eq!(*code, Some(0), "{n} exited with {code:?}");

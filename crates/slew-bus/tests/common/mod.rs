@@ -166,6 +166,32 @@ pub async fn session(c: &BusConfig, name: &str, wait_playback: bool) -> Session 
     }
 }
 
+/// Wait until the recorder has taken a setpoint published after now (the idle stream goes on
+/// at 500 Hz), from a participant of its own; panics if it has not within 120 s. Before
+/// stopping nodes whose last messages the test reads from the recording: a node that exits
+/// takes with it what it published and the recorder had not taken yet.
+pub fn recorder_caught_up(c: &BusConfig) {
+    rt().block_on(async {
+        let ctx = dds::context(c).expect("a DDS context");
+        let mut node = dds::node(&ctx, "caught_up").expect("a node");
+        dds::spawn_spinner(&mut node).expect("a spinner");
+        let t = slew_msgs::system_now_ns();
+        let ok = slew_bus::recorder::wait_recorded(
+            &mut node,
+            c,
+            &c.topics.commands,
+            t,
+            Duration::from_secs(120),
+        )
+        .await
+        .expect("a diagnostics reader");
+        assert!(
+            ok,
+            "the recorder has not caught up with the stream in 120 s"
+        );
+    });
+}
+
 /// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
 /// [`repo`] with stdin closed; stopped with SIGINT (then SIGKILL) when dropped.
 pub struct Nodes(Vec<(String, Child)>);
