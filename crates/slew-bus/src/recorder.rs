@@ -17,7 +17,7 @@
 //! machine when quiet was a 500 ms timer. Then the queue drains and the file is finished
 //! (summary and statistics). Progress: on `/diagnostics` (status `slew recorder`, twice a
 //! second) the recorder says, per topic, how many messages it took and the publish time of
-//! the newest ([`progress`]); a recorder running behind on a loaded machine shows it (WARN, its
+//! the newest ([`progress`]; not recorded itself); a recorder running behind on a loaded machine shows it (WARN, its
 //! lag), and [`wait_recorded`] lets a caller (the demo, the tests) stop it only once it holds
 //! what they published. While recording, the writer thread closes a chunk when its first
 //! message is `recorder.chunk_interval_s` old (and at least that often while messages come),
@@ -172,15 +172,27 @@ pub async fn wait_recorded(
     Ok(seen.is_ok())
 }
 
+/// Where one topic's messages go: the file's channel, the progress counters, and which
+/// messages are the recorder's own (not recorded).
+struct Take<M> {
+    channel: u16,
+    taken: Arc<Taken>,
+    own: fn(&M) -> bool,
+}
+
 fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     node: &mut Node,
     topic: &str,
     q: &QosSetting,
-    channel: u16,
+    take: Take<M>,
     tx: mpsc::Sender<Entry>,
     mut stop: tokio::sync::watch::Receiver<bool>,
-    taken: Arc<Taken>,
 ) -> Result<tokio::task::JoinHandle<u64>, DdsError> {
+    let Take {
+        channel,
+        taken,
+        own,
+    } = take;
     let mut deep = q.clone();
     deep.depth = deep.depth.max(1024);
     let sub = dds::subscription::<M>(node, topic, &deep)?;
@@ -219,6 +231,9 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                             if publish_time > at || tokio::time::Instant::now() > cap {
                                 break;
                             }
+                        }
+                        if own(&m) {
+                            continue;
                         }
                         match cdr::encode(&m) {
                             Ok(payload) => {
@@ -268,18 +283,25 @@ pub async fn run(
     let mut tasks = Vec::new();
     let mut taken: Vec<(String, Arc<Taken>)> = Vec::new();
     macro_rules! topic {
-        ($ty:ty, $name:expr, $qos:expr) => {{
+        ($ty:ty, $name:expr, $qos:expr) => {
+            topic!($ty, $name, $qos, |_| false)
+        };
+        ($ty:ty, $name:expr, $qos:expr, $own:expr) => {{
             let ch = rec.add_channel($name, <$ty as RosType>::FULL_NAME, Some($qos))?;
             let t = Arc::new(Taken::default());
             taken.push(($name.to_string(), t.clone()));
+            let take = Take::<$ty> {
+                channel: ch,
+                taken: t,
+                own: $own,
+            };
             tasks.push(spawn_topic::<$ty>(
                 &mut node,
                 $name,
                 $qos,
-                ch,
+                take,
                 tx.clone(),
                 stop.clone(),
-                t,
             )?);
         }};
     }
@@ -288,7 +310,15 @@ pub async fn run(
     topic!(PlaybackStatus, &t.status, &q.status);
     topic!(Play, &t.play, &q.play);
     topic!(Solution, &t.solutions, &q.solutions);
-    topic!(DiagnosticArray, &t.diagnostics, &q.diagnostics);
+    // the recorder's own progress is not recorded (it describes the recording, not the system)
+    topic!(
+        DiagnosticArray,
+        &t.diagnostics,
+        &q.diagnostics,
+        |d: &DiagnosticArray| {
+            !d.status.is_empty() && d.status.iter().all(|s| s.name == DIAGNOSTICS_NAME)
+        }
+    );
     drop(tx);
     let diag = dds::publisher::<DiagnosticArray>(&mut node, &t.diagnostics, &cfg.qos.diagnostics)?;
     dds::spawn_spinner(&mut node)?;

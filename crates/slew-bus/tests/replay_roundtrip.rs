@@ -102,7 +102,14 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
     stop_tx.send(true).unwrap();
     let summary = rt.block_on(task).unwrap().unwrap();
     drop(rt);
-    assert_eq!(summary.total(), rec.messages.len() as u64);
+    // The shipped recording predates the Solution message's polynomial pieces: its solutions,
+    // replayed as recorded (bytes of the old layout), are refused by the current recorder's
+    // reader, like any peer of a newer interface would refuse them. Every other topic makes the
+    // round trip byte for byte.
+    let old_layout = "/slew/solutions";
+    let solutions = rec.topic_messages(old_layout).count() as u64;
+    assert_eq!(summary.total(), rec.messages.len() as u64 - solutions);
+    assert_eq!(summary.messages.get(old_layout), Some(&0));
 
     let again = Recording::read(&out).unwrap();
     let by_topic = |r: &Recording| {
@@ -111,6 +118,9 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         msgs.sort_by_key(|m| m.log_time);
         for x in msgs {
             let topic = r.channels[&x.channel_id].topic.clone();
+            if topic == old_layout {
+                continue;
+            }
             m.entry(topic)
                 .or_default()
                 .push((x.log_time, x.publish_time, x.data.clone()));
