@@ -141,10 +141,7 @@ fn full_play_is_recorded_completely_and_the_plant_comes_to_rest() {
         drop(node);
         (r.command_id, done)
     });
-    let codes = nodes.stop();
-    for (n, code) in &codes {
-        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
-    }
+    common::assert_clean_exit(&nodes.stop());
     assert_eq!(done.state, PlaybackStatus::STATE_DONE, "{}", done.message);
     assert_eq!(done.ticks_skipped, 0);
     assert_eq!(done.ticks_failed, 0);

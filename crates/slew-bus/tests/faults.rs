@@ -31,8 +31,8 @@ use slew_recording::read::Recording;
 
 mod common;
 use common::{
-    config_path, no_zeros_command, out_dir, recorded, rt, session, start_bus, wait_status, Nodes,
-    Session,
+    assert_clean_exit, config_path, no_zeros_command, out_dir, recorded, rt, session, start_bus,
+    wait_status, Nodes, Session,
 };
 
 const OUT: &str = "slew-fault-tests";
@@ -98,12 +98,6 @@ async fn solve_and_play(s: &Session, c: &BusConfig, hold_s: Option<f64>) -> Stri
         })
         .expect("publish");
     id
-}
-
-fn assert_clean_exit(codes: &[(String, Option<i32>)]) {
-    for (n, code) in codes {
-        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
-    }
 }
 
 #[test]

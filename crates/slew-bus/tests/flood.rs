@@ -309,10 +309,7 @@ fn a_flood_of_requests_is_answered_within_budget_while_a_move_streams() {
         )
     });
     drop(rt);
-    let codes = nodes.stop();
-    for (n, code) in &codes {
-        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
-    }
+    common::assert_clean_exit(&nodes.stop());
     let serve_summary: Vec<String> = std::fs::read_to_string(&serve_log)
         .unwrap_or_default()
         .lines()

@@ -48,7 +48,7 @@ struct Bench {
 }
 
 /// The recorder node and the shipped recording, ready to replay.
-fn bench(out: &Path) -> Option<Bench> {
+fn bench(out: &Path) -> Bench {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let rec = Recording::read(&root.join("recordings/mace-demo.mcap")).unwrap();
     let cfg = Arc::new(slew_bus::config::BusConfig::load(&root.join("config/mace.toml")).unwrap());
@@ -65,31 +65,28 @@ fn bench(out: &Path) -> Option<Bench> {
         rt.spawn(async move { slew_bus::recorder::run(cfg, &ctx, out, stop, Some(ready_tx)).await })
     };
     rt.block_on(ready_rx).unwrap();
-    Some(Bench {
+    Bench {
         rec,
         cfg,
         rt,
         stop_tx,
         stop_rx,
         recorder,
-    })
+    }
 }
 
 #[test]
 #[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
 fn republished_demo_is_recorded_again_byte_for_byte() {
     let out = std::env::temp_dir().join(format!("slew-recording-rt-{}.mcap", std::process::id()));
-    let Some(Bench {
+    let Bench {
         rec,
         cfg,
         rt,
         stop_tx,
         recorder: task,
         ..
-    }) = bench(&out)
-    else {
-        return;
-    };
+    } = bench(&out);
     let rate = 2.0;
     let pacing = Pacing {
         rate,
@@ -196,17 +193,14 @@ fn same_state(a: &JointState, b: &JointState) -> bool {
 fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
     let out =
         std::env::temp_dir().join(format!("slew-recording-plant-{}.mcap", std::process::id()));
-    let Some(Bench {
+    let Bench {
         rec,
         cfg,
         rt,
         stop_tx,
         stop_rx,
         recorder: rec_task,
-    }) = bench(&out)
-    else {
-        return;
-    };
+    } = bench(&out);
     assert_eq!(
         cfg.plant.clock,
         slew_bus::config::PlantClock::Setpoints,

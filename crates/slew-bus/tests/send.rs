@@ -88,10 +88,7 @@ fn send_solves_plays_and_refuses_like_the_service_offline() {
         ids.push((*k, j["command_id"].as_str().unwrap().to_string()));
     }
     common::recorder_caught_up(&c);
-    let codes = nodes.stop();
-    for (n, code) in &codes {
-        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
-    }
+    common::assert_clean_exit(&nodes.stop());
     check_recorded_setpoints(&out, &c, one_mode, &ids);
 }
 

@@ -192,6 +192,13 @@ pub fn recorder_caught_up(c: &BusConfig) {
     });
 }
 
+/// Every node exited with code 0 (the `(name, code)`s of [`Nodes::stop`]).
+pub fn assert_clean_exit(codes: &[(String, Option<i32>)]) {
+    for (n, code) in codes {
+        assert_eq!(*code, Some(0), "{n} exited with {code:?}");
+    }
+}
+
 /// Child processes of [`slew_bin`] (named by their first argument, the subcommand), run in
 /// [`repo`] with stdin closed; stopped with SIGINT (then SIGKILL) when dropped.
 pub struct Nodes(Vec<(String, Child)>);
