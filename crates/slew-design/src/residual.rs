@@ -189,24 +189,29 @@ impl Response {
 
     /// `y(t)`.
     pub fn at(&self, t: f64) -> f64 {
+        self.terms_at(t).map(|z| z.re).sum()
+    }
+
+    /// `sum |term|` over the terms that [`Response::at`] adds up: its rounding error is a few
+    /// `f64::EPSILON` times this (see [`ResidualResponse::magnitude`]).
+    pub fn magnitude(&self, t: f64) -> f64 {
+        self.terms_at(t).map(|z| z.norm()).sum()
+    }
+
+    /// Every term `c r_k tau^{k-1}/(k-1)! e^{lambda tau}` of the atoms started by `t`.
+    fn terms_at(&self, t: f64) -> impl Iterator<Item = Complex64> + '_ {
         self.atoms
             .iter()
-            .filter(|(start, _, _)| *start <= t)
-            .map(|(start, c, idx)| {
+            .filter(move |(start, _, _)| *start <= t)
+            .flat_map(move |&(start, c, idx)| {
                 let tau = t - start;
-                let v: Complex64 = self.shapes[*idx]
-                    .iter()
-                    .map(|(l, r)| {
-                        let e = (l * tau).exp();
-                        r.iter()
-                            .enumerate()
-                            .map(|(k, rk)| rk * tau.powi(k as i32) / factorial(k) * e)
-                            .sum::<Complex64>()
-                    })
-                    .sum();
-                (c * v).re
+                self.shapes[idx].iter().flat_map(move |(l, r)| {
+                    let e = c * (l * tau).exp();
+                    r.iter()
+                        .enumerate()
+                        .map(move |(k, rk)| rk * tau.powi(k as i32) / factorial(k) * e)
+                })
             })
-            .sum()
     }
 }
 
@@ -261,6 +266,27 @@ impl ResidualResponse {
             })
             .sum::<Complex64>()
             .re
+    }
+
+    /// `sum_lambda |e^{lambda tau}| sum_j |c_j| tau^j`: the size of the terms that [`eval`]
+    /// adds up. Its rounding error is a few `f64::EPSILON` times this, so where it is far larger
+    /// than `|y(t)|` digits are lost to cancellation: that happens when roots nearly coincide
+    /// (a pole within `d` of a zero or of a tail root makes residues of size `1/d^q`) and the
+    /// terms cancel to a small response.
+    ///
+    /// [`eval`]: ResidualResponse::eval
+    pub fn magnitude(&self, t: f64) -> f64 {
+        let tau = t - self.t_ref;
+        self.terms
+            .iter()
+            .map(|(l, p)| {
+                (l.re * tau).exp()
+                    * p.iter()
+                        .enumerate()
+                        .map(|(j, c)| c.norm() * tau.powi(j as i32))
+                        .sum::<f64>()
+            })
+            .sum()
     }
 
     /// The constant part (the final value when everything else decays).
@@ -387,5 +413,46 @@ mod tests {
         assert!((r.eval(2.0) - (1.0 - (-2.0f64).exp())).abs() < 1e-14);
         assert!((r.final_value() - 1.0).abs() < 1e-14);
         assert!((r.peak_deviation(1.0, 1e-12) - (-0.5f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn magnitude_accounts_for_cancellation_between_near_roots() {
+        // G = k (s + z)/(s + p), p - z = 2.8e-3, dc gain 0.5; a step 1.656 at 0 and the tail
+        // 0.979 t^3/3! e^{-z t}: G/(s + z)^4 = k/((s + p)(s + z)^3) has residues ~ 1/(p - z)^3.
+        // Expected y(0.37) by a 40-digit convolution integral (mpmath), not by this code.
+        let (p, z) = (1.1093340255839663, 1.1064860448385285);
+        let m = Model::from_roots(
+            vec![Root::new(c(-p, 0.0), 1)],
+            vec![Root::new(c(-z, 0.0), 1)],
+            0.5,
+        )
+        .unwrap();
+        let atoms = [
+            Atom {
+                start: 0.0,
+                coefficient: c(1.6562637256614154, 0.0),
+                root: c(0.0, 0.0),
+                power: 0,
+            },
+            Atom {
+                start: 0.0,
+                coefficient: c(0.9794710069803434, 0.0),
+                root: c(-z, 0.0),
+                power: 3,
+            },
+        ];
+        let truth = 0.832_297_612_461_107_9;
+        let r = ResidualResponse::new(&m, &atoms, 0.0);
+        let full = Response::new(&m, &atoms);
+        for (y, size) in [
+            (r.eval(0.37), r.magnitude(0.37)),
+            (full.at(0.37), full.magnitude(0.37)),
+        ] {
+            assert!(size > 1e6, "the terms are large: {size}");
+            assert!(
+                (y - truth).abs() <= 16.0 * f64::EPSILON * size,
+                "{y} vs {truth}"
+            );
+        }
     }
 }

@@ -210,10 +210,16 @@ proptest! {
         let ts: Vec<f64> = [0.0, 0.37, 1.1, 2.9].iter().map(|d| tn + d).collect();
         let sim = simulate(&model, &steps, &tail, &ts);
         for (t, ys) in ts.iter().zip(&sim) {
-            let ya = residual.eval(*t);
+            // The partial-fraction sums round to a few eps times the size of their terms, which
+            // near-coincident roots make large (residues ~ 1/d^q): that rounding, and 1e-9 of
+            // the response for the simulation's matrix exponential, is the tolerance.
             let scale = 1.0 + ys.abs();
-            prop_assert!((ya - ys).abs() <= 1e-9 * scale, "t={t}: analytic {ya} vs simulated {ys}");
-            prop_assert!((full.at(*t) - ys).abs() <= 1e-9 * scale, "full response at {t}");
+            let ya = residual.eval(*t);
+            let tol = 1e-9 * scale + 16.0 * f64::EPSILON * residual.magnitude(*t);
+            prop_assert!((ya - ys).abs() <= tol, "t={t}: analytic {ya} vs simulated {ys} (tol {tol})");
+            let yf = full.at(*t);
+            let tol = 1e-9 * scale + 16.0 * f64::EPSILON * full.magnitude(*t);
+            prop_assert!((yf - ys).abs() <= tol, "full response at {t}: {yf} vs {ys} (tol {tol})");
         }
     }
 }
