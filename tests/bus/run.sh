@@ -13,6 +13,8 @@
 #      --ignored), which start
 #      `slew serve|play|plant|record` as separate processes;
 #    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
+#    - live shaping (crates/slew-bus/tests/shape.rs, --ignored): a bursty, irregular target
+#      stream through `slew shape`; the recorded setpoints are the offline filter bit for bit;
 #    - `slew send` (crates/slew-bus/tests/send.rs, --ignored): answers equal the offline solve,
 #      every kind played streams exactly its command's area samples, a bad kind is refused;
 #    - faults (crates/slew-bus/tests/faults.rs, --ignored): plant, playback, solver service and
@@ -45,6 +47,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     cargo test -p slew-bus --test flood --no-run
     cargo test -p slew-bus --test faults --no-run
     cargo test -p slew-bus --test send --no-run
+    cargo test -p slew-bus --test shape --no-run
     cargo test -p slew-bus --test load --no-run
     cargo test -p slew-bus --test replay_roundtrip --no-run
     echo "== bus tests: python venv (.venv)"
@@ -93,6 +96,8 @@ cargo test --offline -p slew-bus --test bus -- --ignored --test-threads=1
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
 cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
 
+echo "== slew shape: live shaping of a bursty target stream (issue 10)"
+cargo test --offline -p slew-bus --test shape -- --ignored --nocapture --test-threads=1
 echo "== slew send: solve, play and wait from the command line (issue 10)"
 cargo test --offline -p slew-bus --test send -- --ignored --nocapture --test-threads=1
 

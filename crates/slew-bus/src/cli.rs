@@ -128,6 +128,9 @@ pub enum BusCommand {
     Play(RtArgs),
     /// Run the simulated gimbal plant: /gimbal/commands -> /joint_states.
     Plant(PlantArgs),
+    /// Live shaping: raw targets on /gimbal/targets -> shaped 500 Hz setpoints on
+    /// /gimbal/commands (the shapers of `[shape]`; instead of `slew play`).
+    Shape(RtArgs),
     /// Record every slew topic to an MCAP file (finished on SIGINT/SIGTERM).
     Record(RecordArgs),
     /// Run all four nodes, play every command kind of the scenario, print the table.
@@ -211,6 +214,24 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                     eprintln!(
                         "plant: {} setpoints, {} own-clock steps, {} gaps, {} ticks caught up, {} setpoints without a source timestamp, {} states published, {} rejected",
                         r.setpoints, r.hold_ticks, r.gaps, r.caught_up, r.unstamped, r.published, r.rejected
+                    )
+                },
+            )
+        }
+        BusCommand::Shape(a) => {
+            let (cfg, fifo) = a.load(|c| &mut c.shape.sched_fifo_priority, |_| ())?;
+            run_node(
+                "shape",
+                cfg,
+                fifo,
+                a.node.duration,
+                |cfg, ctx, stop| async move { crate::shape::run(cfg, &ctx, stop).await },
+                |r| {
+                    let s = r.stream;
+                    eprintln!(
+                        "shape: {} ticks, {} late (max {:.0} us), {} refused; {} targets taken, {} rejected; sender wrote {} ({} dropped), tick to write at most {:.0} us (fifo: {})",
+                        s.ticks, s.late, s.max_lateness_us, s.refused, s.targets, r.rejected,
+                        r.sender.setpoints, r.sender.setpoints_dropped, r.sender.max_delay_us, r.rt.fifo
                     )
                 },
             )

@@ -192,6 +192,15 @@ impl<M: serde::Serialize> StampedPublisher<M> {
         self.writer.write(m, Some(rtps_timestamp(stamp_ns)))
     }
 
+    /// Wait (at most `max_wait`) until every matched reliable reader has acknowledged every
+    /// sample written: before a node drops the writer at exit, so its last samples are not
+    /// lost in flight. `false` if some were still unacknowledged.
+    pub fn flush(&self, max_wait: std::time::Duration) -> bool {
+        self.writer
+            .wait_for_acknowledgments(max_wait)
+            .unwrap_or(false)
+    }
+
     /// The number of readers currently matched (the last `PublicationMatched` status taken
     /// from the writer; call it now and then, the status queue is short).
     pub fn subscription_count(&mut self) -> usize {
@@ -214,6 +223,16 @@ pub fn stamped_publisher<M: RosType + serde::Serialize>(
 ) -> Result<StampedPublisher<M>, DdsError> {
     let (t, qp) = topic_of::<M>(node, topic, q)?;
     stamped_publisher_on(ctx, &t, qp)
+}
+
+/// The setpoint writer of the playback and the shaping node: `topics.commands` with
+/// `qos.commands`, each setpoint stamped with its tick.
+pub fn setpoint_publisher(
+    ctx: &Context,
+    node: &mut Node,
+    cfg: &crate::config::BusConfig,
+) -> Result<StampedPublisher<slew_msgs::Float64MultiArray>, DdsError> {
+    stamped_publisher(ctx, node, &cfg.topics.commands, &cfg.qos.commands)
 }
 
 /// A [`StampedPublisher`] on the DDS topic `t` (made by a node of `ctx`) with QoS `qp`.

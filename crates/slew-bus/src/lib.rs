@@ -12,7 +12,9 @@
 //!   `sensor_msgs/msg/JointState` on `/joint_states` at 500 Hz;
 //! - [`recorder`]: every topic into one MCAP file (ros2 profile, cdr, ros2msg schemas), written
 //!   by `slew_recording::writer`;
-//! - [`republish`]: a recording onto the bus again (`slew replay FILE`).
+//! - [`republish`]: a recording onto the bus again (`slew replay FILE`);
+//! - [`shape`]: live shaping, raw targets on `/gimbal/targets` -> shaped 500 Hz setpoints on
+//!   `/gimbal/commands` (`slew shape`, instead of the playback).
 //!
 //! The messages, their schemas and the CDR codec are `slew_msgs`; everything about recordings
 //! that needs no bus (reading, analysis, plots) is `slew_recording`.
@@ -32,4 +34,5 @@ pub mod rt;
 pub mod seconds;
 pub mod send;
 pub mod serve;
+pub mod shape;
 pub mod solve;

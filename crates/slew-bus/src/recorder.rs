@@ -306,6 +306,7 @@ pub async fn run(
         }};
     }
     topic!(Float64MultiArray, &t.commands, &q.commands);
+    topic!(Float64MultiArray, &t.targets, &q.targets);
     topic!(JointState, &t.joint_states, &q.joint_states);
     topic!(PlaybackStatus, &t.status, &q.status);
     topic!(Play, &t.play, &q.play);

@@ -6,7 +6,7 @@ use slew_command::{Command, Step};
 use slew_model::{Mode, Model};
 use slew_shaping::{
     convolved, joint, rest_state, rigid_body_profile, shaped_move, shortest_sampled, smooth_move,
-    MoveSpec, SampledPlant,
+    MoveSpec, SampledPlant, Shaper, ShaperKind,
 };
 use slew_solver::{Design, Problem, Robust, TailSettle, Zeros};
 
@@ -21,6 +21,31 @@ pub fn flexible_modes(model: &Model) -> Vec<Mode> {
         .filter(|r| r.value.im > 0.0)
         .map(|r| Mode::from_pole(r.value))
         .collect()
+}
+
+/// The shaper of kind `shaper` for every flexible mode of `model`: the modes' constraints solved
+/// together ([`MultiMode::Joint`], ZV/ZVD/ZVDD) or the single-mode shapers convolved (the EI and
+/// UM families always). An error for a model without flexible modes.
+pub fn shaper_for(
+    model: &Model,
+    shaper: ShaperKind,
+    multi: MultiMode,
+) -> Result<Shaper, AnalysisError> {
+    let modes = flexible_modes(model);
+    if modes.is_empty() {
+        return Err(AnalysisError::NotApplicable {
+            kind: CommandKind::Shaper { shaper, multi }.to_string(),
+            reason: "the model has no flexible (complex) modes".into(),
+        });
+    }
+    Ok(match (multi, shaper.cancellation_order()) {
+        (MultiMode::Joint, Some(order))
+            if !matches!(shaper, ShaperKind::UmZv | ShaperKind::UmZvd) =>
+        {
+            joint(&modes, order)?
+        }
+        _ => convolved(shaper, &modes)?,
+    })
 }
 
 fn move_spec(problem: &Problem, model: &Model) -> MoveSpec {
@@ -124,20 +149,7 @@ pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, Analysi
     match *kind {
         CommandKind::Shaper { shaper, multi } => {
             let modes = flexible_modes(&model);
-            if modes.is_empty() {
-                return Err(not_applicable("the model has no flexible (complex) modes"));
-            }
-            let s = match (multi, shaper.cancellation_order()) {
-                (MultiMode::Joint, Some(order))
-                    if !matches!(
-                        shaper,
-                        slew_shaping::ShaperKind::UmZv | slew_shaping::ShaperKind::UmZvd
-                    ) =>
-                {
-                    joint(&modes, order)?
-                }
-                _ => convolved(shaper, &modes)?,
-            };
+            let s = shaper_for(&model, shaper, multi)?;
             let mut notes = vec![format!(
                 "{} shaper for {} mode(s): {} impulses, {:.6} s",
                 shaper.name(),

@@ -22,7 +22,7 @@ pub mod plot;
 pub mod residual;
 
 pub use compare::{compare, default_kinds, row, Comparison, RootRow, Row};
-pub use design::{design, flexible_modes, solver_problem};
+pub use design::{design, flexible_modes, shaper_for, solver_problem};
 pub use designed::Designed;
 pub use error::AnalysisError;
 pub use insensitivity::{curves, Curve, Uncertain, Width};

@@ -66,15 +66,20 @@ impl ShaperFilter {
         })
     }
 
-    /// Filters one sample: stores `x[k]` and returns `y[k]`.
+    /// Filters one sample: stores `x[k]` and returns `y[k]`, computed as
+    /// `x[k] + sum_d w_d (x[k-d] - x[k])`: equal to `sum_d w_d x[k-d]` (the weights sum to 1)
+    /// and exactly `x[k]` once the history is constant, so a held input gives a held output
+    /// bit for bit (what a servo fed by a forward controller must get).
     pub fn push(&mut self, sample: f64) -> f64 {
         let len = self.buffer.len();
         self.head = (self.head + 1) % len;
         self.buffer[self.head] = sample;
-        self.taps
-            .iter()
-            .map(|(d, w)| w * self.buffer[(self.head + len - d) % len])
-            .sum()
+        sample
+            + self
+                .taps
+                .iter()
+                .map(|(d, w)| w * (self.buffer[(self.head + len - d) % len] - sample))
+                .sum::<f64>()
     }
 
     /// Fills the history with `value` (the filter is then at rest at `value`).
@@ -96,7 +101,14 @@ impl ShaperFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Mode, ShaperKind};
+    use crate::{convolved, Mode, ShaperKind};
+
+    /// ZVD for the four MACE modes, convolved (weights that do not sum to 1 exactly in f64).
+    fn convolved_zvd() -> Shaper {
+        let modes = [(1.55, 0.04), (3.86, 0.22), (4.03, 0.46), (7.43, 0.03)];
+        let modes: Vec<Mode> = modes.iter().map(|&(hz, z)| Mode::new(hz, z)).collect();
+        convolved(ShaperKind::Zvd, &modes).unwrap()
+    }
 
     #[test]
     fn rounded_filter_on_exact_grid_equals_shaped_step() {
@@ -125,5 +137,19 @@ mod tests {
         assert!((last - (999.0 * h - centroid)).abs() < 1e-12);
         f.reset(2.0);
         assert!((f.push(2.0) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn held_input_gives_exactly_the_held_output() {
+        let s = convolved_zvd();
+        let mut f = ShaperFilter::new(&s, 2e-3, DelayMode::Interpolated).unwrap();
+        let x = 0.017_453_292_519_943_295;
+        let out: Vec<f64> = (0..2000).map(|_| f.push(x)).collect();
+        let settled = (f.delay() / 2e-3).ceil() as usize;
+        assert!(out[..settled].iter().any(|y| *y != x));
+        assert!(
+            out[settled..].iter().all(|y| *y == x),
+            "bit for bit once the history is x"
+        );
     }
 }

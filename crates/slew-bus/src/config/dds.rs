@@ -79,6 +79,9 @@ pub struct Topics {
     pub solve_service: String,
     /// The plant's `diagnostic_msgs/DiagnosticArray` (the ROS convention: `/diagnostics`).
     pub diagnostics: String,
+    /// Raw position targets for live shaping (`slew shape`): `Float64MultiArray`, one value
+    /// per joint in `joints.names` order, any rate.
+    pub targets: String,
 }
 
 impl Default for Topics {
@@ -91,13 +94,14 @@ impl Default for Topics {
             solutions: "/slew/solutions".into(),
             solve_service: "/slew/solve".into(),
             diagnostics: "/diagnostics".into(),
+            targets: "/gimbal/targets".into(),
         }
     }
 }
 
 impl Topics {
     /// Every name with its key.
-    fn named(&self) -> [(&'static str, &str); 7] {
+    fn named(&self) -> [(&'static str, &str); 8] {
         [
             ("topics.commands", &self.commands),
             ("topics.joint_states", &self.joint_states),
@@ -106,6 +110,7 @@ impl Topics {
             ("topics.solutions", &self.solutions),
             ("topics.solve_service", &self.solve_service),
             ("topics.diagnostics", &self.diagnostics),
+            ("topics.targets", &self.targets),
         ]
     }
 
@@ -149,6 +154,8 @@ pub struct QosConfig {
     /// The plant's diagnostics: transient-local, depth 1, so a playback that starts late (a
     /// restart) gets the plant's last word, and with it the setpoint the plant holds.
     pub diagnostics: QosSetting,
+    /// The live-shaping targets: reliable, keep-last 256 (a burst from a planner is kept).
+    pub targets: QosSetting,
 }
 
 impl Default for QosConfig {
@@ -190,6 +197,10 @@ impl Default for QosConfig {
             diagnostics: QosSetting {
                 durability: Durability::TransientLocal,
                 depth: 1,
+                ..control.clone()
+            },
+            targets: QosSetting {
+                depth: 256,
                 ..control
             },
         }
@@ -211,6 +222,7 @@ impl QosConfig {
             ("solutions", &self.solutions),
             ("service", &self.service),
             ("diagnostics", &self.diagnostics),
+            ("targets", &self.targets),
         ] {
             ensure(
                 (1..=MAX_QOS_DEPTH).contains(&q.depth),

@@ -14,6 +14,7 @@ mod plant;
 mod playback;
 mod problem;
 mod serve;
+mod shape;
 
 use std::path::Path;
 
@@ -29,6 +30,7 @@ pub use error::{ConfigError, KeyError};
 pub use plant::{PlantClock, PlantConfig};
 pub use playback::{BusyPolicy, IdleMode, PlaybackConfig, Sampling};
 pub use serve::{ServeConfig, MAX_SERVE_QUEUE, MAX_SERVE_WORKERS};
+pub use shape::{ShapeConfig, ShapeDelay};
 
 use error::ensure;
 
@@ -50,6 +52,9 @@ pub struct BusConfig {
     pub plant: PlantConfig,
     #[serde(default)]
     pub recorder: RecorderConfig,
+    /// Live shaping of a target stream (`slew shape`).
+    #[serde(default)]
+    pub shape: ShapeConfig,
     /// The base problem of the scenario: the tables of a problem file under `[design]`
     /// (`[design.system]`, `[design.limits]`, `[design.move]`, optional `[design.design]`).
     #[serde(rename = "design")]
@@ -183,7 +188,13 @@ impl BusConfig {
             "0.05 to 60 s",
         )?;
         problem::check_problem("design", "design.design", &self.problem)?;
+        self.shape.check(&self.joints, &self.design_model()?)?;
         self.demo.check(&self.problem)
+    }
+
+    /// The model of `[design.system]` (checked at load).
+    pub fn design_model(&self) -> Result<slew_model::Model, ConfigError> {
+        problem::check_system("design.system", &self.problem.system)
     }
 
     /// The domain id: `ROS_DOMAIN_ID` if set (and valid), else `dds.domain_id`.

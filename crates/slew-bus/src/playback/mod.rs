@@ -92,7 +92,7 @@ pub enum PlaybackError {
 
 /// Wait until `playback.wait_subscribers` readers have matched the setpoint topic (so that the
 /// recorder gets every setpoint the plant gets), at most `playback.wait_subscribers_s`.
-async fn wait_for_subscribers(
+pub(crate) async fn wait_for_subscribers(
     commands: &mut dds::StampedPublisher<Float64MultiArray>,
     cfg: &BusConfig,
     stop: &tokio::sync::watch::Receiver<bool>,
@@ -132,7 +132,7 @@ const HISTORY_SETTLE: Duration = Duration::from_millis(300);
 /// of the messages that arrive within [`HISTORY_SETTLE`] of the first one, the newest by
 /// header stamp; waiting at most `playback.resume_wait_s` for the first. `None` when the
 /// plant says nothing in that time.
-async fn plant_held_setpoints(
+pub(crate) async fn plant_held_setpoints(
     node: &mut ros2_client::Node,
     cfg: &BusConfig,
     stop: &tokio::sync::watch::Receiver<bool>,
@@ -176,12 +176,7 @@ pub async fn run(
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<LoopReport, PlaybackError> {
     let mut node = dds::node(ctx, "playback")?;
-    let mut commands = dds::stamped_publisher::<Float64MultiArray>(
-        ctx,
-        &mut node,
-        &cfg.topics.commands,
-        &cfg.qos.commands,
-    )?;
+    let mut commands = dds::setpoint_publisher(ctx, &mut node, &cfg)?;
     let status = dds::publisher::<PlaybackStatus>(&mut node, &cfg.topics.status, &cfg.qos.status)?;
     let plays = dds::subscription::<Play>(&mut node, &cfg.topics.play, &cfg.qos.play)?;
     let solutions =
@@ -204,7 +199,10 @@ pub async fn run(
     }
     let (tx, rx) = mpsc::channel();
     let (out_tx, out_rx) = mpsc::sync_channel(ports::SEND_QUEUE);
-    let writers = DdsWriters { commands, status };
+    let writers = DdsWriters {
+        commands,
+        status: Some(status),
+    };
     let sender = std::thread::Builder::new()
         .name("slew-sender".into())
         .spawn(move || ports::run_sender(out_rx, writers))

@@ -215,10 +215,11 @@ pub const SEND_RETRY: Duration = Duration::from_secs(1);
 /// How long the sender thread sleeps when the queue is empty.
 const SEND_POLL: Duration = Duration::from_micros(400);
 
-/// The DDS writers of the playback, used by the sender thread.
+/// The DDS writers of the playback (or of the shaping node, which has no status writer: it
+/// queues no status), used by the sender thread.
 pub struct DdsWriters {
     pub commands: StampedPublisher<Float64MultiArray>,
-    pub status: Publisher<PlaybackStatus>,
+    pub status: Option<Publisher<PlaybackStatus>>,
 }
 
 /// What the sender thread did.
@@ -281,7 +282,11 @@ pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderRe
             }
             Ok(Outgoing::Status { msg, event }) => {
                 log_status(&msg, event);
-                if write_retrying(msg, |m| out.status.publish(m).map_err(|_| ())) {
+                let Some(status) = &out.status else {
+                    rep.statuses_dropped += 1;
+                    continue;
+                };
+                if write_retrying(msg, |m| status.publish(m).map_err(|_| ())) {
                     rep.statuses += 1;
                 } else {
                     rep.statuses_dropped += 1;
@@ -290,6 +295,11 @@ pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderRe
             Err(mpsc::TryRecvError::Empty) => std::thread::sleep(SEND_POLL),
             Err(mpsc::TryRecvError::Disconnected) => break,
         }
+    }
+    if !out.commands.flush(SEND_RETRY) {
+        tracing::warn!(
+            "setpoints not acknowledged by every reader within {SEND_RETRY:?} of the end"
+        );
     }
     rep
 }

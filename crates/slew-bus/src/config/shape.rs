@@ -1,0 +1,121 @@
+//! `[shape]`: live shaping of a target stream (`slew shape`, [`crate::shape`]).
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+use slew_design::{shaper_for, CommandKind};
+use slew_model::Model;
+use slew_shaping::{DelayMode, Shaper};
+
+use super::error::{ensure, range, ConfigError};
+use super::playback::{check_fifo, check_in, check_rate};
+use super::JointsConfig;
+
+/// How a shaper's impulse delays that fall between two samples are realised.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeDelay {
+    /// Linear interpolation between the two neighbouring samples (exact for ramps, keeps each
+    /// impulse's centroid at its time).
+    #[default]
+    Interpolated,
+    /// The nearest sample (residual vibration grows with the rounding).
+    Rounded,
+}
+
+impl ShapeDelay {
+    pub fn mode(self) -> DelayMode {
+        match self {
+            ShapeDelay::Interpolated => DelayMode::Interpolated,
+            ShapeDelay::Rounded => DelayMode::Rounded,
+        }
+    }
+}
+
+/// Live shaping settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShapeConfig {
+    /// Joint name -> shaper kind, spelled as `slew compare --kind` spells it (`zv`, `zvd`,
+    /// `zvdd`, `zv-conv`, `zvd-conv`, `zvdd-conv`, `ei[:VTOL]`, `ei2`, `ei3`, `um-zv`,
+    /// `um-zvd`), designed for the flexible modes of `[design.system]`. A joint not listed
+    /// passes its targets through unshaped.
+    pub shapers: BTreeMap<String, String>,
+    /// Fractional impulse delays.
+    pub delay: ShapeDelay,
+    /// Output rate (Hz): the stream's grid.
+    pub rate_hz: f64,
+    /// A tick sent later than this after its deadline is counted late (us).
+    pub late_threshold_us: f64,
+    /// SCHED_FIFO priority of the loop thread when permitted (0 = normal scheduler).
+    pub sched_fifo_priority: i32,
+}
+
+impl Default for ShapeConfig {
+    fn default() -> Self {
+        ShapeConfig {
+            shapers: BTreeMap::new(),
+            delay: ShapeDelay::Interpolated,
+            rate_hz: 500.0,
+            late_threshold_us: 500.0,
+            sched_fifo_priority: 0,
+        }
+    }
+}
+
+/// The shaper kinds `[shape] shapers` accepts.
+const ACCEPTED: &str = "a shaper kind: zv, zvd, zvdd, zv-conv, zvd-conv, zvdd-conv, ei[:VTOL], \
+                        ei2[:VTOL], ei3[:VTOL], um-zv, um-zvd";
+
+impl ShapeConfig {
+    /// One entry per joint of `joints.names`, in that order: its shaper, designed for the
+    /// flexible modes of `model`, or `None` (passed through). Errors name the key
+    /// (`shape.shapers.<joint>`) and what it accepts.
+    pub fn shapers(
+        &self,
+        joints: &JointsConfig,
+        model: &Model,
+    ) -> Result<Vec<Option<Shaper>>, ConfigError> {
+        for joint in self.shapers.keys() {
+            ensure(
+                joints.names.contains(joint),
+                format!("shape.shapers.{joint}"),
+                joint,
+                &format!("a joint of joints.names {:?}", joints.names),
+            )?;
+        }
+        joints
+            .names
+            .iter()
+            .map(|joint| {
+                let Some(text) = self.shapers.get(joint) else {
+                    return Ok(None);
+                };
+                let key = format!("shape.shapers.{joint}");
+                let Ok(CommandKind::Shaper { shaper, multi }) = text.parse::<CommandKind>() else {
+                    return Err(range(&key, text, ACCEPTED));
+                };
+                shaper_for(model, shaper, multi).map(Some).map_err(|e| {
+                    range(
+                        &key,
+                        text,
+                        &format!("a shaper the design model allows ({e})"),
+                    )
+                })
+            })
+            .collect()
+    }
+
+    pub(crate) fn check(&self, joints: &JointsConfig, model: &Model) -> Result<(), ConfigError> {
+        check_rate("shape.rate_hz", self.rate_hz)?;
+        check_fifo("shape.sched_fifo_priority", self.sched_fifo_priority)?;
+        check_in(
+            "shape.late_threshold_us",
+            self.late_threshold_us,
+            f64::MIN_POSITIVE,
+            1e6,
+            "0 < threshold <= 1e6 us",
+        )?;
+        self.shapers(joints, model).map(|_| ())
+    }
+}
