@@ -8,13 +8,16 @@
 //!   every setpoint of an accepted command is finite;
 //! - the service's [`solve::solve_text`] on arbitrary text and methods, and on mutated problem
 //!   files (those are solved: fewer cases);
+//! - live-shaping targets from peers ([`targets_from_peers`]): what the shaping node takes
+//!   gives finite setpoints through every shaper family;
 //! - [`BusConfig::from_toml_str`] on mutated scenario files; what loads gives loop settings and
 //!   a truth model without a panic.
 //!
 //! Inputs (`SLEW_FUZZ_CASES`, default 2000, sets `N`): [`wire_decoding`] N per message type
 //! and byte order (7 types × 2 = 28 000 by default) plus N mutated encodings per type;
 //! [`solutions_from_peers`] N; [`solve_text_on_arbitrary_text`] N; [`solve_text_on_mutated_problems`]
-//! N / 20 (each may solve); [`mutated_scenario_configs`] N.
+//! N / 20 (each may solve); [`targets_from_peers`] N sequences of up to 39 targets;
+//! [`mutated_scenario_configs`] N.
 //!
 //! (The Play's own handling, `make_job` in `playback::run`, is a closure of the node; its parts
 //! are tested here: the command and `Job::new` with any `hold_s`.)
@@ -189,6 +192,44 @@ fn solution() -> impl Strategy<Value = Solution> {
                 }
             })
     })
+}
+
+/// Targets from peers (live shaping): what [`shape::check_target`] takes, through the shapers
+/// of every kind `[shape]` accepts (UM shapers have negative impulses), stays finite.
+#[test]
+fn targets_from_peers() {
+    use slew_bus::shape::{check_target, FilterBank};
+    use slew_shaping::{DelayMode, Mode, ShaperKind};
+    let mode = Mode::new(1.55, 0.04);
+    let shapers = [
+        ShaperKind::Zvd,
+        ShaperKind::UmZvd,
+        ShaperKind::Ei { vtol: 0.05 },
+    ]
+    .map(|k| Some(k.design(mode).unwrap()));
+    runner(cases())
+        .run(
+            &prop::collection::vec((0usize..5).prop_flat_map(floats), 1..40),
+            |targets| {
+                let mut bank =
+                    FilterBank::new(&shapers, 0.002, DelayMode::Interpolated, &[0.0; 3]).unwrap();
+                let mut out = [0.0; 3];
+                for t in &targets {
+                    match check_target(t, 3) {
+                        None => {
+                            prop_assert!(t.iter().all(|x| x.is_finite()));
+                            for _ in 0..200 {
+                                bank.push(t, &mut out);
+                                prop_assert!(out.iter().all(|y| y.is_finite()), "{t:?} -> {out:?}");
+                            }
+                        }
+                        Some(why) => prop_assert!(!why.is_empty()),
+                    }
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
 }
 
 fn settings() -> LoopSettings {

@@ -1,7 +1,7 @@
 //! `slew send` against `slew serve|play|plant|record` processes (issue 10): the answer is the
-//! one the service computes offline, every kind played through the bus streams exactly the
-//! area-averaged samples of its command, and a bad kind is refused with a clear error and
-//! nothing streamed.
+//! one the service computes offline, every kind played through the bus (the excitations of
+//! issue 11 too) streams exactly the area-averaged samples of its command, and a bad kind is
+//! refused with a clear error and nothing streamed.
 //!
 //! It needs a private network namespace: `tests/bus/run.sh` runs it with `--ignored`.
 
@@ -41,6 +41,8 @@ const KINDS: &[&str] = &[
     "sampled:0.02",
     "smooth",
     "step",
+    "excite:chirp:1:10:1",
+    "excite:prbs:0.02:5",
 ];
 
 #[test]

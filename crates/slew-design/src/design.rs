@@ -2,7 +2,7 @@
 //! a [`Designed`] command, slew's one [`Command`] (eq. 3.1: steps, polynomial pieces, tail).
 
 use crate::{AnalysisError, CommandKind, Designed, MultiMode};
-use slew_command::{Command, Step};
+use slew_command::Command;
 use slew_model::{Mode, Model};
 use slew_shaping::{
     convolved, joint, rest_state, rigid_body_profile, shaped_move, shortest_sampled, smooth_move,
@@ -216,6 +216,21 @@ pub fn design(problem: &Problem, kind: &CommandKind) -> Result<Designed, Analysi
             ))
         }
         CommandKind::Sampled { period } => sampled(problem, &model, period, *kind),
+        CommandKind::Excite { signal } => {
+            let hz: Vec<f64> = flexible_modes(&model).iter().map(|m| m.hz).collect();
+            let (c, duration, note) =
+                signal.command(&hz, problem.limits.u_min, problem.limits.u_max)?;
+            let mut notes = vec![note];
+            if rbp > 0 {
+                notes.push(
+                    "rigid-body poles: the output ends displaced by the integral of the excitation"
+                        .into(),
+                );
+            }
+            let mut d = Designed::from_command(*kind, c, notes);
+            d.move_time = duration;
+            Ok(d)
+        }
         CommandKind::TimeOptimal
         | CommandKind::Robust { .. }
         | CommandKind::TailLimited { .. }
@@ -266,21 +281,7 @@ fn sampled(
             "{kind}: the sampled command misses the rest state by {miss:.2e} of the move"
         )));
     }
-    let mut steps = Vec::with_capacity(cmd.samples.len() + 1);
-    let mut prev = 0.0;
-    for (k, u) in cmd
-        .samples
-        .iter()
-        .chain(std::iter::once(&cmd.final_input))
-        .enumerate()
-    {
-        steps.push(Step {
-            time: k as f64 * period,
-            amplitude: u - prev,
-        });
-        prev = *u;
-    }
-    let c = Command::from_steps(steps);
+    let c = crate::excite::held_then(&cmd.samples, period, cmd.final_input);
     let mut d = Designed::from_command(
         kind,
         c,

@@ -18,7 +18,7 @@ pub enum AnalysisError {
     #[error("shaping: {0}")]
     Shaping(#[from] ShapingError),
     /// A command-kind string did not parse.
-    #[error("unknown command kind `{0}` (expected time-optimal, robust, tail:SECONDS, no-tail, staircase, zv, zvd, zvdd, zv-conv, zvd-conv, zvdd-conv, ei[:VTOL], ei2[:VTOL], ei3[:VTOL], um-zv, um-zvd, step, pulse, smooth[:SECONDS], sampled[:PERIOD])")]
+    #[error("unknown command kind `{0}` (expected time-optimal, robust, tail:SECONDS, no-tail, staircase, zv, zvd, zvdd, zv-conv, zvd-conv, zvdd-conv, ei[:VTOL], ei2[:VTOL], ei3[:VTOL], um-zv, um-zvd, step, pulse, smooth[:SECONDS], sampled[:PERIOD], excite:chirp[:F0:F1:SECONDS:AMPLITUDE], excite:prbs[:BIT_SECONDS:ORDER:AMPLITUDE])")]
     BadKind(String),
     /// The kind does not apply to this system.
     #[error("{kind} does not apply here: {reason}")]

@@ -3,6 +3,7 @@
 //! bus service (`SolveCommand.method`). The legacy `time_optimal` is an alias of
 //! `time-optimal`; [`CommandKind`]'s `Display` always prints the canonical name.
 
+use crate::excite::Excitation;
 use crate::AnalysisError;
 use serde::Serialize;
 use slew_shaping::{ShaperKind, DEFAULT_VTOL};
@@ -63,6 +64,11 @@ pub enum CommandKind {
         /// hold period in seconds
         period: f64,
     },
+    /// an excitation for identification (chirp or PRBS inside the limits), not a move
+    Excite {
+        /// the signal and its parameters
+        signal: Excitation,
+    },
 }
 
 fn param(s: &str, default: f64, whole: &str) -> Result<f64, AnalysisError> {
@@ -92,7 +98,15 @@ impl FromStr for CommandKind {
         if !arg.is_empty()
             && !matches!(
                 name,
-                "robust" | "tail" | "tail-limited" | "ei" | "ei2" | "ei3" | "smooth" | "sampled"
+                "robust"
+                    | "tail"
+                    | "tail-limited"
+                    | "ei"
+                    | "ei2"
+                    | "ei3"
+                    | "smooth"
+                    | "sampled"
+                    | "excite"
             )
         {
             return Err(AnalysisError::BadKind(s.to_string()));
@@ -139,6 +153,9 @@ impl FromStr for CommandKind {
             "sampled" => Ok(CommandKind::Sampled {
                 period: param(arg, 0.002, s)?,
             }),
+            "excite" => Ok(CommandKind::Excite {
+                signal: Excitation::parse(arg, s)?,
+            }),
             _ => Err(AnalysisError::BadKind(s.to_string())),
         }
     }
@@ -184,6 +201,7 @@ impl fmt::Display for CommandKind {
             CommandKind::Smooth { duration } if *duration > 0.0 => write!(f, "smooth:{duration}"),
             CommandKind::Smooth { .. } => write!(f, "smooth"),
             CommandKind::Sampled { period } => write!(f, "sampled:{period}"),
+            CommandKind::Excite { signal } => write!(f, "excite:{signal}"),
         }
     }
 }
@@ -216,6 +234,8 @@ mod tests {
             "smooth",
             "smooth:3",
             "sampled:0.002",
+            "excite:chirp:0.5:12:20:0.5",
+            "excite:prbs:0.02:7:0.5",
         ] {
             let k: CommandKind = s.parse().unwrap();
             assert_eq!(k.to_string(), s);
@@ -224,7 +244,11 @@ mod tests {
             "time_optimal".parse::<CommandKind>().unwrap().to_string(),
             "time-optimal"
         );
-        for bad in ["zx", "ei:2", "zv:1", "sampled:-1"] {
+        assert_eq!(
+            "excite:chirp".parse::<CommandKind>().unwrap().to_string(),
+            "excite:chirp:0:0:20:0.5"
+        );
+        for bad in ["zx", "ei:2", "zv:1", "sampled:-1", "excite", "excite:sine"] {
             assert!(
                 matches!(bad.parse::<CommandKind>(), Err(AnalysisError::BadKind(_))),
                 "{bad}"

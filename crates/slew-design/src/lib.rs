@@ -16,6 +16,7 @@ mod compare;
 mod design;
 mod designed;
 mod error;
+pub mod excite;
 pub mod insensitivity;
 mod kind;
 pub mod plot;

@@ -9,8 +9,9 @@
 //! `[design.system]`) as a causal filter ([`slew_shaping::ShaperFilter`]: `y[k] = sum_i A_i
 //! x(k h - t_i)`, fractional delays interpolated); the others pass their target through.
 //! A held target gives a held, settled output (bit for bit once the shaper's duration has
-//! passed). A target of the wrong length or with a NaN or an infinity is rejected (counted,
-//! logged) before it reaches the loop: nothing non-finite is ever streamed.
+//! passed). A target of the wrong length, with a NaN or an infinity, or beyond [`MAX_TARGET`]
+//! is rejected (counted, logged) before it reaches the loop: nothing non-finite is ever
+//! streamed.
 //!
 //! At start the stream holds the setpoint the plant reports holding (its `/diagnostics`, as a
 //! restarted playback does), else `joints.initial`, until the first target. `slew shape` and
@@ -55,6 +56,11 @@ pub struct ShapeReport {
     pub rt: RtSetup,
 }
 
+/// The largest |target| taken (rad): far beyond any joint, small enough that no shaper's
+/// arithmetic on targets can overflow (a filter output is bounded by `(1 + sum |A_i|)` times
+/// the largest target).
+pub const MAX_TARGET: f64 = 1e6;
+
 /// Why a target is refused, or `None` if it is taken.
 pub fn check_target(data: &[f64], joints: usize) -> Option<String> {
     if data.len() != joints {
@@ -64,8 +70,13 @@ pub fn check_target(data: &[f64], joints: usize) -> Option<String> {
         ));
     }
     data.iter()
-        .position(|x| !x.is_finite())
-        .map(|i| format!("value {i} is {}, expected a finite position (rad)", data[i]))
+        .position(|x| !(x.is_finite() && x.abs() <= MAX_TARGET))
+        .map(|i| {
+            format!(
+                "value {i} is {}, expected a finite position within +-{MAX_TARGET:e} rad",
+                data[i]
+            )
+        })
 }
 
 /// Run the node until `stop` changes to `true`.
@@ -189,5 +200,6 @@ mod tests {
         let e = check_target(&[0.1, f64::NAN], 2).unwrap();
         assert!(e.contains("value 1 is NaN"), "{e}");
         assert!(check_target(&[f64::INFINITY, 0.0], 2).is_some());
+        assert!(check_target(&[0.0, 2e6], 2).is_some());
     }
 }
