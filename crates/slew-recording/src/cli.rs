@@ -9,7 +9,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::analysis::{analyze, AnalyzeOptions};
+use crate::analysis::{analyze, analyze_joints, AnalyzeOptions};
 use crate::error::ReplayError;
 use crate::info::info;
 use crate::pacing::Pacing;
@@ -66,8 +66,12 @@ pub struct AnalyzeArgs {
     #[arg(long, default_value_t = 1.0)]
     pub dc_gain: f64,
     /// Index of the driven joint (default: the setpoint element that moves most).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "all_joints")]
     pub joint: Option<usize>,
+    /// Report every driven joint (each joint whose setpoints change), one analysis per joint
+    /// (with --json: an array).
+    #[arg(long)]
+    pub all_joints: bool,
     /// Setpoint-detected moves: seconds of constant setpoint that end a move.
     #[arg(long, default_value_t = 0.5)]
     pub quiet_s: f64,
@@ -192,7 +196,19 @@ fn analyze_cmd(a: &AnalyzeArgs) -> Result<String, ReplayError> {
         joint: a.joint,
         ..Default::default()
     };
-    let r = analyze(&rec, &a.file.display().to_string(), &o);
+    let file = a.file.display().to_string();
+    if a.all_joints {
+        let all = analyze_joints(&rec, &file, &o);
+        return Ok(if a.json {
+            to_json(&all)
+        } else {
+            all.iter()
+                .map(|r| r.to_text())
+                .collect::<Vec<_>>()
+                .join("\n")
+        });
+    }
+    let r = analyze(&rec, &file, &o);
     Ok(if a.json { to_json(&r) } else { r.to_text() })
 }
 

@@ -436,3 +436,51 @@ fn states_and_setpoints_are_aligned_by_their_stamps_not_by_when_they_travelled()
     assert!(loaded.setpoints.as_ref().unwrap().late_ticks > 0);
     assert_eq!(quiet.setpoints.as_ref().unwrap().late_ticks, 0);
 }
+
+/// Two joints driven (the second at -0.5 of the first, with its own positions): one analysis
+/// per joint, each the figures of that joint; a joint that never moves gets none.
+#[test]
+fn every_driven_joint_is_analysed() {
+    let path = tmp("def-two-joints.mcap");
+    let mut w = Synth::create(&path, &Layout::default());
+    for k in 0..TICKS {
+        let tk = T0 + k * DT_NS;
+        let (sp, y) = (setpoint(k), position(k));
+        w.state(tk + 100 * US, tk + 400 * US, &[y, -0.5 * y, 0.25]);
+        w.setpoint(tk + 20 * US, tk + 170 * US, &[sp, -0.5 * sp, 0.25]);
+    }
+    w.finish();
+    let rec = Recording::read(&path).unwrap();
+    let o = AnalyzeOptions {
+        dc_gain: 2.0,
+        ..Default::default()
+    };
+    let all = slew_recording::analysis::analyze_joints(&rec, "two", &o);
+    assert_eq!(
+        all.iter().map(|a| a.driven_joint).collect::<Vec<_>>(),
+        vec![Some(0), Some(1)],
+        "joint 2 holds 0.25 throughout"
+    );
+    for a in &all {
+        let alone = analyze(
+            &rec,
+            "two",
+            &AnalyzeOptions {
+                joint: a.driven_joint,
+                ..o.clone()
+            },
+        );
+        assert_eq!(
+            a.to_text(),
+            alone.to_text(),
+            "each is the analysis of its joint"
+        );
+        assert_eq!(a.moves.len(), 1, "{}", a.to_text());
+    }
+    let (m0, m1) = (&all[0].moves[0], &all[1].moves[0]);
+    assert_eq!(m0.start_ns, m1.start_ns, "one move on both joints");
+    // the second joint moves -0.5 times the first: relative to its own move, the same overshoot
+    let (r0, r1) = (&m0.response, &m1.response);
+    assert!(r0.overshoot_pct.is_some_and(|o| o > 0.0));
+    assert_eq!(r0.overshoot_pct, r1.overshoot_pct);
+}

@@ -129,6 +129,26 @@ pub fn analyze(rec: &Recording, file: &str, o: &AnalyzeOptions) -> Analysis {
     }
 }
 
+/// One analysis per driven joint ([`samples::moving_joints`]: every joint whose setpoints
+/// change), each as [`analyze`] with that joint; the one analysis of [`analyze`] (its own pick)
+/// when no joint moves.
+pub fn analyze_joints(rec: &Recording, file: &str, o: &AnalyzeOptions) -> Vec<Analysis> {
+    let joints = samples::moving_joints(&decode(rec, o));
+    if joints.is_empty() {
+        return vec![analyze(rec, file, o)];
+    }
+    joints
+        .into_iter()
+        .map(|j| {
+            let oj = AnalyzeOptions {
+                joint: Some(j),
+                ..o.clone()
+            };
+            analyze(rec, file, &oj)
+        })
+        .collect()
+}
+
 /// The plotting view of a recording: per move (t = 0, window end), and the driven joint's
 /// setpoints and positions.
 pub fn plot_data(rec: &Recording, o: &AnalyzeOptions) -> (Vec<(u64, u64)>, Series, Series) {

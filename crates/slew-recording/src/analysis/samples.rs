@@ -166,6 +166,32 @@ pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
     d
 }
 
+/// The arrays the joint is picked from: the setpoints, or the joint states when there is no
+/// setpoint.
+fn pick_arrays(d: &Decoded) -> &[(Stamp, Vec<f64>)] {
+    if d.setpoint_arrays.is_empty() {
+        &d.state_arrays
+    } else {
+        &d.setpoint_arrays
+    }
+}
+
+/// The span of element `j`'s finite values over `arrays` (-1 when it has none).
+fn joint_range(arrays: &[(Stamp, Vec<f64>)], j: usize) -> f64 {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, v) in arrays {
+        if let Some(x) = v.get(j).filter(|x| x.is_finite()) {
+            lo = lo.min(*x);
+            hi = hi.max(*x);
+        }
+    }
+    if hi >= lo {
+        hi - lo
+    } else {
+        -1.0
+    }
+}
+
 /// The driven joint: `o.joint` if given, else the element of the setpoint arrays (of the
 /// joint states when there is no setpoint) whose finite values span the widest range (ties
 /// to the lowest index); `None` without any array.
@@ -173,27 +199,20 @@ pub fn pick_joint(d: &Decoded, o: &AnalyzeOptions) -> Option<usize> {
     if let Some(j) = o.joint {
         return Some(j);
     }
-    let arrays = if d.setpoint_arrays.is_empty() {
-        &d.state_arrays
-    } else {
-        &d.setpoint_arrays
-    };
+    let arrays = pick_arrays(d);
     let width = arrays.iter().map(|a| a.1.len()).max()?;
-    let range = |j: usize| {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v) in arrays {
-            if let Some(x) = v.get(j).filter(|x| x.is_finite()) {
-                lo = lo.min(*x);
-                hi = hi.max(*x);
-            }
-        }
-        if hi >= lo {
-            hi - lo
-        } else {
-            -1.0
-        }
-    };
+    let range = |j: usize| joint_range(arrays, j);
     (0..width).max_by(|&a, &b| range(a).total_cmp(&range(b)).then(b.cmp(&a)))
+}
+
+/// Every element of the setpoint arrays (of the joint states when there is no setpoint)
+/// whose finite values are not all the same: the joints that were driven, ascending.
+pub fn moving_joints(d: &Decoded) -> Vec<usize> {
+    let arrays = pick_arrays(d);
+    let width = arrays.iter().map(|a| a.1.len()).max().unwrap_or(0);
+    (0..width)
+        .filter(|&j| joint_range(arrays, j) > 0.0)
+        .collect()
 }
 
 fn column(arrays: &[(Stamp, Vec<f64>)], j: usize) -> Series {
