@@ -180,6 +180,62 @@ struct Take<M> {
     own: fn(&M) -> bool,
 }
 
+/// What a topic task does with one sample.
+enum Took {
+    Kept,
+    /// Published after the stop (or past the drain cap), or the writer thread is gone: the
+    /// task ends.
+    End,
+}
+
+impl<M: serde::Serialize> Take<M> {
+    /// Queue one sample for the file (module doc: its times and sequence), unless it is the
+    /// recorder's own; `stopped` is (system time of the stop, end of the drain).
+    fn sample(
+        &self,
+        m: &M,
+        info: &ros2_client::MessageInfo,
+        stopped: Option<(u64, tokio::time::Instant)>,
+        tx: &mpsc::Sender<Entry>,
+        topic: &str,
+    ) -> Took {
+        let log_time = rt::system_now_ns();
+        let publish_time = info
+            .source_timestamp()
+            .and_then(|t| u64::try_from(t.to_nanos()).ok())
+            .filter(|&t| t > 0)
+            .unwrap_or(log_time);
+        if let Some((at, cap)) = stopped {
+            if publish_time > at || tokio::time::Instant::now() > cap {
+                return Took::End;
+            }
+        }
+        if (self.own)(m) {
+            return Took::Kept;
+        }
+        match cdr::encode(m) {
+            Ok(payload) => {
+                self.taken.messages.fetch_add(1, Ordering::Relaxed);
+                self.taken
+                    .newest_ns
+                    .fetch_max(publish_time, Ordering::Relaxed);
+                let e = Entry {
+                    channel: self.channel,
+                    sequence: info.sequence_number().clamp(0, i64::from(u32::MAX)) as u32,
+                    log_time,
+                    publish_time,
+                    payload,
+                };
+                if tx.send(e).is_err() {
+                    return Took::End;
+                }
+            }
+            Err(e) => tracing::warn!("{topic}: {e}"),
+        }
+        Took::Kept
+    }
+}
+
 fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     node: &mut Node,
     topic: &str,
@@ -188,23 +244,19 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
     tx: mpsc::Sender<Entry>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<u64>, DdsError> {
-    let Take {
-        channel,
-        taken,
-        own,
-    } = take;
     let mut deep = q.clone();
     deep.depth = deep.depth.max(1024);
     let sub = dds::subscription::<M>(node, topic, &deep)?;
     let topic = topic.to_string();
     Ok(tokio::spawn(async move {
-        let mut n = 0u64;
         let mut stream = std::pin::pin!(sub.async_stream());
         // (system time of the stop, when draining ends at the latest)
         let mut stopped: Option<(u64, tokio::time::Instant)> = None;
         let mut poll = tokio::time::interval(DRAIN_POLL);
         poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut quiet_polls = 0u32;
+        // samples the drain polls took that the stream had not delivered
+        let mut missed = 0u64;
         loop {
             tokio::select! {
                 _ = stop.changed(), if stopped.is_none() => {
@@ -212,46 +264,29 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                     poll.reset();
                 }
                 _ = poll.tick(), if stopped.is_some() => {
+                    // the stream's wake-up can be missed once a writer has gone (the last
+                    // samples of a node that exited stayed unread until the next sample,
+                    // which never came): each drain poll also takes what is in the reader
+                    let mut end = false;
+                    while let Ok(Some((m, info))) = sub.take() {
+                        quiet_polls = 0;
+                        missed += 1;
+                        if let Took::End = take.sample(&m, &info, stopped, &tx, &topic) {
+                            end = true;
+                            break;
+                        }
+                    }
                     quiet_polls += 1;
                     let cap = stopped.is_some_and(|(_, cap)| tokio::time::Instant::now() > cap);
-                    if quiet_polls >= DRAIN_QUIET_POLLS || cap {
+                    if end || quiet_polls >= DRAIN_QUIET_POLLS || cap {
                         break;
                     }
                 }
                 r = stream.next() => match r {
                     Some(Ok((m, info))) => {
                         quiet_polls = 0;
-                        let log_time = rt::system_now_ns();
-                        let publish_time = info
-                            .source_timestamp()
-                            .and_then(|t| u64::try_from(t.to_nanos()).ok())
-                            .filter(|&t| t > 0)
-                            .unwrap_or(log_time);
-                        if let Some((at, cap)) = stopped {
-                            if publish_time > at || tokio::time::Instant::now() > cap {
-                                break;
-                            }
-                        }
-                        if own(&m) {
-                            continue;
-                        }
-                        match cdr::encode(&m) {
-                            Ok(payload) => {
-                                n += 1;
-                                taken.messages.fetch_add(1, Ordering::Relaxed);
-                                taken.newest_ns.fetch_max(publish_time, Ordering::Relaxed);
-                                let e = Entry {
-                                    channel,
-                                    sequence: info.sequence_number().clamp(0, i64::from(u32::MAX)) as u32,
-                                    log_time,
-                                    publish_time,
-                                    payload,
-                                };
-                                if tx.send(e).is_err() {
-                                    break;
-                                }
-                            }
-                            Err(e) => tracing::warn!("{topic}: {e}"),
+                        if let Took::End = take.sample(&m, &info, stopped, &tx, &topic) {
+                            break;
                         }
                     }
                     Some(Err(e)) => tracing::warn!("{topic}: bad sample: {e:?}"),
@@ -259,7 +294,12 @@ fn spawn_topic<M: RosType + serde::Serialize + Sync>(
                 },
             }
         }
-        n
+        if missed > 0 {
+            tracing::info!(
+                "{topic}: {missed} samples taken at the drain that the stream had not woken for"
+            );
+        }
+        take.taken.messages.load(Ordering::Relaxed)
     }))
 }
 

@@ -301,8 +301,15 @@ pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderRe
             "setpoints not acknowledged by every reader within {SEND_RETRY:?} of the end"
         );
     }
+    // the writer lingers, so that a reader still repairing the last samples gets them from it
+    std::thread::sleep(LINGER);
     rep
 }
+
+/// How long the sender keeps the writer after the last setpoint is acknowledged. Once (one run
+/// of six of the live-shaping test beside busy loops) both readers missed the last 2 of 3823
+/// setpoints though the writer had them acknowledged; cause not established.
+const LINGER: Duration = Duration::from_millis(100);
 
 /// The log line of a status, at the two state changes that have one.
 fn log_status(s: &PlaybackStatus, event: Event) {
