@@ -94,51 +94,44 @@ impl Excitation {
         let nums: Vec<f64> = parts
             .map(|p| p.trim().parse::<f64>().map_err(|_| bad()))
             .collect::<Result<_, _>>()?;
+        if !nums.iter().all(|x| x.is_finite()) {
+            return Err(bad());
+        }
         let at = |i: usize, default: f64| nums.get(i).copied().unwrap_or(default);
-        let e = match signal {
-            "chirp" if nums.len() <= 4 => Excitation::Chirp {
-                f0: at(0, 0.0),
-                f1: at(1, 0.0),
-                seconds: at(2, 20.0),
-                amplitude: at(3, 0.5),
-            },
-            "prbs" if nums.len() <= 3 => {
-                let order = at(1, 7.0);
-                if order.fract() != 0.0 || !(2.0..=16.0).contains(&order) {
-                    return Err(bad());
-                }
-                Excitation::Prbs {
-                    bit: at(0, 0.02),
-                    order: order as u32,
-                    amplitude: at(2, 0.5),
-                }
-            }
-            _ => return Err(bad()),
-        };
-        let ok = match e {
-            Excitation::Chirp {
-                f0,
-                f1,
-                seconds,
-                amplitude,
-            } => {
-                f0 >= 0.0
+        let fraction = |a: f64| a > 0.0 && a <= 1.0;
+        match signal {
+            "chirp" if nums.len() <= 4 => {
+                let (f0, f1, seconds, amplitude) =
+                    (at(0, 0.0), at(1, 0.0), at(2, 20.0), at(3, 0.5));
+                let ok = f0 >= 0.0
                     && f1 >= 0.0
                     && (f0 == 0.0 || f1 == 0.0 || f1 > f0)
                     && seconds > 0.0
                     && seconds <= 3600.0
-                    && amplitude > 0.0
-                    && amplitude <= 1.0
+                    && fraction(amplitude);
+                ok.then_some(Excitation::Chirp {
+                    f0,
+                    f1,
+                    seconds,
+                    amplitude,
+                })
             }
-            Excitation::Prbs { bit, amplitude, .. } => {
-                bit > 0.0 && bit <= 10.0 && amplitude > 0.0 && amplitude <= 1.0
+            "prbs" if nums.len() <= 3 => {
+                let (bit, order, amplitude) = (at(0, 0.02), at(1, 7.0), at(2, 0.5));
+                let ok = bit > 0.0
+                    && bit <= 10.0
+                    && order.fract() == 0.0
+                    && (2.0..=16.0).contains(&order)
+                    && fraction(amplitude);
+                ok.then_some(Excitation::Prbs {
+                    bit,
+                    order: order as u32,
+                    amplitude,
+                })
             }
-        };
-        if ok && nums.iter().all(|x| x.is_finite()) {
-            Ok(e)
-        } else {
-            Err(bad())
+            _ => None,
         }
+        .ok_or_else(bad)
     }
 
     /// The command for a model whose flexible mode frequencies (Hz) are `modes_hz`, inside
@@ -355,6 +348,7 @@ mod tests {
             "prbs:-1",
             "noise",
             "chirp:nan",
+            "chirp:1:inf",
         ] {
             assert!(
                 matches!(Excitation::parse(bad, bad), Err(AnalysisError::BadKind(_))),
