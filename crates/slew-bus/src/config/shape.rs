@@ -3,9 +3,9 @@
 use std::collections::BTreeMap;
 
 use serde::Deserialize;
-use slew_design::{shaper_for, CommandKind};
+use slew_design::{flexible_modes, shaper_for, CommandKind, MultiMode};
 use slew_model::Model;
-use slew_shaping::{DelayMode, Shaper};
+use slew_shaping::{DelayMode, Shaper, ShaperKind};
 
 use super::error::{ensure, range, ConfigError};
 use super::playback::{check_fifo, check_in, check_rate};
@@ -68,14 +68,12 @@ const ACCEPTED: &str = "a shaper kind: zv, zvd, zvdd, zv-conv, zvd-conv, zvdd-co
                         ei2[:VTOL], ei3[:VTOL], um-zv, um-zvd";
 
 impl ShapeConfig {
-    /// One entry per joint of `joints.names`, in that order: its shaper, designed for the
-    /// flexible modes of `model`, or `None` (passed through). Errors name the key
-    /// (`shape.shapers.<joint>`) and what it accepts.
-    pub fn shapers(
+    /// One entry per joint of `joints.names`, in that order: its shaper kind, or `None`
+    /// (passed through). Errors name the key (`shape.shapers.<joint>`) and what it accepts.
+    fn kinds(
         &self,
         joints: &JointsConfig,
-        model: &Model,
-    ) -> Result<Vec<Option<Shaper>>, ConfigError> {
+    ) -> Result<Vec<Option<(ShaperKind, MultiMode)>>, ConfigError> {
         for joint in self.shapers.keys() {
             ensure(
                 joints.names.contains(joint),
@@ -91,14 +89,33 @@ impl ShapeConfig {
                 let Some(text) = self.shapers.get(joint) else {
                     return Ok(None);
                 };
-                let key = format!("shape.shapers.{joint}");
-                let Ok(CommandKind::Shaper { shaper, multi }) = text.parse::<CommandKind>() else {
-                    return Err(range(&key, text, ACCEPTED));
+                match text.parse::<CommandKind>() {
+                    Ok(CommandKind::Shaper { shaper, multi }) => Ok(Some((shaper, multi))),
+                    _ => Err(range(format!("shape.shapers.{joint}"), text, ACCEPTED)),
+                }
+            })
+            .collect()
+    }
+
+    /// One entry per joint of `joints.names`, in that order: its shaper, designed for the
+    /// flexible modes of `model`, or `None` (passed through). Errors name the key
+    /// (`shape.shapers.<joint>`) and what it accepts.
+    pub fn shapers(
+        &self,
+        joints: &JointsConfig,
+        model: &Model,
+    ) -> Result<Vec<Option<Shaper>>, ConfigError> {
+        self.kinds(joints)?
+            .into_iter()
+            .zip(&joints.names)
+            .map(|(kind, joint)| {
+                let Some((shaper, multi)) = kind else {
+                    return Ok(None);
                 };
                 shaper_for(model, shaper, multi).map(Some).map_err(|e| {
                     range(
-                        &key,
-                        text,
+                        format!("shape.shapers.{joint}"),
+                        &self.shapers[joint],
                         &format!("a shaper the design model allows ({e})"),
                     )
                 })
@@ -106,6 +123,9 @@ impl ShapeConfig {
             .collect()
     }
 
+    /// The settings and the kinds; that the design model has modes to shape for (the shapers
+    /// themselves are designed when `slew shape` starts: a joint multi-mode design is a
+    /// Newton solve, too slow to repeat at every configuration load).
     pub(crate) fn check(&self, joints: &JointsConfig, model: &Model) -> Result<(), ConfigError> {
         check_rate("shape.rate_hz", self.rate_hz)?;
         check_fifo("shape.sched_fifo_priority", self.sched_fifo_priority)?;
@@ -116,6 +136,15 @@ impl ShapeConfig {
             1e6,
             "0 < threshold <= 1e6 us",
         )?;
-        self.shapers(joints, model).map(|_| ())
+        let kinds = self.kinds(joints)?;
+        if let Some((joint, _)) = joints.names.iter().zip(&kinds).find(|(_, k)| k.is_some()) {
+            ensure(
+                !flexible_modes(model).is_empty(),
+                format!("shape.shapers.{joint}"),
+                &self.shapers[joint],
+                "a design model ([design.system]) with flexible modes to shape for",
+            )?;
+        }
+        Ok(())
     }
 }
