@@ -52,6 +52,27 @@ impl Command {
         }
     }
 
+    /// The zero-order hold of `samples`, sample k on `[k period, (k+1) period)`, then `last`
+    /// for good: steps of `samples[k] - samples[k-1]` at `k period` (the sampled and the
+    /// excitation kinds).
+    pub fn held(samples: &[f64], period: f64, last: f64) -> Command {
+        let mut prev = 0.0;
+        let steps = samples
+            .iter()
+            .chain(std::iter::once(&last))
+            .enumerate()
+            .map(|(k, u)| {
+                let s = Step {
+                    time: k as f64 * period,
+                    amplitude: u - prev,
+                };
+                prev = *u;
+                s
+            })
+            .collect();
+        Command::from_steps(steps)
+    }
+
     /// A plain step of height `u_final` at `t = 0` (the "step" command kind).
     pub fn step(u_final: f64) -> Command {
         Command {
@@ -229,5 +250,16 @@ mod tests {
         );
         let back: Vec<TailTerm> = serde_json::from_str(&j).unwrap();
         assert_eq!(back, t);
+    }
+
+    #[test]
+    fn held_samples_are_a_zero_order_hold() {
+        let c = Command::held(&[1.0, 3.0, 3.0], 0.5, 2.0);
+        let at: Vec<f64> = [0.25, 0.75, 1.25, 1.75, 9.0]
+            .iter()
+            .map(|t| c.value_at(*t))
+            .collect();
+        assert_eq!(at, vec![1.0, 3.0, 3.0, 2.0, 2.0]);
+        assert_eq!(c.steps.len(), 3, "the repeated sample adds no step");
     }
 }

@@ -281,7 +281,7 @@ fn sampled(
             "{kind}: the sampled command misses the rest state by {miss:.2e} of the move"
         )));
     }
-    let c = crate::excite::held_then(&cmd.samples, period, cmd.final_input);
+    let c = Command::held(&cmd.samples, period, cmd.final_input);
     let mut d = Designed::from_command(
         kind,
         c,

@@ -17,7 +17,7 @@
 //! Both need `u_min < 0 < u_max` (an excitation about u = 0).
 
 use serde::Serialize;
-use slew_command::{Command, Step};
+use slew_command::Command;
 
 use crate::AnalysisError;
 
@@ -198,7 +198,7 @@ impl Excitation {
                     "linear chirp {f0:.4} to {f1:.4} Hz over {t_end} s, amplitude +-{a:.6} ({:.0} % of the limit), 10 % cosine tapers, held {EXCITE_PERIOD} s",
                     amplitude * 100.0
                 );
-                Ok((held(&samples, EXCITE_PERIOD), t_end, note))
+                Ok((Command::held(&samples, EXCITE_PERIOD, 0.0), t_end, note))
             }
             Excitation::Prbs {
                 bit,
@@ -216,7 +216,7 @@ impl Excitation {
                     bits.len(),
                     amplitude * 100.0
                 );
-                Ok((held(&samples, bit), t_end, note))
+                Ok((Command::held(&samples, bit, 0.0), t_end, note))
             }
         }
     }
@@ -256,30 +256,6 @@ fn tukey(x: f64) -> f64 {
     } else {
         0.5 * (1.0 - (std::f64::consts::PI * edge.max(0.0) / TAPER).cos())
     }
-}
-
-/// The zero-order hold of `samples` (each held `period`), then 0: steps at `k period`.
-pub(crate) fn held(samples: &[f64], period: f64) -> Command {
-    held_then(samples, period, 0.0)
-}
-
-/// The zero-order hold of `samples` (each held `period`), then `last` for good.
-pub(crate) fn held_then(samples: &[f64], period: f64, last: f64) -> Command {
-    let mut prev = 0.0;
-    let steps = samples
-        .iter()
-        .chain(std::iter::once(&last))
-        .enumerate()
-        .map(|(k, u)| {
-            let s = Step {
-                time: k as f64 * period,
-                amplitude: u - prev,
-            };
-            prev = *u;
-            s
-        })
-        .collect();
-    Command::from_steps(steps)
 }
 
 #[cfg(test)]
