@@ -224,6 +224,11 @@ impl<'a> Search<'a> {
         let b = DVector::from_fn(m, |i, _| {
             eq.rows[i].rhs - eq.u_final * eq.row_derivatives(i, 0.0)[0]
         });
+        // nalgebra's SVD panics on a NaN ("Singular value was NaN"): a model whose rows overflow
+        // (found by fuzz_peer on a mutated problem) gets no costate start, not a panic
+        if !(eq.d.iter().all(|x| x.is_finite()) && b.iter().all(|x| x.is_finite())) {
+            return None;
+        }
         let n = if r == 0 {
             None
         } else {
