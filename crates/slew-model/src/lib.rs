@@ -14,6 +14,7 @@
 //! ```
 
 mod error;
+pub mod linalg;
 mod model;
 pub mod poly;
 mod realize;

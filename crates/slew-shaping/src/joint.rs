@@ -14,6 +14,7 @@
 use crate::{underdamped, Impulse, Mode, Shaper, ShaperKind, ShapingError};
 use nalgebra::{DMatrix, DVector};
 use slew_lp::{solve_boxed, Accuracy, LpError};
+use slew_model::linalg::lstsq;
 
 /// Number of grid points per shortest half period.
 const GRID_PER_HALF_PERIOD: f64 = 200.0;
@@ -128,12 +129,7 @@ fn feasible(
     let es = e.select_columns(&support);
     let xs = DVector::from_iterator(support.len(), support.iter().map(|&k| x[k]));
     let r = &f - &es * &xs;
-    let polished = es
-        .clone()
-        .svd(true, true)
-        .solve(&r, 1e-12)
-        .map(|d| &xs + d)
-        .unwrap_or(xs);
+    let polished = lstsq(es.clone(), &r, 1e-12).map(|d| &xs + d).unwrap_or(xs);
     let residual = (&f - &es * &polished).amax();
     if residual > 1e-9 || polished.iter().any(|a| *a < -1e-9) {
         return Ok(None);

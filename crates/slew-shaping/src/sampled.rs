@@ -13,6 +13,7 @@ use crate::ShapingError;
 use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
 use slew_lp::{solve_boxed, Accuracy, LpError};
+use slew_model::linalg::lstsq;
 
 /// A zero-order-hold command: `u(t) = samples[k]` on `[k h, (k+1) h)`, then `final_input`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,11 +69,7 @@ pub fn rest_state(
     if rigid_body {
         m[(n + 1, n)] = 1.0;
     }
-    let sol = m
-        .clone()
-        .svd(true, true)
-        .solve(&rhs, 1e-12)
-        .map_err(|_| ShapingError::NoRestState)?;
+    let sol = lstsq(m.clone(), &rhs, 1e-12).ok_or(ShapingError::NoRestState)?;
     let err = (&m * &sol - &rhs).amax();
     if err.is_nan() || err > 1e-9 * dy.abs().max(1.0) {
         return Err(ShapingError::NoRestState);
@@ -174,7 +171,7 @@ fn attempt(
     if !free.is_empty() {
         let mf = m.select_columns(&free);
         let r = &f - &m * &u;
-        if let Ok(d) = mf.svd(true, true).solve(&r, 1e-13) {
+        if let Some(d) = lstsq(mf, &r, 1e-13) {
             for (j, &k) in free.iter().enumerate() {
                 u[k] += d[j];
             }

@@ -26,7 +26,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
-use slew_model::Model;
+use slew_model::{linalg, Model};
 
 use crate::modal::Modal;
 use crate::transversality::Transversality;
@@ -238,7 +238,8 @@ fn null_space(rows: &[DVector<f64>], nx: usize) -> Result<Vec<DVector<f64>>, Str
         let norm = r.norm().max(1e-300);
         q.row_mut(i).copy_from(&(r / norm).transpose());
     }
-    let svd = q.svd(false, true);
+    let svd = linalg::svd(q, false, true)
+        .ok_or("the switch rows have no SVD (a non-finite entry: the model overflows)")?;
     let vt = svd.v_t.ok_or("SVD failed")?;
     let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
     let mut basis = Vec::new();

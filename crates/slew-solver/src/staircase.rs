@@ -17,6 +17,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
+use slew_model::linalg::lstsq;
 
 use crate::constraints::Equations;
 use crate::design::DesignModel;
@@ -161,7 +162,7 @@ fn refine(eq: &Equations, mut s: Staircase, u_final: f64) -> Option<Staircase> {
             }
             let mut rhs = DVector::zeros(n + na);
             rhs[0] = -1.0;
-            let x = g.svd(true, true).solve(&rhs, 1e-12).ok()?;
+            let x = lstsq(g, &rhs, 1e-12)?;
             lambda = x.iter().copied().collect();
             first = false;
         }
@@ -208,7 +209,7 @@ fn refine(eq: &Equations, mut s: Staircase, u_final: f64) -> Option<Staircase> {
             first = true;
             continue;
         }
-        let step = k.svd(true, true).solve(&(-&f), 1e-14).ok()?;
+        let step = lstsq(k, &(-&f), 1e-14)?;
         // Fraction to the boundary: steps stay of one sign, times ordered.
         let mut alpha: f64 = 1.0;
         for j in 0..na {

@@ -31,6 +31,7 @@ mod support;
 
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
+use slew_model::linalg::{self, lstsq};
 
 use crate::constraints::{Equations, Row};
 use crate::initial::Guess;
@@ -235,7 +236,7 @@ impl<'a> Search<'a> {
             // null(Dᵀ): the left singular vectors of D beyond its r columns.
             let mut d = DMatrix::zeros(m, m);
             d.view_mut((0, 0), (m, r)).copy_from(&eq.d);
-            let u = d.svd(true, false).u?;
+            let u = linalg::svd(d, true, false)?.u?;
             Some(u.columns(r, m - r).into_owned())
         };
         let bhat = &b / dy.abs();
@@ -299,13 +300,9 @@ impl<'a> Search<'a> {
             Vec::new()
         } else {
             let rhs = &self.b - &p.x;
-            self.eq
-                .d
-                .clone()
-                .svd(true, true)
-                .solve(&rhs, 1e-14)
+            lstsq(self.eq.d.clone(), &rhs, 1e-14)
                 .map(|c| c.iter().copied().collect())
-                .unwrap_or_else(|_| vec![0.0; r])
+                .unwrap_or_else(|| vec![0.0; r])
         };
         Guess {
             levels: p.levels,

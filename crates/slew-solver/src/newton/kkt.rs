@@ -3,6 +3,7 @@
 //! the damped Newton iterations on it.
 
 use nalgebra::{DMatrix, DVector};
+use slew_model::linalg::lstsq;
 
 use super::Candidate;
 use crate::constraints::{amplitudes, tail_basis, Equations};
@@ -230,11 +231,7 @@ impl State<'_> {
         let (j, _) = self.constraint_jacobian(&self.a());
         let mut rhs = DVector::zeros(n + r);
         rhs[0] = -1.0;
-        let x = j
-            .transpose()
-            .svd(true, true)
-            .solve(&rhs, 1e-12)
-            .unwrap_or_else(|_| DVector::zeros(m + na));
+        let x = lstsq(j.transpose(), &rhs, 1e-12).unwrap_or_else(|| DVector::zeros(m + na));
         self.lambda = x.rows(0, m).iter().copied().collect();
         self.nu = x.rows(m, na).iter().copied().collect();
     }
@@ -348,8 +345,7 @@ pub(super) fn newton_fixed(mut s: State<'_>) -> Option<State<'_>> {
         if feas <= 1e-13 * amp_scale && stat <= 1e-8 {
             return Some(s);
         }
-        let svd = k.svd(true, true);
-        let step = svd.solve(&(-&f), 1e-14).ok()?;
+        let step = lstsq(k, &(-&f), 1e-14)?;
         // Fraction to the boundary: no pulse may reach negative length.
         let dur = State::durations(&s.tau);
         let mut alpha: f64 = 1.0;
