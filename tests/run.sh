@@ -21,7 +21,7 @@ echo "== cargo test --workspace"
 cargo test --workspace --locked
 
 echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
-cargo test --locked -p slew-recording --test foreign -- --ignored
+cargo test --locked --workspace --test foreign -- --ignored
 
 if [[ -f tests/bus/run.sh ]]; then
     echo "== bus and interop tests (private network namespace)"

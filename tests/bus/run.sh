@@ -41,15 +41,10 @@ TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
 
 if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     echo "== bus tests: build"
-    cargo build -p slew-bus --bins
-    cargo build -p slew-cli || echo "(slew-cli did not build; the tests use slew-bus)"
-    cargo test -p slew-bus --test bus --no-run
-    cargo test -p slew-bus --test flood --no-run
-    cargo test -p slew-bus --test faults --no-run
-    cargo test -p slew-bus --test send --no-run
-    cargo test -p slew-bus --test shape --no-run
-    cargo test -p slew-bus --test load --no-run
-    cargo test -p slew-bus --test replay_roundtrip --no-run
+    # --workspace, as tests/run.sh builds: the same feature set, so after `cargo test
+    # --workspace` this builds nothing (with -p slew-bus, tokio and everything above it would be
+    # compiled a second time with slew-bus's own features)
+    cargo test --workspace --no-run
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
         python3 -m venv .venv
@@ -91,24 +86,24 @@ cleanup() {
 trap cleanup EXIT INT TERM
 
 echo "== multi-process tests"
-cargo test --offline -p slew-bus --test bus -- --ignored --test-threads=1
+cargo test --offline --workspace --test bus -- --ignored --test-threads=1
 
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
-cargo test --offline -p slew-bus --test flood -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test flood -- --ignored --nocapture --test-threads=1
 
 echo "== slew shape: live shaping of a bursty target stream (issue 10)"
-cargo test --offline -p slew-bus --test shape -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test shape -- --ignored --nocapture --test-threads=1
 echo "== slew send: solve, play and wait from the command line (issue 10)"
-cargo test --offline -p slew-bus --test send -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test send -- --ignored --nocapture --test-threads=1
 
 echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
-cargo test --offline -p slew-bus --test faults -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test faults -- --ignored --nocapture --test-threads=1
 
 echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
-cargo test --offline -p slew-bus --test load -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test load -- --ignored --nocapture --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-cargo test --offline -p slew-bus --test replay_roundtrip -- --ignored --nocapture --test-threads=1
+cargo test --offline --workspace --test replay_roundtrip -- --ignored --nocapture --test-threads=1
 
 echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
 "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &
