@@ -44,7 +44,8 @@ pub enum AnalysisError {
 /// The options of the recording analysis for a run with `cfg`: its topics, the setpoint
 /// period 1 / `playback.rate_hz`, the driven joint and the DC gain of the truth model.
 pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError> {
-    let dc_gain = cfg.plant.truth_model()?.dc_gain();
+    let driven = cfg.joints.driven_index()?;
+    let dc_gain = cfg.truth_model_for(driven)?.dc_gain();
     let t = &cfg.topics;
     Ok(AnalyzeOptions {
         commands_topic: t.commands.clone(),
@@ -53,7 +54,7 @@ pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError>
         solutions_topic: t.solutions.clone(),
         period_s: 1.0 / cfg.playback.rate_hz,
         dc_gain,
-        joint: Some(cfg.joints.driven_index()?),
+        joint: Some(driven),
         ..Default::default()
     })
 }
@@ -324,7 +325,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
 
     // figures from the recording
     let analysis = analyze_recording(&summary.path, &cfg)?;
-    let truth = cfg.plant.truth_model()?;
+    let truth = cfg.truth_model_for(cfg.joints.driven_index()?)?;
     let (ss, dc) = (truth.realize(), truth.dc_gain());
     let dt = 1.0 / cfg.playback.rate_hz;
     let mut rows = Vec::new();

@@ -7,8 +7,9 @@
 //!
 //! Timing convention (causal): when setpoint `k` arrives the plant first advances one period
 //! with the previously held input, publishes the state reached (the position at `t_k`, which
-//! does not depend on setpoint `k`), then holds setpoint `k`. Joints other than the driven one
-//! follow their setpoints exactly.
+//! does not depend on setpoint `k`), then holds setpoint `k`. Every joint is simulated, each
+//! with its own truth model (`[axes.<joint>.truth]`, else `[plant.truth]`) and its own seeded
+//! noise ([`joint_noise_seed`]).
 //!
 //! Stamps: the state published on arrival of setpoint `k` is the state at `t_k`, so its
 //! `header.stamp` is `t_k`, the setpoint's DDS source timestamp (the playback stamps each
@@ -100,6 +101,13 @@ impl Noise {
         self.spare = Some(r * th.sin());
         r * th.cos() * self.std
     }
+}
+
+/// The noise seed of joint `j`: `noise_seed` for joint 0 (a one-joint scenario's noise is what
+/// it always was), `noise_seed` XOR `j` times an odd 64-bit constant for the others, so the
+/// joints' splitmix64 streams start far apart.
+pub fn joint_noise_seed(noise_seed: u64, j: usize) -> u64 {
+    noise_seed ^ (j as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)
 }
 
 /// The plant's model in discrete time.
@@ -285,12 +293,13 @@ pub struct PlantReport {
 }
 
 struct PlantLoop {
-    sim: PlantSim,
+    /// One simulation per joint, in `joints.names` order.
+    sims: Vec<PlantSim>,
     dt_ns: u64,
     timeout_ns: u64,
     clock: PlantClock,
-    driven: usize,
-    noise: Noise,
+    /// One noise stream per joint.
+    noise: Vec<Noise>,
     msg: JointState,
     fifo: Option<i32>,
     names: Vec<String>,
@@ -391,23 +400,13 @@ pub fn held_setpoints(d: &DiagnosticArray, names: &[String]) -> Option<Vec<f64>>
 
 impl PlantLoop {
     /// Publish the current state stamped `stamp_ns` (the time it is the state of).
-    fn publish(
-        &mut self,
-        out: &Publisher<JointState>,
-        others: &[f64],
-        stamp_ns: u64,
-        rep: &mut PlantReport,
-    ) {
+    fn publish(&mut self, out: &Publisher<JointState>, stamp_ns: u64, rep: &mut PlantReport) {
         let mut m = self.msg.clone();
         m.header.stamp = Time::from_nanos(stamp_ns);
-        for (j, (p, v)) in m.position.iter_mut().zip(m.velocity.iter_mut()).enumerate() {
-            if j == self.driven {
-                *p = self.sim.position() + self.noise.sample();
-                *v = self.sim.velocity();
-            } else {
-                *p = others.get(j).copied().unwrap_or(0.0);
-                *v = 0.0;
-            }
+        let joints = m.position.iter_mut().zip(m.velocity.iter_mut());
+        for ((p, v), (sim, noise)) in joints.zip(self.sims.iter().zip(self.noise.iter_mut())) {
+            *p = sim.position() + noise.sample();
+            *v = sim.velocity();
         }
         match out.publish(m) {
             Ok(()) => rep.published += 1,
@@ -424,7 +423,8 @@ impl PlantLoop {
     ) -> PlantReport {
         rt::setup_thread(self.fifo);
         let mut rep = PlantReport::default();
-        let mut others = self.msg.position.clone();
+        // the setpoint each joint holds (for the diagnostics)
+        let mut held = self.msg.position.clone();
         let mut state = PlantState::Waiting;
         let mut last_diag: Option<u64> = None;
         let mut last_arrival = 0u64;
@@ -440,7 +440,7 @@ impl PlantLoop {
                 let d = diagnostics(
                     state,
                     &self.names,
-                    &others,
+                    &held,
                     last_stamp,
                     rt::system_now_ns(),
                     &rep,
@@ -458,7 +458,9 @@ impl PlantLoop {
                         // a plant (re)started mid-stream starts at rest at its first setpoint
                         // (no step into the structure); with the idle stream at
                         // `joints.initial` this is the state it was created in
-                        self.sim.rest_at(sp.values[self.driven]);
+                        for (sim, &u) in self.sims.iter_mut().zip(&sp.values) {
+                            sim.rest_at(u);
+                        }
                     }
                     rep.setpoints += 1;
                     let n = if self.clock == PlantClock::Setpoints && sp.stamped {
@@ -471,11 +473,13 @@ impl PlantLoop {
                     }
                     rep.caught_up += n - 1;
                     for _ in 0..n {
-                        self.sim.advance();
+                        self.sims.iter_mut().for_each(PlantSim::advance);
                     }
-                    self.publish(&out, &others, sp.stamp_ns, &mut rep);
-                    self.sim.set_input(sp.values[self.driven]);
-                    others.copy_from_slice(&sp.values);
+                    self.publish(&out, sp.stamp_ns, &mut rep);
+                    for (sim, &u) in self.sims.iter_mut().zip(&sp.values) {
+                        sim.set_input(u);
+                    }
+                    held.copy_from_slice(&sp.values);
                     last_source = sp.stamped.then_some(sp.stamp_ns);
                     last_stamp = Some(sp.stamp_ns);
                     next = rt::monotonic_now_ns() + self.timeout_ns;
@@ -515,11 +519,11 @@ impl PlantLoop {
                         last_diag = None;
                     }
                     rep.hold_ticks += 1;
-                    self.sim.advance();
+                    self.sims.iter_mut().for_each(PlantSim::advance);
                     // on the own clock from the last state's time (before any setpoint: now)
                     let stamp = last_stamp.map_or_else(rt::system_now_ns, |t| t + self.dt_ns);
                     last_stamp = Some(stamp);
-                    self.publish(&out, &others, stamp, &mut rep);
+                    self.publish(&out, stamp, &mut rep);
                     next += self.dt_ns;
                     let now = rt::monotonic_now_ns();
                     if next < now {
@@ -539,11 +543,23 @@ pub async fn run(
     ctx: &Context,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<PlantReport, PlantError> {
-    let truth = cfg.plant.truth_model()?;
-    let (ss, dc) = (truth.realize(), truth.dc_gain());
     let dt = 1.0 / cfg.plant.rate_hz;
     let joints = cfg.joints.names.len();
-    let driven = cfg.joints.driven_index()?;
+    let sims = (0..joints)
+        .map(|j| {
+            let truth = cfg.truth_model_for(j)?;
+            let (ss, dc) = (truth.realize(), truth.dc_gain());
+            Ok(PlantSim::new(ss, dt, dc, cfg.joints.initial))
+        })
+        .collect::<Result<Vec<_>, crate::config::ConfigError>>()?;
+    let noise = (0..joints)
+        .map(|j| {
+            Noise::new(
+                joint_noise_seed(cfg.plant.noise_seed, j),
+                cfg.plant.noise_std,
+            )
+        })
+        .collect();
     let mut node = dds::node(ctx, "plant")?;
     let out =
         dds::publisher::<JointState>(&mut node, &cfg.topics.joint_states, &cfg.qos.joint_states)?;
@@ -559,12 +575,11 @@ pub async fn run(
     )?;
     dds::spawn_spinner(&mut node)?;
     let lp = PlantLoop {
-        sim: PlantSim::new(ss, dt, dc, cfg.joints.initial),
+        sims,
         dt_ns: (dt * 1e9).round() as u64,
         timeout_ns: (dt * cfg.plant.hold_timeout_periods * 1e9).round() as u64,
         clock: cfg.plant.clock,
-        driven,
-        noise: Noise::new(cfg.plant.noise_seed, cfg.plant.noise_std),
+        noise,
         msg: JointState {
             header: Header::default(),
             name: cfg.joints.names.clone(),

@@ -41,6 +41,9 @@ pub enum SolveFailure {
     /// The step level is outside the limits (`step`).
     #[error("the step level dy / dc_gain = {level} is outside the limits [{u_min}, {u_max}]")]
     StepLimits { level: f64, u_min: f64, u_max: f64 },
+    /// An axis of a `sync = "arrival"` move cannot be made to arrive with the slowest (`sync`).
+    #[error("sync = \"arrival\": {0}")]
+    Sync(String),
 }
 
 impl SolveFailure {
@@ -52,6 +55,7 @@ impl SolveFailure {
             SolveFailure::Solve(e) => e.kind(),
             SolveFailure::Design(e) => e.kind(),
             SolveFailure::StepGain { .. } | SolveFailure::StepLimits { .. } => "step",
+            SolveFailure::Sync(_) => "sync",
         }
     }
 }
@@ -124,6 +128,60 @@ pub fn solve(
             }
         },
     }
+}
+
+/// The commands of one move of several axes: `problems[i]` (problem-file text) designed as
+/// `method`, command ids `<command_id>/<i>` (`command_id` for one problem). With `sync_arrival` the slowest axis (latest
+/// `arrival_time`) keeps its command and every other axis is solved again at the limit scale
+/// that makes it arrive at the same time ([`sync::scale_for_arrival`]; the scale is in its
+/// notes). An error names the axis (its index) it is about.
+pub fn solve_axes(
+    problems: &[&str],
+    method: &str,
+    command_id: &str,
+    sync_arrival: bool,
+) -> Result<Vec<msgs::Solution>, (usize, SolveFailure)> {
+    let parsed = problems
+        .iter()
+        .enumerate()
+        .map(|(i, text)| parse_request(text, method).map_err(|e| (i, e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let id = |i: usize| {
+        if problems.len() == 1 {
+            command_id.to_string()
+        } else {
+            format!("{command_id}/{i}")
+        }
+    };
+    let mut sols = parsed
+        .iter()
+        .enumerate()
+        .map(|(i, (p, kind))| solve(p, kind, &id(i)).map_err(|e| (i, e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    if !sync_arrival || sols.len() < 2 {
+        return Ok(sols);
+    }
+    let target = sols.iter().map(|s| s.arrival_time).fold(f64::MIN, f64::max);
+    for (i, (p, kind)) in parsed.iter().enumerate() {
+        if sols[i].arrival_time == target {
+            continue;
+        }
+        let at_scale = |scale: f64| {
+            let mut q = p.clone();
+            q.limits.u_min *= scale;
+            q.limits.u_max *= scale;
+            solve(&q, kind, &id(i)).map(|s| (s.arrival_time, s))
+        };
+        let (scale, mut s) = sync::scale_for_arrival(at_scale, target).map_err(|e| match e {
+            sync::SyncError::Design(e) => (i, e),
+            other => (i, SolveFailure::Sync(other.to_string())),
+        })?;
+        s.notes.push(format!(
+            "sync = \"arrival\": limits scaled by {scale:.9} to arrive at {target:.9} s with the slowest axis"
+        ));
+        sols[i] = s;
+    }
+    Ok(sols)
 }
 
 fn step(problem: &Problem, command_id: &str) -> Result<msgs::Solution, SolveFailure> {
@@ -236,6 +294,8 @@ fn designed_to_msg(command_id: &str, d: &Designed, start: Instant) -> msgs::Solu
     };
     with_tail(m, &c.tail)
 }
+
+pub mod sync;
 
 #[cfg(test)]
 mod tests;

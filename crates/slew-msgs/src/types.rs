@@ -166,15 +166,76 @@ pub struct DiagnosticArray {
 ros_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
 
 /// `slew_interfaces/msg/Play`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+///
+/// Decoding takes the layout before the per-joint fields too: a Play from a sender built on the
+/// old `Play.msg` (or replayed from an old recording) ends after `hold_s`; the fields it lacks
+/// take their defaults (no joints: the configured joint; no sync). The five fields of that
+/// layout are required.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Play {
     pub command_id: String,
     pub problem_toml: String,
     pub method: String,
     pub start_time: Time,
     pub hold_s: f64,
+    pub joints: Vec<String>,
+    pub joint_command_ids: Vec<String>,
+    pub joint_problems_toml: Vec<String>,
+    pub sync: String,
 }
 ros_type!(Play, "slew_interfaces", "Play");
+
+impl<'de> Deserialize<'de> for Play {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Play, D::Error> {
+        const FIELDS: &[&str] = &[
+            "command_id",
+            "problem_toml",
+            "method",
+            "start_time",
+            "hold_s",
+            "joints",
+            "joint_command_ids",
+            "joint_problems_toml",
+            "sync",
+        ];
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Play;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("slew_interfaces/msg/Play")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Play, A::Error> {
+                use serde::de::Error;
+                let missing = |i: usize| A::Error::invalid_length(i, &"the 5 fields of Play");
+                let command_id = seq.next_element()?.ok_or_else(|| missing(0))?;
+                let problem_toml = seq.next_element()?.ok_or_else(|| missing(1))?;
+                let method = seq.next_element()?.ok_or_else(|| missing(2))?;
+                let start_time = seq.next_element()?.ok_or_else(|| missing(3))?;
+                let hold_s = seq.next_element()?.ok_or_else(|| missing(4))?;
+                let mut p = Play {
+                    command_id,
+                    problem_toml,
+                    method,
+                    start_time,
+                    hold_s,
+                    ..Play::default()
+                };
+                // the per-joint tail: absent (an old sender) means the defaults; the first
+                // field that cannot be read ends it
+                read_tail(&mut seq, &mut p);
+                Ok(p)
+            }
+        }
+        fn read_tail<'de, A: serde::de::SeqAccess<'de>>(seq: &mut A, p: &mut Play) -> Option<()> {
+            p.joints = seq.next_element().ok()??;
+            p.joint_command_ids = seq.next_element().ok()??;
+            p.joint_problems_toml = seq.next_element().ok()??;
+            p.sync = seq.next_element().ok()??;
+            Some(())
+        }
+        d.deserialize_struct("Play", FIELDS, V)
+    }
+}
 
 /// `slew_interfaces/msg/PlaybackStatus`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -352,6 +413,41 @@ fn exchange_shared(s: &mut Solution, r: &mut SolveCommandResponse) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_play_of_the_layout_before_joints_decodes_with_their_defaults() {
+        let old = (
+            "id".to_string(),
+            String::new(),
+            "zvd".to_string(),
+            Time { sec: 3, nanosec: 4 },
+            0.5f64,
+        );
+        let p: Play = crate::cdr::decode(&crate::cdr::encode(&old).unwrap()).unwrap();
+        assert_eq!(
+            p,
+            Play {
+                command_id: "id".into(),
+                method: "zvd".into(),
+                start_time: Time { sec: 3, nanosec: 4 },
+                hold_s: 0.5,
+                ..Play::default()
+            }
+        );
+        // the new layout round-trips whole
+        let full = Play {
+            joints: vec!["a".into(), "b".into()],
+            joint_command_ids: vec!["x".into(), String::new()],
+            joint_problems_toml: vec![String::new(), "[system]".into()],
+            sync: "arrival".into(),
+            ..p
+        };
+        let back: Play = crate::cdr::decode(&crate::cdr::encode(&full).unwrap()).unwrap();
+        assert_eq!(back, full);
+        // the five fields of the old layout are required
+        let short = crate::cdr::encode(&("id".to_string(), String::new())).unwrap();
+        assert!(crate::cdr::decode::<Play>(&short).is_err());
+    }
 
     #[test]
     fn a_solution_recorded_before_pieces_decodes_without_pieces() {

@@ -3,8 +3,9 @@
 //! Every message type of the bus (Time, Header, Float64MultiArray, JointState, DiagnosticArray, Play,
 //! PlaybackStatus, Solution, SolveCommandRequest, SolveCommandResponse) is decoded from
 //! (1) arbitrary bytes behind a valid or arbitrary encapsulation header, (2) a valid encoding
-//! with bytes flipped, (3) every kind of strict prefix of a valid encoding (always
-//! `Truncated`), (4) a valid encoding with bytes appended (decodes to the same message), and
+//! with bytes flipped, (3) every kind of strict prefix of a valid encoding (`Truncated`, but
+//! for a prefix that keeps every required field of a Play, whose per-joint fields are optional:
+//! that decodes), (4) a valid encoding with bytes appended (decodes to the same message), and
 //! (5) a valid encoding with one 4-byte aligned word set to a huge sequence length. A
 //! counting allocator checks that a length prefix of `0xFFFF_FFFF` allocates nothing large:
 //! cdr-encoding's sequence access gives serde no size hint, so `Vec` grows only with elements
@@ -53,6 +54,11 @@ fn time() -> impl Strategy<Value = Time> {
 /// A message type with a strategy for its valid values.
 trait Sample: RosLike {
     fn strategy() -> BoxedStrategy<Self>;
+    /// The shortest prefix of `m`'s encoding that decodes: all of it, but for a type whose
+    /// trailing fields are optional (Play: the per-joint fields an old sender lacks).
+    fn required_len(m: &Self) -> usize {
+        cdr::encode(m).unwrap().len()
+    }
 }
 
 /// What the tests need of a message type (the service types are not [`RosType`]s).
@@ -144,17 +150,41 @@ impl Sample for DiagnosticArray {
 }
 impl Sample for Play {
     fn strategy() -> BoxedStrategy<Self> {
-        (text(), text(), text(), time(), any::<f64>())
+        let joints = (
+            prop::collection::vec(text(), 0..3),
+            prop::collection::vec(text(), 0..3),
+            prop::collection::vec(text(), 0..3),
+            text(),
+        );
+        ((text(), text(), text(), time(), any::<f64>()), joints)
             .prop_map(
-                |(command_id, problem_toml, method, start_time, hold_s)| Play {
+                |(
+                    (command_id, problem_toml, method, start_time, hold_s),
+                    (joints, joint_command_ids, joint_problems_toml, sync),
+                )| Play {
                     command_id,
                     problem_toml,
                     method,
                     start_time,
                     hold_s,
+                    joints,
+                    joint_command_ids,
+                    joint_problems_toml,
+                    sync,
                 },
             )
             .boxed()
+    }
+    fn required_len(m: &Self) -> usize {
+        // the layout before the per-joint fields (a tuple encodes as a struct does)
+        let old = (
+            &m.command_id,
+            &m.problem_toml,
+            &m.method,
+            m.start_time,
+            m.hold_s,
+        );
+        cdr::encode(&old).unwrap().len()
     }
 }
 impl Sample for PlaybackStatus {
@@ -321,6 +351,11 @@ fn truncated<T: Sample>() {
         .run(&s, |(m, cut)| {
             let p = cdr::encode(&m).unwrap();
             let cut = cut.index(p.len());
+            if cut >= T::required_len(&m) {
+                // the optional trailing fields cut off: a valid message of the older layout
+                prop_assert!(decodes_or_names_why::<T>(&p[..cut])?.is_some());
+                return Ok(());
+            }
             let want = if cut < 4 {
                 CdrError::Short(cut)
             } else {

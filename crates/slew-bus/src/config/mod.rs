@@ -16,9 +16,11 @@ mod problem;
 mod serve;
 mod shape;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Deserialize;
+use slew_model::SystemSpec;
 use slew_solver::Problem;
 
 pub use dds::{
@@ -59,8 +61,23 @@ pub struct BusConfig {
     /// (`[design.system]`, `[design.limits]`, `[design.move]`, optional `[design.design]`).
     #[serde(rename = "design")]
     pub problem: Problem,
+    /// Per-joint models: `[axes.<joint name>]` (issue 10).
+    #[serde(default)]
+    pub axes: BTreeMap<String, AxisConfig>,
     #[serde(default)]
     pub demo: DemoConfig,
+}
+
+/// One joint's own models, `[axes.<joint name>]`: what a joint does not say is the scenario's
+/// (`[plant.truth]`, `[design]`).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisConfig {
+    /// The plant's model of this joint (a `[system]` table), instead of `[plant.truth]`.
+    pub truth: Option<SystemSpec>,
+    /// This joint's problem (the tables of a problem file: `[axes.<joint>.design.system]`,
+    /// `.limits`, `.move`, optional `.design`), instead of `[design]`.
+    pub design: Option<Problem>,
 }
 
 /// The joints on `/gimbal/commands` and `/joint_states`.
@@ -188,6 +205,21 @@ impl BusConfig {
             "0.05 to 60 s",
         )?;
         problem::check_problem("design", "design.design", &self.problem)?;
+        for (name, axis) in &self.axes {
+            ensure(
+                self.joints.names.contains(name),
+                format!("axes.{name}"),
+                name,
+                &format!("a joint of joints.names {:?}", self.joints.names),
+            )?;
+            if let Some(t) = &axis.truth {
+                problem::check_system(&format!("axes.{name}.truth"), t)?;
+            }
+            if let Some(p) = &axis.design {
+                let key = format!("axes.{name}.design");
+                problem::check_problem(&key, &format!("{key}.design"), p)?;
+            }
+        }
         self.shape.check(&self.joints, &self.design_model()?)?;
         self.demo.check(&self.problem)
     }
@@ -195,6 +227,28 @@ impl BusConfig {
     /// The model of `[design.system]` (checked at load).
     pub fn design_model(&self) -> Result<slew_model::Model, ConfigError> {
         problem::check_system("design.system", &self.problem.system)
+    }
+
+    /// The plant's model of joint `joint` (an index of `joints.names`): `[axes.<joint>.truth]`,
+    /// else `[plant.truth]` (checked at load).
+    pub fn truth_model_for(&self, joint: usize) -> Result<slew_model::Model, ConfigError> {
+        match self.axis(joint).and_then(|a| a.truth.as_ref()) {
+            Some(t) => {
+                problem::check_system(&format!("axes.{}.truth", self.joints.names[joint]), t)
+            }
+            None => self.plant.truth_model(),
+        }
+    }
+
+    /// The problem of joint `joint`: `[axes.<joint>.design]`, else `[design]`.
+    pub fn problem_for(&self, joint: usize) -> &Problem {
+        self.axis(joint)
+            .and_then(|a| a.design.as_ref())
+            .unwrap_or(&self.problem)
+    }
+
+    fn axis(&self, joint: usize) -> Option<&AxisConfig> {
+        self.axes.get(self.joints.names.get(joint)?)
     }
 
     /// The domain id: `ROS_DOMAIN_ID` if set (and valid), else `dds.domain_id`.

@@ -299,3 +299,44 @@ fn serve_bounds_default_and_load() {
     assert_eq!(key, "serve.budget", "{msg}");
     assert!(msg.contains("budget_s"), "{msg}");
 }
+
+#[test]
+fn each_axis_may_have_its_own_truth_and_design() {
+    let c = BusConfig::from_toml_str(MIN).unwrap();
+    // nothing said: the scenario's models for every joint
+    assert_eq!(c.problem_for(0), &c.problem);
+    assert_eq!(
+        c.truth_model_for(0).unwrap().dc_gain(),
+        c.plant.truth_model().unwrap().dc_gain()
+    );
+    let text = format!(
+        "{MIN}[axes.a.truth]\nmodes = [{{ hz = 3.0, zeta = 0.05 }}]\ndc_gain = 2.0\n\
+         [axes.a.design.system]\npoles = [[-2.0, 0.0]]\n[axes.a.design.limits]\n\
+         u_min = -2.0\nu_max = 2.0\n[axes.a.design.move]\ndy = 0.25\n"
+    );
+    let c = BusConfig::from_toml_str(&text).unwrap();
+    assert_eq!(c.truth_model_for(0).unwrap().dc_gain(), 2.0);
+    assert_eq!(c.problem_for(0).motion.dy, 0.25);
+    assert_eq!(c.problem_for(0).limits.u_max, 2.0);
+    // joint b says nothing
+    assert_eq!(c.problem_for(1), &c.problem);
+    assert_ne!(c.truth_model_for(1).unwrap().dc_gain(), 2.0);
+}
+
+#[test]
+fn a_bad_axis_is_refused_at_its_key() {
+    let (key, text) = refused(&format!("{MIN}[axes.tilt.truth]\nreal_poles = [-1.0]\n"));
+    assert_eq!(key, "axes.tilt");
+    assert!(text.contains("a joint of joints.names"), "{text}");
+    let (key, _) = refused(&format!(
+        "{MIN}[axes.a.truth]\nmodes = [{{ hz = -3.0, zeta = 0.05 }}]\n"
+    ));
+    assert_eq!(key, "axes.a.truth.modes[0].hz");
+    let (key, _) = refused(&format!(
+        "{MIN}[axes.a.design.system]\npoles = [[-2.0, 0.0]]\n[axes.a.design.limits]\n\
+         u_min = 1.0\nu_max = 2.0\n[axes.a.design.move]\ndy = 0.25\n"
+    ));
+    assert_eq!(key, "axes.a.design.limits.u_min");
+    let (key, _) = refused(&format!("{MIN}[axes.a]\ntrueth = 1\n"));
+    assert!(key.starts_with("axes"), "{key}");
+}

@@ -11,22 +11,30 @@ use super::settings::LoopSettings;
 use crate::command::Command;
 use crate::config::BusyPolicy;
 
-/// A command ready to play.
+/// One joint's command in a [`Job`].
+#[derive(Clone, Debug)]
+struct Axis {
+    /// Index in `joints.names` (the setpoint array).
+    joint: usize,
+    command: Command,
+    /// The joint's setpoint before the move, set when tick 0 is fixed.
+    base: f64,
+}
+
+/// A command ready to play: one command per driven joint, all on one tick grid.
 #[derive(Clone, Debug)]
 pub struct Job {
     command_id: String,
-    command: Command,
+    axes: Vec<Axis>,
     start_system_ns: Option<u64>,
     arrival_s: f64,
     n_ticks: u64,
+    /// Said in the status of its start (how a synchronised move was made).
+    note: String,
 }
 
 impl Job {
-    /// A command with its length fixed: it is streamed for `hold_s` after its arrival time, or
-    /// until the tail envelope is below `tail_tolerance` if that is later (at most `tail_cap_s`
-    /// after arrival; stopping earlier truncates the command), so it has
-    /// `n = ceil((t_n + max(hold, settle)) / dt) + 1` ticks, `k = 0 .. n-1`.
-    /// `start_system_ns`: tick 0 due at this system time (ns since epoch); `None` = at once.
+    /// A command for the configured joint (`s.driven`); see [`Job::on_joints`].
     pub fn new(
         command_id: String,
         command: Command,
@@ -34,17 +42,62 @@ impl Job {
         hold_s: f64,
         s: &LoopSettings,
     ) -> Job {
-        let settle_s = command.tail_settle_time(s.tail_tolerance, s.tail_cap_s);
-        let after = hold_s.max(0.0).max(settle_s);
-        let arrival_s = command.end_time();
-        let n_ticks = (((arrival_s + after) / s.dt).ceil() as u64).saturating_add(1);
+        Job::on_joints(
+            command_id,
+            vec![(s.driven, command)],
+            start_system_ns,
+            hold_s,
+            s,
+        )
+    }
+
+    /// One move of several joints (`(index in joints.names, command)`, each joint once), all
+    /// starting on tick 0. Its length is fixed here: it is streamed for `hold_s` after the
+    /// latest arrival time `t_n` of its commands, or until every tail envelope is below
+    /// `tail_tolerance` if that is later (command i's tail settles `settle_i` after its own
+    /// arrival `t_i`, at most `tail_cap_s`; stopping earlier truncates it), so it has
+    /// `n = ceil(max(t_n + hold, max_i(t_i + settle_i)) / dt) + 1` ticks, `k = 0 .. n-1`; a
+    /// command that arrives earlier holds its final value to the end.
+    /// `start_system_ns`: tick 0 due at this system time (ns since epoch); `None` = at once.
+    pub fn on_joints(
+        command_id: String,
+        axes: Vec<(usize, Command)>,
+        start_system_ns: Option<u64>,
+        hold_s: f64,
+        s: &LoopSettings,
+    ) -> Job {
+        let arrival_s = axes.iter().map(|(_, c)| c.end_time()).fold(0.0, f64::max);
+        // the stream ends `hold` after the job's arrival, or when the last tail has settled
+        let settled_s = axes
+            .iter()
+            .map(|(_, c)| c.end_time() + c.tail_settle_time(s.tail_tolerance, s.tail_cap_s))
+            .fold(0.0, f64::max);
+        let end_s = (arrival_s + hold_s.max(0.0)).max(settled_s);
+        let n_ticks = ((end_s / s.dt).ceil() as u64).saturating_add(1);
         Job {
             command_id,
-            command,
+            axes: axes
+                .into_iter()
+                .map(|(joint, command)| Axis {
+                    joint,
+                    command,
+                    base: 0.0,
+                })
+                .collect(),
             start_system_ns,
             arrival_s,
             n_ticks,
+            note: String::new(),
         }
+    }
+
+    /// The job with `note` in the message of its start status.
+    pub fn with_note(self, note: String) -> Job {
+        Job { note, ..self }
+    }
+
+    pub(super) fn note(&self) -> &str {
+        &self.note
     }
 
     pub fn command_id(&self) -> &str {
@@ -65,9 +118,27 @@ impl Job {
         self.start_system_ns
     }
 
-    /// The setpoint of tick `k` relative to the position before the move.
-    pub(super) fn setpoint(&self, k: u64, s: &LoopSettings) -> f64 {
-        self.command.setpoint(k, s.dt, s.sampling)
+    /// Fix each axis's base: the setpoint its joint holds before the move (`held`, the whole
+    /// setpoint array; a joint beyond it starts from 0).
+    pub(super) fn set_bases(&mut self, held: &[f64]) {
+        for a in &mut self.axes {
+            a.base = held.get(a.joint).copied().unwrap_or(0.0);
+        }
+    }
+
+    /// Write tick `k` into the setpoint array: `base + setpoint(k)` of each axis. A value that
+    /// is not finite is not written (the joint keeps its previous setpoint: never a NaN on the
+    /// wire); returns how many were not.
+    pub(super) fn write_setpoints(&self, k: u64, s: &LoopSettings, values: &mut [f64]) -> u64 {
+        let mut skipped = 0;
+        for a in &self.axes {
+            let v = a.base + a.command.setpoint(k, s.dt, s.sampling);
+            match values.get_mut(a.joint) {
+                Some(slot) if v.is_finite() => *slot = v,
+                _ => skipped += 1,
+            }
+        }
+        skipped
     }
 
     /// The status's progress after `k` ticks: `min(k dt / t_n, 1)` (1 for a plain step).

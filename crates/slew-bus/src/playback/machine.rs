@@ -3,7 +3,7 @@
 //!
 //! **Deadlines.** A command's tick `k` is due at `t0 + k dt` on the monotonic clock, absolute,
 //! so lateness never accumulates. Tick `k` holds `base + setpoint(k)` (`base` = the held value
-//! before the move) on `[k dt, (k+1) dt)` and is exactly one of:
+//! before the move, per driven joint) on `[k dt, (k+1) dt)` and is exactly one of:
 //! - *sent* (the publisher took it), or *failed* (the publisher refused it), and *late* besides
 //!   if it woke more than `late_threshold` after its deadline;
 //! - *skipped*: woken `L >= skip_after` late, the ticks `k .. k + floor(L / dt) - 1` are not sent
@@ -73,8 +73,6 @@ struct Playing {
     start_time: Time,
     /// The next tick to send.
     k: u64,
-    base: f64,
-    last_value: f64,
     last_wake: Option<u64>,
     c: Counters,
 }
@@ -84,10 +82,9 @@ pub struct Machine {
     s: LoopSettings,
     dt_ns: u64,
     queue: Queue,
-    /// The setpoint array (all joints; only the driven one changes).
+    /// The setpoint array (every joint, in `joints.names` order): what the last tick sent, and
+    /// what is held between commands; a command writes the joints it drives.
     values: Vec<f64>,
-    /// The setpoint held between commands.
-    held: f64,
     playing: Option<Playing>,
     /// The deadline of the next idle tick (the grid the idle stream is on).
     idle_next: Option<u64>,
@@ -106,7 +103,6 @@ impl Machine {
             values: (0..s.joints.max(1))
                 .map(|j| s.initial.get(j).copied().unwrap_or(0.0))
                 .collect(),
-            held: s.initial.get(s.driven).copied().unwrap_or(0.0),
             playing: None,
             idle_next: None,
             sys_offset: None,
@@ -207,22 +203,21 @@ impl Machine {
         if stream && requested > earliest + dt_ns / 2 {
             return None;
         }
-        let job = self.queue.pop()?;
+        let mut job = self.queue.pop()?;
+        job.set_bases(&self.values);
         let t0 = if stream { earliest } else { requested };
         let p = Playing {
             job,
             t0_mono: t0,
             start_time: Time::from_nanos(self.stamp(t0)),
             k: 0,
-            base: self.held,
-            last_value: self.held,
             last_wake: None,
             c: Counters::default(),
         };
         self.report.commands += 1;
         let queued = self.queue.len();
         let now = clock.system_ns();
-        self.status(out, &p, Event::Started, now, queued, "");
+        self.status(out, &p, Event::Started, now, queued, p.job.note());
         self.playing = Some(p);
         Some(Step::Started)
     }
@@ -249,14 +244,9 @@ impl Machine {
             self.report.ticks_skipped += behind;
         }
         let k = p.k;
-        let mut v = p.base + p.job.setpoint(k, s);
-        if !v.is_finite() {
-            // never a NaN or an infinity on the wire (a servo's forward controller would take
-            // it): the setpoint before it is held, and counted
-            v = p.last_value;
-            self.report.non_finite += 1;
-        }
-        self.values[s.driven] = v;
+        // never a NaN or an infinity on the wire (a servo's forward controller would take it):
+        // such a joint keeps the setpoint before it, and is counted
+        self.report.non_finite += p.job.write_setpoints(k, s, &mut self.values);
         let stamp = self.stamp(p.t0_mono + k * dt_ns);
         let before_publish = clock.monotonic_ns();
         let result = out.publish_setpoints(&self.values, stamp);
@@ -271,7 +261,6 @@ impl Machine {
             p.c.failed += 1;
             self.report.ticks_failed += 1;
         }
-        p.last_value = v;
         // the wake-up lateness as it happened, before any skip re-aligned the tick
         let late_us = lateness as f64 / 1e3;
         if lateness > s.late_threshold_ns {
@@ -289,7 +278,6 @@ impl Machine {
         p.k += 1;
         let queued = self.queue.len();
         if p.k >= p.job.n_ticks() {
-            self.held = p.last_value;
             // the idle stream goes on on the command's grid
             self.idle_next = Some(p.t0_mono + p.k * dt_ns);
             self.status(out, &p, Event::Done, stamp, queued, "");
@@ -316,7 +304,6 @@ impl Machine {
             None => clock.monotonic_ns() + dt_ns,
         };
         clock.sleep_until(deadline);
-        self.values[self.s.driven] = self.held;
         self.report.idle_ticks += 1;
         if out
             .publish_setpoints(&self.values, self.stamp(deadline))

@@ -52,6 +52,7 @@ pub mod job;
 pub mod machine;
 pub mod ports;
 pub mod report;
+mod request;
 mod resolve;
 pub mod settings;
 #[cfg(test)]
@@ -228,7 +229,8 @@ pub async fn run(
 
     let (solved_tx, mut solved_rx) = tokio::sync::mpsc::unbounded_channel();
     let budget = cfg.serve.budget();
-    let mut resolver = Resolver::new(settings, cfg.playback.hold_s, tx, budget, solved_tx);
+    let names = cfg.joints.names.clone();
+    let mut resolver = Resolver::new(settings, names, cfg.playback.hold_s, tx, budget, solved_tx);
     let mut play_stream = std::pin::pin!(plays.async_stream());
     let mut sol_stream = std::pin::pin!(solutions.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(100));

@@ -1,7 +1,9 @@
-//! Resolving a Play into a [`Job`] for the loop, on the node's thread: by command id (the
-//! solutions seen on `/slew/solutions`; a Play naming one not seen yet waits up to
-//! [`PENDING_WAIT`] for it), or by solving its inline problem. What cannot be resolved goes to
-//! the loop as [`LoopMsg::Reject`], to be reported aborted in order with the rest.
+//! Resolving a Play into a [`Job`] for the loop, on the node's thread: each axis by command id
+//! (the solutions seen on `/slew/solutions`; a Play all by id whose ids are not all seen yet
+//! waits up to [`PENDING_WAIT`] for them), or by solving its inline problems (the ids of a Play
+//! that also has problems must be known when they are solved). What cannot be resolved (a
+//! Play that breaks the rules of [`super::request`], an unknown id, a failed solve) goes to the
+//! loop as [`LoopMsg::Reject`], to be reported aborted in order with the rest.
 //!
 //! Inline problems are solved off this loop ([`super::inline`]); Plays that arrive while one
 //! is solving are held back and sent after it, so the loop gets Plays in their order of
@@ -16,6 +18,7 @@ use tokio::time::Instant;
 
 use super::inline::{self, InlineRequest, InlineSolved};
 use super::job::{Job, LoopMsg};
+use super::request::{self, PlayRequest, Source};
 use super::settings::LoopSettings;
 use crate::command::{self, Command};
 use slew_msgs::{Play, Solution};
@@ -33,10 +36,12 @@ pub(super) struct Resolver {
     settings: LoopSettings,
     default_hold_s: f64,
     tx: mpsc::Sender<LoopMsg>,
+    /// The joints of the setpoint array (`joints.names`).
+    names: Vec<String>,
     known: HashMap<String, Command>,
     order: VecDeque<String>,
     /// Plays naming a command not seen yet (its solution may still be in flight), until when.
-    pending: Vec<(Play, Instant)>,
+    pending: Vec<(Play, PlayRequest, Instant)>,
     inline_n: u64,
     /// The inline solver task ([`inline::spawn_solver`]).
     solver: tokio::sync::mpsc::UnboundedSender<InlineRequest>,
@@ -46,11 +51,13 @@ pub(super) struct Resolver {
 }
 
 impl Resolver {
-    /// `budget`: how long an inline problem may take to solve; outcomes come back on
-    /// `solved`, to be handed to [`Resolver::on_inline_solved`]. Starts the inline solver task
-    /// on the current tokio runtime.
+    /// `names`: the joints of the setpoint array (`settings.joints` of them). `budget`: how
+    /// long an inline problem may take to solve; outcomes come back on `solved`, to be handed
+    /// to [`Resolver::on_inline_solved`]. Starts the inline solver task on the current tokio
+    /// runtime.
     pub(super) fn new(
         settings: LoopSettings,
+        names: Vec<String>,
         default_hold_s: f64,
         tx: mpsc::Sender<LoopMsg>,
         budget: Duration,
@@ -58,6 +65,7 @@ impl Resolver {
     ) -> Resolver {
         Resolver {
             settings,
+            names,
             default_hold_s,
             tx,
             known: HashMap::new(),
@@ -70,16 +78,34 @@ impl Resolver {
         }
     }
 
-    /// The job of `play` with command `c`: its length (the tail's settle time) is fixed here,
-    /// before the loop sees it. `hold_s` <= 0 or not finite means the configured default.
-    fn job(&self, play: &Play, c: Command, id: String) -> Job {
+    /// The job of `play` with one command per joint: its length (the tails' settle times) is
+    /// fixed here, before the loop sees it. `hold_s` <= 0 or not finite means the configured
+    /// default.
+    fn job(&self, play: &Play, axes: Vec<(usize, Command)>, id: String) -> Job {
         let start = (!play.start_time.is_zero()).then(|| play.start_time.to_nanos());
         let hold_s = if play.hold_s > 0.0 && play.hold_s.is_finite() {
             play.hold_s.min(MAX_HOLD_S)
         } else {
             self.default_hold_s
         };
-        Job::new(id, c, start, hold_s, &self.settings)
+        Job::on_joints(id, axes, start, hold_s, &self.settings)
+    }
+
+    /// The commands of a Play all by id, if every one is known.
+    fn by_ids(&self, r: &PlayRequest) -> Option<Vec<(usize, Command)>> {
+        r.ids()
+            .map(|(j, id)| self.known.get(id).map(|c| (j, c.clone())))
+            .collect()
+    }
+
+    /// The ids of `r` not known, as a reason.
+    fn unknown_ids(&self, r: &PlayRequest) -> String {
+        let missing: Vec<String> = r
+            .ids()
+            .filter(|(_, id)| !self.known.contains_key(*id))
+            .map(|(_, id)| format!("{id:?}"))
+            .collect();
+        format!("unknown command id {}", missing.join(", "))
     }
 
     fn send(&self, m: LoopMsg) {
@@ -119,42 +145,44 @@ impl Resolver {
             }
         }
         let mut still = Vec::new();
-        for (play, until) in std::mem::take(&mut self.pending) {
-            match self.known.get(&play.command_id) {
-                Some(c) => self.send(LoopMsg::Play(self.job(
-                    &play,
-                    c.clone(),
-                    play.command_id.clone(),
-                ))),
-                None => still.push((play, until)),
+        for (play, req, until) in std::mem::take(&mut self.pending) {
+            match self.by_ids(&req) {
+                Some(axes) => self.send(LoopMsg::Play(self.job(&play, axes, req.joined_ids()))),
+                None => still.push((play, req, until)),
             }
         }
         self.pending = still;
     }
 
-    /// A Play: by command id (now, or pending), or with an inline problem, solved off this
-    /// loop (id `play-<pid>-<n>`; its outcome comes back to [`Resolver::on_inline_solved`]).
+    /// A Play: all by command id (now, or pending; id of the job: the Play's name, else the
+    /// ids joined by `+`), or with inline problems, solved off this loop (id: the Play's name,
+    /// else `play-<pid>-<n>`; the outcome comes back to [`Resolver::on_inline_solved`]).
     pub(super) fn on_play(&mut self, play: Play) {
-        if !play.command_id.is_empty() {
-            match self.known.get(&play.command_id) {
-                Some(c) => {
-                    let job = self.job(&play, c.clone(), play.command_id.clone());
+        let req = match request::parse(&play, &self.names, self.settings.driven) {
+            Ok(r) => r,
+            Err(reason) => {
+                let command_id = play.command_id.clone();
+                self.in_order(LoopMsg::Reject { command_id, reason });
+                return;
+            }
+        };
+        if req.problems().next().is_none() {
+            match self.by_ids(&req) {
+                Some(axes) => {
+                    let job = self.job(&play, axes, req.joined_ids());
                     self.in_order(LoopMsg::Play(job));
                 }
-                None => self.pending.push((play, Instant::now() + PENDING_WAIT)),
+                None => self
+                    .pending
+                    .push((play, req, Instant::now() + PENDING_WAIT)),
             }
             return;
         }
-        if play.problem_toml.is_empty() {
-            let reason = "Play has neither command_id nor problem_toml";
-            self.in_order(LoopMsg::Reject {
-                command_id: String::new(),
-                reason: reason.into(),
-            });
-            return;
-        }
         self.inline_n += 1;
-        let id = format!("play-{}-{}", std::process::id(), self.inline_n);
+        let id = req
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("play-{}-{}", std::process::id(), self.inline_n));
         let solving = self.ordered.iter().filter(|(_, m)| m.is_none()).count();
         if solving >= self.settings.queue_depth {
             let reason =
@@ -172,6 +200,7 @@ impl Resolver {
         let r = InlineRequest {
             seq,
             play,
+            request: req,
             id,
             received,
         };
@@ -180,8 +209,9 @@ impl Resolver {
             self.on_inline_solved(InlineSolved {
                 seq,
                 play: e.0.play,
+                request: e.0.request,
                 id: e.0.id,
-                result: Err("solver task failed".into()),
+                result: Err((None, "solver task failed".into())),
             });
         }
     }
@@ -189,14 +219,22 @@ impl Resolver {
     /// An inline problem's outcome: its job (or reject) takes its place in arrival order; the
     /// messages from the front that are ready go to the loop.
     pub(super) fn on_inline_solved(&mut self, s: InlineSolved) {
-        let m = match s.result {
-            Ok(sol) => match command::from_msg(&sol) {
-                Ok(c) => LoopMsg::Play(self.job(&s.play, c, s.id)),
-                Err(e) => LoopMsg::Reject {
-                    command_id: s.id,
-                    reason: e.to_string(),
-                },
-            },
+        let m = match self.inline_axes(&s) {
+            Ok(axes) => {
+                // how a synchronised move was made, for its start status
+                let note = s.result.as_ref().map_or(String::new(), |sols| {
+                    let joints = s.request.problems().map(|(j, _)| &self.names[j]);
+                    sols.iter()
+                        .zip(joints)
+                        .filter_map(|(sol, name)| {
+                            let n = sol.notes.iter().find(|n| n.starts_with("sync = "))?;
+                            Some(format!("{name}: {n}"))
+                        })
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                });
+                LoopMsg::Play(self.job(&s.play, axes, s.id).with_note(note))
+            }
             Err(reason) => LoopMsg::Reject {
                 command_id: s.id,
                 reason,
@@ -212,15 +250,51 @@ impl Resolver {
         }
     }
 
-    /// Plays whose solution did not come within [`PENDING_WAIT`]: rejected.
+    /// The commands of an inline outcome, axis by axis: a problem's solution (in the order of
+    /// the request's problems), or a known command by id. A failure of a Play with joints
+    /// names the joint.
+    fn inline_axes(&self, s: &InlineSolved) -> Result<Vec<(usize, Command)>, String> {
+        let named = |joint: usize, e: String| {
+            if s.play.joints.is_empty() {
+                e
+            } else {
+                format!("joint {:?}: {e}", self.names[joint])
+            }
+        };
+        let problem_joints: Vec<usize> = s.request.problems().map(|(j, _)| j).collect();
+        let sols = s.result.as_ref().map_err(|(i, e)| match i {
+            Some(i) => named(problem_joints[*i], e.clone()),
+            None => e.clone(),
+        })?;
+        let mut sols = sols.iter();
+        s.request
+            .axes
+            .iter()
+            .map(|a| match &a.source {
+                Source::Problem(_) => {
+                    let sol = sols.next().ok_or("the solver returned too few commands")?;
+                    command::from_msg(sol)
+                        .map(|c| (a.joint, c))
+                        .map_err(|e| named(a.joint, e.to_string()))
+                }
+                Source::Id(id) => self
+                    .known
+                    .get(id)
+                    .map(|c| (a.joint, c.clone()))
+                    .ok_or_else(|| named(a.joint, format!("unknown command id {id:?}"))),
+            })
+            .collect()
+    }
+
+    /// Plays whose solutions did not all come within [`PENDING_WAIT`]: rejected.
     pub(super) fn expire(&mut self, now: Instant) {
         let (expired, keep): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
             .into_iter()
-            .partition(|(_, until)| *until <= now);
+            .partition(|(_, _, until)| *until <= now);
         self.pending = keep;
-        for (play, _) in expired {
-            let reason = format!("unknown command id {:?}", play.command_id);
-            self.reject(play.command_id, reason);
+        for (_, req, _) in expired {
+            let reason = self.unknown_ids(&req);
+            self.reject(req.joined_ids(), reason);
         }
     }
 }
@@ -237,14 +311,29 @@ mod tests {
     type Solved = tokio::sync::mpsc::UnboundedReceiver<InlineSolved>;
 
     fn resolver_with(budget: Duration) -> (Resolver, mpsc::Receiver<LoopMsg>, Solved) {
+        resolver_on(&["j"], budget)
+    }
+
+    /// A resolver for the joints `names`, the first driven.
+    fn resolver_on(
+        names: &[&str],
+        budget: Duration,
+    ) -> (Resolver, mpsc::Receiver<LoopMsg>, Solved) {
         let s = LoopSettings {
             queue_depth: 4,
             sample_capacity: 16,
+            joints: names.len(),
+            initial: vec![0.0; names.len()],
             ..LoopSettings::default()
         };
         let (tx, rx) = mpsc::channel();
         let (solved, solved_rx) = tokio::sync::mpsc::unbounded_channel();
-        (Resolver::new(s, 0.199, tx, budget, solved), rx, solved_rx)
+        let names = names.iter().map(|n| n.to_string()).collect();
+        (
+            Resolver::new(s, names, 0.199, tx, budget, solved),
+            rx,
+            solved_rx,
+        )
     }
 
     fn solution(id: &str) -> Solution {
@@ -364,5 +453,80 @@ mod tests {
         assert!(id.starts_with("play-"));
         let e = e.unwrap_err();
         assert!(e.contains("timeout") && e.contains("serve.budget_s"), "{e}");
+    }
+
+    fn strings(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[tokio::test]
+    async fn a_play_of_two_joints_by_id_waits_for_both_and_lasts_the_longer() {
+        let (mut r, rx, _) = resolver_on(&["el", "az"], Duration::from_secs(5));
+        r.on_solution(&solution("a"));
+        let long = Solution {
+            command_id: "b".into(),
+            switch_times: vec![0.0, 0.1],
+            amplitudes: vec![1.0, -0.5],
+            ..Default::default()
+        };
+        let play = Play {
+            joints: strings(&["az", "el"]),
+            joint_command_ids: strings(&["a", "b"]),
+            hold_s: 0.01,
+            ..Default::default()
+        };
+        r.on_play(play.clone());
+        assert!(rx.try_recv().is_err(), "b is not known yet");
+        r.on_solution(&long);
+        // 0.1 s + 0.01 s hold: n = ceil(55) + 1 = 56 (the 10 ms command alone would be 11)
+        assert_eq!(summary(rx.try_recv().unwrap()), ("a+b".into(), Ok(56)));
+        // one still unknown at expiry is named
+        r.on_play(Play {
+            joint_command_ids: strings(&["a", "zz"]),
+            ..play
+        });
+        r.expire(Instant::now() + PENDING_WAIT);
+        assert_eq!(
+            summary(rx.try_recv().unwrap()),
+            ("a+zz".into(), Err("unknown command id \"zz\"".into()))
+        );
+        // a bad Play is rejected at once, with the rule it breaks
+        r.on_play(Play {
+            joints: strings(&["tilt"]),
+            joint_command_ids: strings(&["a"]),
+            ..Default::default()
+        });
+        let (_, e) = summary(rx.try_recv().unwrap());
+        assert!(e.unwrap_err().contains("unknown joint \"tilt\""));
+    }
+
+    const RIGID: &str = "[system]\nnum = [1.0]\nden = [1.0, 0.0, 0.0]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 1.0\n";
+    const RIGID_QUARTER: &str = "[system]\nnum = [1.0]\nden = [1.0, 0.0, 0.0]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.25\n";
+
+    #[tokio::test]
+    async fn inline_problems_of_two_joints_solve_together_and_name_a_failing_joint() {
+        let (mut r, rx, mut solved) = resolver_on(&["el", "az"], Duration::from_secs(30));
+        let play = Play {
+            joints: strings(&["el", "az"]),
+            joint_problems_toml: strings(&[RIGID, RIGID_QUARTER]),
+            sync: "arrival".into(),
+            hold_s: 0.01,
+            ..Default::default()
+        };
+        r.on_play(play.clone());
+        r.on_inline_solved(solved.recv().await.unwrap());
+        // both arrive at 2 s (the bang-bang of dy = 1 at +-1): n = ceil(2.01 / 0.002) + 1
+        let (id, n) = summary(rx.try_recv().unwrap());
+        assert!(id.starts_with("play-"), "{id}");
+        assert_eq!(n, Ok(1006));
+        // a problem that fails is named by its joint
+        r.on_play(Play {
+            joint_problems_toml: strings(&[RIGID, "[system\n"]),
+            ..play
+        });
+        r.on_inline_solved(solved.recv().await.unwrap());
+        let (_, e) = summary(rx.try_recv().unwrap());
+        let e = e.unwrap_err();
+        assert!(e.starts_with("joint \"az\": "), "{e}");
     }
 }

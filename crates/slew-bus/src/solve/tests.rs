@@ -172,3 +172,64 @@ fn step_keeps_its_output() {
     assert_eq!(m.pmp, "not_applicable");
     assert!(m.max_residual.is_nan());
 }
+
+const RIGID: &str =
+    "[system]\nnum = [1.0]\nden = [1.0, 0.0, 0.0]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\n";
+
+#[test]
+fn sync_arrival_on_the_rigid_body_is_the_closed_form() {
+    // bang-bang of 1/s^2: t = 2 sqrt(dy / U). dy = 1 arrives at 2 s; dy = 0.25 at 1 s alone,
+    // and at 2 s with limits scaled by s = 4 dy / (U T^2) = 0.25
+    let (a, b) = (format!("{RIGID}dy = 1.0\n"), format!("{RIGID}dy = 0.25\n"));
+    let free = solve_axes(&[&a, &b], "", "m", false).unwrap();
+    assert!((free[0].arrival_time - 2.0).abs() < 1e-9);
+    assert!((free[1].arrival_time - 1.0).abs() < 1e-9);
+    let synced = solve_axes(&[&a, &b], "", "m", true).unwrap();
+    assert_eq!(
+        (&synced[0].switch_times, &synced[0].amplitudes),
+        (&free[0].switch_times, &free[0].amplitudes),
+        "the slowest axis keeps its command"
+    );
+    assert!((synced[1].arrival_time - 2.0).abs() <= sync::ARRIVAL_TOL_S);
+    assert!(
+        (synced[1].peak_command - 0.25).abs() < 1e-8,
+        "{}",
+        synced[1].peak_command
+    );
+    assert!(synced[1].notes.iter().any(|n| n.contains("scaled by 0.25")));
+    assert_eq!(synced[1].command_id, "m/1");
+}
+
+#[test]
+fn sync_arrival_on_two_mace_axes_ends_them_on_one_instant_and_refuses_a_step() {
+    let el = mace_text(no_zeros);
+    let az = mace_text(|p| {
+        no_zeros(p);
+        p.motion.dy *= 0.3;
+    });
+    let s = solve_axes(&[&el, &az], "time-optimal", "m", true).unwrap();
+    assert!(s[1].arrival_time < s[0].arrival_time + 1e-6);
+    assert!((s[1].arrival_time - s[0].arrival_time).abs() <= sync::ARRIVAL_TOL_S);
+    // the slowed axis stays verified and within its (original) limits
+    let lim = mace().problem.limits.u_max;
+    assert!(s[1].peak_command < lim, "{} vs {lim}", s[1].peak_command);
+    assert!(s[1].max_residual < 1e-6, "{}", s[1].max_residual);
+    assert_eq!(s[1].pmp, "optimal");
+    // a kind whose arrival does not depend on the limits cannot be slowed: a ZV-shaped step
+    // arrives half a damped period after its start (0.5 s at 1 Hz, 0.25 s at 2 Hz) whatever
+    // the limits
+    let mode = |hz: f64| {
+        format!(
+            "[system]\nmodes = [{{ hz = {hz}, zeta = 0.0 }}]\ndc_gain = 1.0\n[limits]\n\
+             u_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.5\n"
+        )
+    };
+    let (slow, fast) = (mode(1.0), mode(2.0));
+    let free = solve_axes(&[&slow, &fast], "zv", "m", false).unwrap();
+    assert!((free[0].arrival_time - 0.5).abs() < 1e-12);
+    assert!((free[1].arrival_time - 0.25).abs() < 1e-12);
+    match solve_axes(&[&slow, &fast], "zv", "m", true) {
+        Err((1, SolveFailure::Sync(m))) => assert!(m.contains("does not grow"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -20,6 +20,7 @@ use slew_msgs::{PlaybackStatus, Solution};
 mod busy;
 mod command;
 mod idle;
+mod joints;
 mod length;
 
 /// The monotonic time the tests start at.
