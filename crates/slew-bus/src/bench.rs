@@ -2,7 +2,8 @@
 //!
 //! Spawns `slew serve`, `slew play`, `slew plant` and `slew record` (this executable) as four
 //! processes, plays one time-optimal command with a `--duration` hold (a 60 s stream by default)
-//! and reports: setpoint period error p50/p99/max of the recorded DDS source timestamps (the
+//! (`--all-joints`: one Play moving every joint, each with its own problem) and reports:
+//! setpoint period error p50/p99/max of the recorded DDS source timestamps (the
 //! ticks' times: nonzero only where ticks are missing) and of the recorder's receive times
 //! (transport), late/skipped ticks (playback status), lost messages (ticks sent - setpoints recorded),
 //! end-to-end latency playback -> plant -> recorder p50/p99, and the CPU of all node processes
@@ -263,10 +264,20 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
         .map(|(_, c)| cpu_seconds(c.id()))
         .collect();
     let t0 = Instant::now();
-    let play = Play {
-        problem_toml: cfg.problem_toml(&cmd),
-        hold_s: a.duration,
-        ..Default::default()
+    let play = if a.all_joints {
+        let n = cfg.joints.names.len();
+        Play {
+            hold_s: a.duration,
+            joints: cfg.joints.names.clone(),
+            joint_problems_toml: (0..n).map(|j| cfg.problem_toml_for(j, &cmd)).collect(),
+            ..Default::default()
+        }
+    } else {
+        Play {
+            problem_toml: cfg.problem_toml(&cmd),
+            hold_s: a.duration,
+            ..Default::default()
+        }
     };
     play_pub
         .publish(play)

@@ -117,6 +117,10 @@ pub struct BenchArgs {
     /// Print the figures as JSON too.
     #[arg(long)]
     pub json: bool,
+    /// Drive every joint: one Play with one problem per joint (`[axes.<joint>.design]`, else
+    /// `[design]`), all on one tick grid; the figures are the configured joint's move.
+    #[arg(long)]
+    pub all_joints: bool,
 }
 
 /// The bus subcommands (flattened into `slew`'s command enum).

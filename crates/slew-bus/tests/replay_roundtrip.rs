@@ -26,7 +26,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use slew_msgs::{cdr, JointState};
+use slew_msgs::{cdr, JointState, Play};
 use slew_recording::pacing::Pacing;
 use slew_recording::read::Recording;
 
@@ -101,8 +101,10 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
     drop(rt);
     // The shipped recording predates the Solution message's polynomial pieces: its solutions,
     // replayed as recorded (bytes of the old layout), are refused by the current recorder's
-    // reader, like any peer of a newer interface would refuse them. Every other topic makes the
-    // round trip byte for byte.
+    // reader, like any peer of a newer interface would refuse them. It also predates Play's
+    // per-joint fields: the recorder takes an old-layout Play as a Play without joints (the
+    // decoding of slew_msgs::Play) and records it in the current layout, so those messages are
+    // equal as Plays, not as bytes. Every other topic makes the round trip byte for byte.
     let old_layout = "/slew/solutions";
     let solutions = rec.topic_messages(old_layout).count() as u64;
     assert_eq!(summary.total(), rec.messages.len() as u64 - solutions);
@@ -133,7 +135,16 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         let ys = &b[topic];
         assert_eq!(xs.len(), ys.len(), "{topic}");
         for (i, (x, y)) in xs.iter().zip(ys).enumerate() {
-            assert_eq!(x.2, y.2, "{topic} message {i} differs");
+            if topic == "/slew/play" && x.2 != y.2 {
+                let (px, py) = (
+                    cdr::decode::<Play>(&x.2).unwrap(),
+                    cdr::decode::<Play>(&y.2).unwrap(),
+                );
+                assert_eq!(px, py, "{topic} message {i} differs");
+                assert!(py.joints.is_empty() && y.2.len() > x.2.len());
+            } else {
+                assert_eq!(x.2, y.2, "{topic} message {i} differs");
+            }
             pairs.push((x.0, y.1));
             let dx = (x.0 - xs[0].0) as f64 / rate;
             let dy = (y.0 - ys[0].0) as f64;

@@ -274,6 +274,12 @@ impl BusConfig {
     pub fn problem_toml(&self, cmd: &DemoCommand) -> String {
         toml::to_string(&self.problem(cmd)).unwrap_or_default()
     }
+
+    /// The problem-file TOML of one demo command for joint `joint`: its problem
+    /// ([`BusConfig::problem_for`]) with the command's design options.
+    pub fn problem_toml_for(&self, joint: usize, cmd: &DemoCommand) -> String {
+        toml::to_string(&cmd.problem(self.problem_for(joint))).unwrap_or_default()
+    }
 }
 
 #[cfg(test)]
