@@ -149,9 +149,11 @@ reproduce "$OUT/reproduced.mcap" 1
 .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced.mcap"
 echo "-- control: with another noise seed the joint states must differ"
 reproduce "$OUT/reproduced-seed8.mcap" 4 --seed 8
-if .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced-seed8.mcap"; then
+# (the comparison's own verdict goes to a log: here its "FAIL" is the expected outcome)
+if .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced-seed8.mcap" > "$OUT/control.log"; then
     echo "FAIL: a plant with another seed reproduced the recording: the comparison cannot fail"
     exit 1
 fi
+echo "ok: the control differs as it must ($(head -1 "$OUT/control.log" | sed 's/^FAIL: //'))"
 
 echo "== bus tests passed (recordings in $OUT)"
