@@ -251,12 +251,14 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
         .demo
         .commands
         .iter()
-        .find(|c| c.method.is_none())
+        .find(|c| c.method.is_none() && c.axes.is_none())
         .cloned()
         .unwrap_or(DemoCommand {
             name: "default".into(),
             method: None,
             design: None,
+            axes: None,
+            sync: None,
         });
     let cpu0: Vec<Option<f64>> = children
         .0

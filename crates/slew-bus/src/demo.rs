@@ -42,10 +42,14 @@ pub enum AnalysisError {
 }
 
 /// The options of the recording analysis for a run with `cfg`: its topics, the setpoint
-/// period 1 / `playback.rate_hz`, the driven joint and the DC gain of the truth model.
+/// period 1 / `playback.rate_hz`, the driven joint and the DC gain of its truth model.
 pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError> {
-    let driven = cfg.joints.driven_index()?;
-    let dc_gain = cfg.truth_model_for(driven)?.dc_gain();
+    analyze_options_for(cfg, cfg.joints.driven_index()?)
+}
+
+/// [`analyze_options`] for joint `joint` (an index of `joints.names`).
+pub fn analyze_options_for(cfg: &BusConfig, joint: usize) -> Result<AnalyzeOptions, AnalysisError> {
+    let dc_gain = cfg.truth_model_for(joint)?.dc_gain();
     let t = &cfg.topics;
     Ok(AnalyzeOptions {
         commands_topic: t.commands.clone(),
@@ -54,7 +58,7 @@ pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError>
         solutions_topic: t.solutions.clone(),
         period_s: 1.0 / cfg.playback.rate_hz,
         dc_gain,
-        joint: Some(driven),
+        joint: Some(joint),
         ..Default::default()
     })
 }
@@ -62,8 +66,21 @@ pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError>
 /// The analysis of a recording made with `cfg` (what `slew analyze` reports, with the
 /// options of [`analyze_options`]); a message that does not decode is an error.
 pub fn analyze_recording(path: &Path, cfg: &BusConfig) -> Result<Analysis, AnalysisError> {
+    analyze_recording_for(path, cfg, cfg.joints.driven_index()?)
+}
+
+/// [`analyze_recording`] of joint `joint`'s moves.
+pub fn analyze_recording_for(
+    path: &Path,
+    cfg: &BusConfig,
+    joint: usize,
+) -> Result<Analysis, AnalysisError> {
     let rec = Recording::read(path)?;
-    let a = analyze(&rec, &path.display().to_string(), &analyze_options(cfg)?);
+    let a = analyze(
+        &rec,
+        &path.display().to_string(),
+        &analyze_options_for(cfg, joint)?,
+    );
     if let Some((topic, &count)) = a.decode_errors.iter().next() {
         return Err(AnalysisError::Decode {
             path: a.file.clone(),
@@ -166,9 +183,23 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     // each starts DEMO_GAP_TICKS after the last tick of the one before, so the structure has
     // rung for the same number of ticks before each move whatever the machine's load
     let mut failures = Vec::new();
-    let mut profiles = Vec::new();
-    let mut solved = Vec::new(); // (name, command id, arrival)
-    for cmd in &cfg.demo.commands {
+    // (command id, joint) -> the command played, for the offline residual
+    let mut profiles: Vec<((String, usize), slew_msgs::Solution)> = Vec::new();
+    // (name, command id, arrival, the Play of a move of several axes)
+    let mut solved: Vec<(String, String, Duration, Option<Play>)> = Vec::new();
+    let driven = cfg.joints.driven_index()?;
+    for (i, cmd) in cfg.demo.commands.iter().enumerate() {
+        if let Some(axes) = &cmd.axes {
+            let id = format!("demo-{}-{i}", std::process::id());
+            match axes_move(&cfg, cmd, axes, &id) {
+                Ok((play, arrival, sols)) => {
+                    profiles.extend(sols.into_iter().map(|(j, s)| ((id.clone(), j), s)));
+                    solved.push((cmd.name.clone(), id, arrival, Some(play)));
+                }
+                Err(e) => failures.push((cmd.name.clone(), e)),
+            }
+            continue;
+        }
         let req = SolveCommandRequest {
             problem_toml: cfg.problem_toml(cmd),
             method: cmd.kind().to_string(),
@@ -214,25 +245,38 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             }
         };
         if let Some(sol) = resp.solution(&cmd.kind().to_string()) {
-            profiles.push((resp.command_id.clone(), sol));
+            profiles.push(((resp.command_id.clone(), driven), sol));
         }
-        solved.push((cmd.name.clone(), resp.command_id.clone(), arrival));
+        solved.push((cmd.name.clone(), resp.command_id.clone(), arrival, None));
     }
 
     let dt_ns = playback::LoopSettings::from_config(&cfg)?.dt_ns();
-    let mut played: Vec<(String, String)> = Vec::new(); // (name, command id)
+    // (name, command id, the joints it drove)
+    let mut played: Vec<(String, String, Vec<usize>)> = Vec::new();
     let mut off_schedule = Vec::new();
     // (the stamp of tick 0, ticks) of the last move played
     let mut last: Option<(u64, u64)> = None;
     // the stamp of the last move's final status
     let mut last_done: Option<u64> = None;
-    for (name, id, arrival) in solved {
+    for (name, id, arrival, axes_play) in solved {
         let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
-        let play = Play {
-            command_id: id.clone(),
-            hold_s: cfg.demo.settle_s,
-            start_time: start.map(Time::from_nanos).unwrap_or_default(),
-            ..Default::default()
+        let start_time = start.map(Time::from_nanos).unwrap_or_default();
+        // a move of several axes is solved by the playback first (within serve.budget_s)
+        let (play, joints, solving) = match axes_play {
+            Some(p) => {
+                let joints = p.joints.iter().filter_map(|j| index(&cfg, j)).collect();
+                let play = Play { start_time, ..p };
+                (play, joints, cfg.serve.budget())
+            }
+            None => {
+                let play = Play {
+                    command_id: id.clone(),
+                    hold_s: cfg.demo.settle_s,
+                    start_time,
+                    ..Default::default()
+                };
+                (play, vec![driven], Duration::ZERO)
+            }
         };
         if play_pub.publish(play).is_err() {
             failures.push((name.clone(), "Play publish refused".into()));
@@ -240,6 +284,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         }
         // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
         let limit = arrival
+            + solving
             + Duration::from_secs_f64(cfg.demo.settle_s)
             + Duration::from_nanos(DEMO_GAP_TICKS * dt_ns)
             + Duration::from_secs(10);
@@ -269,7 +314,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                 }
                 last = Some((t0, s.ticks_sent + s.ticks_skipped + s.ticks_failed));
                 last_done = Some(s.stamp.to_nanos());
-                played.push((name, id));
+                played.push((name, id, joints));
             }
             Ok(Some(s)) => failures.push((name, format!("aborted: {}", s.message))),
             _ => failures.push((name, "no done status in time".into())),
@@ -324,21 +369,37 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     drop(node);
 
     // figures from the recording
-    let analysis = analyze_recording(&summary.path, &cfg)?;
-    let truth = cfg.truth_model_for(cfg.joints.driven_index()?)?;
-    let (ss, dc) = (truth.realize(), truth.dc_gain());
+    // one analysis per joint driven, one row per move and joint
     let dt = 1.0 / cfg.playback.rate_hz;
+    let mut joints: Vec<usize> = played.iter().flat_map(|p| p.2.clone()).collect();
+    joints.sort_unstable();
+    joints.dedup();
+    let mut analyses = Vec::new();
+    for &j in &joints {
+        let truth = cfg.truth_model_for(j)?;
+        let a = analyze_recording_for(&summary.path, &cfg, j)?;
+        analyses.push((j, a, truth.realize(), truth.dc_gain()));
+    }
     let mut rows = Vec::new();
-    for (name, id) in &played {
-        if let Some(row) = analysis.finished_move(id) {
-            let sim = profiles
-                .iter()
-                .find(|(pid, _)| pid == id)
-                .and_then(|(_, s)| command::from_msg(s).ok().map(|p| (p, s.final_value)))
+    for (name, id, drove) in &played {
+        for (j, analysis, ss, dc) in analyses.iter().filter(|a| drove.contains(&a.0)) {
+            let Some(row) = analysis.finished_move(id) else {
+                continue;
+            };
+            let key = (id.clone(), *j);
+            let profile = profiles.iter().find(|(k, _)| *k == key).map(|(_, s)| s);
+            let mut row = row.clone();
+            // a move of several axes has no Solution on the bus (the playback solved it): its
+            // t_n is the offline solve's, which the playback repeats exactly
+            if row.response.arrival_time_s.is_none() {
+                row.response.arrival_time_s = profile.map(|s| s.arrival_time);
+            }
+            let sim = profile
+                .and_then(|s| command::from_msg(s).ok().map(|p| (p, s.final_value)))
                 .map(|(p, fv)| {
                     plant::sampling_residual(
-                        &ss,
-                        dc,
+                        ss,
+                        *dc,
                         &p,
                         fv,
                         dt,
@@ -347,7 +408,12 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     )
                 })
                 .unwrap_or(f64::NAN);
-            rows.push((name.clone(), row.clone(), sim));
+            let label = if drove.len() > 1 || *j != driven {
+                format!("{name} [{}]", cfg.joints.names[*j])
+            } else {
+                name.clone()
+            };
+            rows.push((label, row, sim));
         }
     }
     let svg = svg_for(&summary.path);
@@ -361,6 +427,48 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     })
 }
 
+/// The index of joint `name` in `joints.names`.
+fn index(cfg: &BusConfig, name: &str) -> Option<usize> {
+    cfg.joints.names.iter().position(|n| n == name)
+}
+
+/// A demo move of several axes as played: its Play, its arrival, each joint's command.
+type AxesMove = (Play, Duration, Vec<(usize, slew_msgs::Solution)>);
+
+/// A demo move of several axes: its Play (one problem per joint, the playback solves them, a
+/// name the demo waits for) and, solved here the same way ([`crate::solve::solve_axes`], which
+/// is deterministic), its arrival and each joint's command, for the offline residual.
+fn axes_move(
+    cfg: &BusConfig,
+    cmd: &crate::config::DemoCommand,
+    axes: &[String],
+    id: &str,
+) -> Result<AxesMove, String> {
+    let joints: Vec<usize> = axes.iter().filter_map(|a| index(cfg, a)).collect();
+    let problems: Vec<String> = joints
+        .iter()
+        .map(|&j| cfg.problem_toml_for(j, cmd))
+        .collect();
+    let sync = cmd.sync.as_deref() == Some("arrival");
+    let method = cmd.kind().to_string();
+    let texts: Vec<&str> = problems.iter().map(String::as_str).collect();
+    let sols = crate::solve::solve_axes(&texts, &method, id, sync)
+        .map_err(|(i, e)| format!("{}: {e}", axes[i]))?;
+    let arrival = sols.iter().map(|s| s.arrival_time).fold(0.0, f64::max);
+    let arrival = seconds::duration("the arrival time", arrival, slew_command::MAX_DURATION_S)
+        .map_err(|e| e.to_string())?;
+    let play = Play {
+        command_id: id.to_string(),
+        method,
+        hold_s: cfg.demo.settle_s,
+        joints: axes.to_vec(),
+        joint_problems_toml: problems,
+        sync: cmd.sync.clone().unwrap_or_default(),
+        ..Default::default()
+    };
+    Ok((play, arrival, joints.into_iter().zip(sols).collect()))
+}
+
 /// The demo's table (angles in millidegrees: the move is 1 deg = 1000 mdeg).
 ///
 /// The columns up to `lost` are figures of the data: the plant's response and the command,
@@ -371,8 +479,9 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
 /// it).
 pub fn format_table(rep: &DemoReport) -> String {
     let mut s = String::new();
+    let w = rep.rows.iter().map(|r| r.0.len()).fold(34, usize::max);
     s.push_str(&format!(
-        "{:34} {:>8} {:>8} {:>13} {:>12} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>9} {:>9}\n",
+        "{:w$} {:>8} {:>8} {:>13} {:>12} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>9} {:>9}\n",
         "command",
         "t_n [s]",
         "end [s]",
@@ -390,7 +499,7 @@ pub fn format_table(rep: &DemoReport) -> String {
     for (name, m, sim) in &rep.rows {
         let (r, st) = (&m.response, &m.stream);
         s.push_str(&format!(
-            "{:34} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
+            "{:w$} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
             name,
             nan(r.arrival_time_s),
             nan(r.command_end_s),

@@ -34,7 +34,7 @@ fn a_bad_scenario_is_exit_2_naming_the_key() {
         (
             "method.toml",
             mace().replacen("method = \"step\"", "method = \"warp\"", 1),
-            "demo.commands[3].method",
+            "demo.commands[7].method",
         ),
     ];
     for (name, text, key) in cases {

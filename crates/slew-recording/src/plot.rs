@@ -51,6 +51,29 @@ pub fn plot_recording(
     let show_sp = topics.is_empty() || chosen.contains(&o.commands_topic);
     let show_y = topics.is_empty() || chosen.contains(&o.states_topic);
     let (mut moves, sp, ys) = analysis::plot_data(&rec, &o);
+    // every joint whose setpoints change gets its own pair of lines (one joint: as before)
+    let d = analysis::decode(&rec, &o);
+    let moving = analysis::samples::moving_joints(&d);
+    let per_joint: Vec<(String, Series, Series)> = if moving.len() > 1 {
+        moving
+            .iter()
+            .map(|&j| {
+                let oj = AnalyzeOptions {
+                    joint: Some(j),
+                    ..o.clone()
+                };
+                let (_, sp, ys) = analysis::plot_data(&rec, &oj);
+                let name = d
+                    .joint_names
+                    .get(j)
+                    .cloned()
+                    .unwrap_or_else(|| j.to_string());
+                (format!(" [{name}]"), sp, ys)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let report = analysis::analyze(&rec, "", &o);
     let rec_start = rec.time_span().map(|s| s.0).unwrap_or(0);
     let mut captions: Vec<String> = report
@@ -95,14 +118,15 @@ pub fn plot_recording(
             }
         }
     }
-    draw(
-        out,
-        &moves,
-        &captions,
-        show_sp.then_some(&sp),
-        show_y.then_some(&ys),
-        &o,
-    )?;
+    let joints: Vec<(&str, &Series, &Series)> = if per_joint.is_empty() {
+        vec![("", &sp, &ys)]
+    } else {
+        per_joint
+            .iter()
+            .map(|(n, a, b)| (n.as_str(), a, b))
+            .collect()
+    };
+    draw(out, &moves, &captions, &joints, show_sp, show_y, &o)?;
     Ok(PlotSummary {
         output: out.display().to_string(),
         panels: moves.len(),
@@ -125,12 +149,16 @@ fn window(s: &Series, a: u64, b: u64, t0: u64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// One panel per move: for each joint of `joints` (label suffix, setpoints, positions) its
+/// setpoint line (if `show_sp`) and measured line (if `show_y`), each joint in its own pair of
+/// colours.
 fn draw(
     out: &Path,
     moves: &[(u64, u64)],
     captions: &[String],
-    sp: Option<&Series>,
-    ys: Option<&Series>,
+    joints: &[(&str, &Series, &Series)],
+    show_sp: bool,
+    show_y: bool,
     o: &AnalyzeOptions,
 ) -> Result<(), ReplayError> {
     use plotters::prelude::*;
@@ -146,10 +174,22 @@ fn draw(
     let pre = 100_000_000u64; // 0.1 s before t = 0
     for (i, ((start, end), area)) in moves.iter().zip(panels.iter()).enumerate() {
         let a = start.saturating_sub(pre);
-        let spv = sp.map(|s| window(s, a, *end, *start)).unwrap_or_default();
-        let yv = ys.map(|s| window(s, a, *end, *start)).unwrap_or_default();
+        // (label, points, colour) of every line of this panel
+        let palette = [(BLUE, RED), (CYAN, MAGENTA), (GREEN, BLACK)];
+        let mut lines = Vec::new();
+        for (k, (suffix, sp, ys)) in joints.iter().enumerate() {
+            let (c_sp, c_y) = palette[k % palette.len()];
+            if show_sp {
+                let label = format!("setpoint {}{suffix}", o.commands_topic);
+                lines.push((label, window(sp, a, *end, *start), c_sp));
+            }
+            if show_y {
+                let label = format!("measured {}{suffix}", o.states_topic);
+                lines.push((label, window(ys, a, *end, *start), c_y));
+            }
+        }
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v) in spv.iter().chain(&yv) {
+        for (_, v) in lines.iter().flat_map(|l| l.1.iter()) {
             lo = lo.min(*v);
             hi = hi.max(*v);
         }
@@ -177,15 +217,11 @@ fn draw(
             .y_desc("position")
             .draw()
             .map_err(|e| perr(&e))?;
-        let lines = [
-            (sp.is_some(), spv, BLUE, "setpoint", &o.commands_topic),
-            (ys.is_some(), yv, RED, "measured", &o.states_topic),
-        ];
-        for (_, points, color, what, topic) in lines.into_iter().filter(|l| l.0) {
+        for (label, points, color) in lines {
             chart
                 .draw_series(LineSeries::new(points, &color))
                 .map_err(|e| perr(&e))?
-                .label(format!("{what} {topic}"))
+                .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
         }
         chart

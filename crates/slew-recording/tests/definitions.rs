@@ -483,4 +483,16 @@ fn every_driven_joint_is_analysed() {
     let (r0, r1) = (&m0.response, &m1.response);
     assert!(r0.overshoot_pct.is_some_and(|o| o > 0.0));
     assert_eq!(r0.overshoot_pct, r1.overshoot_pct);
+    // the plot draws both moving joints (setpoint and measured line each), not the one held
+    let svg = tmp("def-two-joints.svg");
+    slew_recording::plot::plot_recording(&path, &svg, &[]).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for j in ["elevation", "azimuth"] {
+        assert!(
+            text.contains(&format!("setpoint /gimbal/commands [{j}]"))
+                && text.contains(&format!("measured /joint_states [{j}]")),
+            "{j} not drawn"
+        );
+    }
+    assert!(!text.contains("[roll]"), "the held joint is not drawn");
 }

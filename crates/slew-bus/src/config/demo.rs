@@ -22,6 +22,15 @@ pub struct DemoCommand {
     /// the base problem's `[design.design]`; absent, the base's are used.
     #[serde(default)]
     pub design: Option<Design>,
+    /// The joints this move drives at once (names of `joints.names`), each with its own
+    /// problem (`[axes.<joint>.design]`, else `[design]`) and this command's kind and design
+    /// options, in one Play the playback solves; absent: the configured joint alone, solved
+    /// by the service.
+    #[serde(default)]
+    pub axes: Option<Vec<String>>,
+    /// With `axes`: `"arrival"` makes every axis arrive with the slowest (Play.sync).
+    #[serde(default)]
+    pub sync: Option<String>,
 }
 
 fn method<'de, D: Deserializer<'de>>(d: D) -> Result<Option<CommandKind>, D::Error> {
@@ -67,7 +76,7 @@ impl Default for DemoConfig {
 impl DemoConfig {
     /// Every command named once, of a kind the service can send, with a problem the solver
     /// accepts on top of `base`; `settle_s` 1 to 600 s.
-    pub(crate) fn check(&self, base: &Problem) -> Result<(), ConfigError> {
+    pub(crate) fn check(&self, base: &Problem, joints: &[String]) -> Result<(), ConfigError> {
         ensure(
             self.settle_s.is_finite() && (1.0..=600.0).contains(&self.settle_s),
             "demo.settle_s",
@@ -86,6 +95,31 @@ impl DemoConfig {
             if c.design.is_some() {
                 check_problem("design", &format!("{key}.design"), &c.problem(base))?;
             }
+            let axes = c.axes.as_deref().unwrap_or_default();
+            for (k, a) in axes.iter().enumerate() {
+                ensure(
+                    joints.contains(a) && !axes[..k].contains(a),
+                    format!("{key}.axes[{k}]"),
+                    a,
+                    &format!("a joint of joints.names {joints:?}, each once"),
+                )?;
+            }
+            ensure(
+                c.axes.as_ref().is_none_or(|a| !a.is_empty()),
+                format!("{key}.axes"),
+                &c.axes,
+                "at least one joint (or no axes: the configured joint)",
+            )?;
+            ensure(
+                match c.sync.as_deref() {
+                    None => true,
+                    Some("arrival") => c.axes.is_some(),
+                    Some(_) => false,
+                },
+                format!("{key}.sync"),
+                &c.sync,
+                "\"arrival\", with axes",
+            )?;
         }
         Ok(())
     }

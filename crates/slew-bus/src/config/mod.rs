@@ -221,7 +221,7 @@ impl BusConfig {
             }
         }
         self.shape.check(&self.joints, &self.design_model()?)?;
-        self.demo.check(&self.problem)
+        self.demo.check(&self.problem, &self.joints.names)
     }
 
     /// The model of `[design.system]` (checked at load).

@@ -340,3 +340,26 @@ fn a_bad_axis_is_refused_at_its_key() {
     let (key, _) = refused(&format!("{MIN}[axes.a]\ntrueth = 1\n"));
     assert!(key.starts_with("axes"), "{key}");
 }
+
+#[test]
+fn a_demo_move_of_several_axes_is_checked() {
+    let ok = format!(
+        "{MIN}[[demo.commands]]\nname = \"both\"\naxes = [\"a\", \"b\"]\nsync = \"arrival\"\n"
+    );
+    let c = BusConfig::from_toml_str(&ok).unwrap();
+    let both = c.demo.commands.last().unwrap();
+    assert_eq!(both.axes.as_deref().unwrap().len(), 2);
+    for (text, key) in [
+        ("axes = [\"a\", \"tilt\"]", "demo.commands[2].axes[1]"),
+        ("axes = [\"a\", \"a\"]", "demo.commands[2].axes[1]"),
+        ("axes = []", "demo.commands[2].axes"),
+        ("sync = \"arrival\"", "demo.commands[2].sync"),
+        (
+            "axes = [\"a\"]\nsync = \"together\"",
+            "demo.commands[2].sync",
+        ),
+    ] {
+        let t = format!("{MIN}[[demo.commands]]\nname = \"both\"\n{text}\n");
+        assert_eq!(refused(&t).0, key, "{text}");
+    }
+}
