@@ -24,7 +24,8 @@
 #      every core, plant and command figures identical (crates/slew-bus/tests/load.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
 #      (crates/slew-bus/tests/replay_roundtrip.rs, likewise --ignored);
-#    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening;
+#    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening, and
+#      short ones with every joint driven (--all-joints) and with live shaping (--shape);
 #    - `slew demo`;
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
 #    - plant reproduction: a demo of the perturbed, noisy scenario; its /gimbal/commands replayed
@@ -112,8 +113,16 @@ bench_pid=$!
 .venv/bin/python tests/bus/cyclone_sub.py --seconds 12 --min 500 --joints 2
 wait "$bench_pid"
 
+echo "== bench-bus --all-joints and --shape (issue 10): every joint driven, and live shaping of a joystick stream"
+"$SLEW_BIN" bench-bus --duration 3 --all-joints --out "$OUT/bench-joints.mcap" | tee "$OUT/bench-joints.txt"
+grep -q "on every joint" "$OUT/bench-joints.txt"
+grep -q "lost between playback and recorder: 0 " "$OUT/bench-joints.txt"
+"$SLEW_BIN" bench-bus --duration 3 --shape --out "$OUT/bench-shape.mcap" | tee "$OUT/bench-shape.txt"
+grep -q "(live shaping)" "$OUT/bench-shape.txt"
+grep -q "sequence numbers missing 0," "$OUT/bench-shape.txt"
+
 echo "== interop: MCAP readers (multi-process test and bench recordings)"
-.venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap"
+.venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap" "$OUT/bench-joints.mcap" "$OUT/bench-shape.mcap"
 
 echo "== slew demo"
 "$SLEW_BIN" demo --out "$OUT/demo.mcap"

@@ -121,6 +121,11 @@ pub struct BenchArgs {
     /// `[design]`), all on one tick grid; the figures are the configured joint's move.
     #[arg(long)]
     pub all_joints: bool,
+    /// Live shaping instead of a played command: `slew shape` instead of `slew play`, fed a
+    /// seeded joystick-like target stream on topics.targets (a new target every 10-40 ms for
+    /// `--duration`); the figures are the whole shaped stream's (the shaper sends no status).
+    #[arg(long, conflicts_with = "all_joints")]
+    pub shape: bool,
 }
 
 /// The bus subcommands (flattened into `slew`'s command enum).
