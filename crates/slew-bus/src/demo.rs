@@ -185,69 +185,88 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     let mut failures = Vec::new();
     // (command id, joint) -> the command played, for the offline residual
     let mut profiles: Vec<((String, usize), slew_msgs::Solution)> = Vec::new();
-    // (name, command id, arrival, the Play of a move of several axes)
+    // (name, command id, arrival, the Play of a move of several axes, by its commands' ids)
     let mut solved: Vec<(String, String, Duration, Option<Play>)> = Vec::new();
     let driven = cfg.joints.driven_index()?;
     for (i, cmd) in cfg.demo.commands.iter().enumerate() {
-        if let Some(axes) = &cmd.axes {
-            let id = format!("demo-{}-{i}", std::process::id());
-            match axes_move(&cfg, cmd, axes, &id) {
-                Ok((play, arrival, sols)) => {
-                    profiles.extend(sols.into_iter().map(|(j, s)| ((id.clone(), j), s)));
-                    solved.push((cmd.name.clone(), id, arrival, Some(play)));
+        let kind = cmd.kind().to_string();
+        // every move is solved by the service before anything plays (a Play then only names
+        // commands, so each starts on its requested tick however loaded the machine): a move
+        // of several axes as one problem per joint, each at the limit scale sync = "arrival"
+        // gives it (found here, offline, as the playback would)
+        let (axes, problems) = match &cmd.axes {
+            Some(axes) => match synced_axes(&cfg, cmd, axes, i) {
+                Ok(x) => x,
+                Err(e) => {
+                    failures.push((cmd.name.clone(), e));
+                    continue;
                 }
-                Err(e) => failures.push((cmd.name.clone(), e)),
+            },
+            None => (vec![driven], vec![cfg.problem_toml(cmd)]),
+        };
+        // a move of several axes is named by the demo (its commands' ids may be those of
+        // other moves: the service answers a repeated request from its cache)
+        let move_id = cmd
+            .axes
+            .as_ref()
+            .map(|_| format!("demo-{}-{i}", std::process::id()));
+        let mut ids = Vec::new();
+        let mut arrival = Duration::ZERO;
+        for (&j, text) in axes.iter().zip(problems) {
+            let resp = match solve_on_service(&client, text, &kind).await {
+                Ok(r) => r,
+                Err(e) => {
+                    tracing::warn!("{}: {e}", cmd.name);
+                    failures.push((cmd.name.clone(), e));
+                    break;
+                }
+            };
+            tracing::info!(
+                "{:34} solved: id {} t_n = {:.4} s, {} switches, {} tail terms, pmp {}",
+                cmd.name,
+                resp.command_id,
+                resp.arrival_time,
+                resp.switch_times.len(),
+                resp.tail_zeros_re.len(),
+                resp.pmp
+            );
+            // the service is a peer: its arrival time bounds the wait, so it is checked first
+            match seconds::duration(
+                "the response's arrival_time",
+                resp.arrival_time,
+                slew_command::MAX_DURATION_S,
+            ) {
+                Ok(t) => arrival = arrival.max(t),
+                Err(e) => {
+                    failures.push((cmd.name.clone(), e.to_string()));
+                    break;
+                }
             }
+            if let Some(sol) = resp.solution(&kind) {
+                let key = move_id.clone().unwrap_or_else(|| resp.command_id.clone());
+                profiles.push(((key, j), sol));
+            }
+            ids.push(resp.command_id);
+        }
+        if ids.len() < axes.len() {
             continue;
         }
-        let req = SolveCommandRequest {
-            problem_toml: cfg.problem_toml(cmd),
-            method: cmd.kind().to_string(),
-        };
-        let resp = match tokio::time::timeout(Duration::from_secs(120), client.call(req)).await {
-            Ok(Ok(r)) => r,
-            Ok(Err(e)) => {
-                failures.push((cmd.name.clone(), format!("service call failed: {e:?}")));
-                continue;
+        match (&cmd.axes, move_id) {
+            (Some(names), Some(id)) => {
+                let play = Play {
+                    command_id: id.clone(),
+                    hold_s: cfg.demo.settle_s,
+                    joints: names.clone(),
+                    joint_command_ids: ids,
+                    ..Default::default()
+                };
+                solved.push((cmd.name.clone(), id, arrival, Some(play)));
             }
-            Err(_) => {
-                failures.push((cmd.name.clone(), "service call timed out".into()));
-                continue;
+            _ => {
+                let id = ids.remove(0);
+                solved.push((cmd.name.clone(), id, arrival, None));
             }
-        };
-        if !resp.error_kind.is_empty() {
-            tracing::warn!("{}: {} ({})", cmd.name, resp.error_message, resp.error_kind);
-            failures.push((
-                cmd.name.clone(),
-                format!("{}: {}", resp.error_kind, resp.error_message),
-            ));
-            continue;
         }
-        tracing::info!(
-            "{:34} solved: id {} t_n = {:.4} s, {} switches, {} tail terms, pmp {}",
-            cmd.name,
-            resp.command_id,
-            resp.arrival_time,
-            resp.switch_times.len(),
-            resp.tail_zeros_re.len(),
-            resp.pmp
-        );
-        // the service is a peer: its arrival time bounds the wait, so it is checked first
-        let arrival = match seconds::duration(
-            "the response's arrival_time",
-            resp.arrival_time,
-            slew_command::MAX_DURATION_S,
-        ) {
-            Ok(t) => t,
-            Err(e) => {
-                failures.push((cmd.name.clone(), e.to_string()));
-                continue;
-            }
-        };
-        if let Some(sol) = resp.solution(&cmd.kind().to_string()) {
-            profiles.push(((resp.command_id.clone(), driven), sol));
-        }
-        solved.push((cmd.name.clone(), resp.command_id.clone(), arrival, None));
     }
 
     let dt_ns = playback::LoopSettings::from_config(&cfg)?.dt_ns();
@@ -261,12 +280,10 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     for (name, id, arrival, axes_play) in solved {
         let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
         let start_time = start.map(Time::from_nanos).unwrap_or_default();
-        // a move of several axes is solved by the playback first (within serve.budget_s)
-        let (play, joints, solving) = match axes_play {
+        let (play, joints) = match axes_play {
             Some(p) => {
                 let joints = p.joints.iter().filter_map(|j| index(&cfg, j)).collect();
-                let play = Play { start_time, ..p };
-                (play, joints, cfg.serve.budget())
+                (Play { start_time, ..p }, joints)
             }
             None => {
                 let play = Play {
@@ -275,7 +292,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     start_time,
                     ..Default::default()
                 };
-                (play, vec![driven], Duration::ZERO)
+                (play, vec![driven])
             }
         };
         if play_pub.publish(play).is_err() {
@@ -284,7 +301,6 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         }
         // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
         let limit = arrival
-            + solving
             + Duration::from_secs_f64(cfg.demo.settle_s)
             + Duration::from_nanos(DEMO_GAP_TICKS * dt_ns)
             + Duration::from_secs(10);
@@ -432,41 +448,54 @@ fn index(cfg: &BusConfig, name: &str) -> Option<usize> {
     cfg.joints.names.iter().position(|n| n == name)
 }
 
-/// A demo move of several axes as played: its Play, its arrival, each joint's command.
-type AxesMove = (Play, Duration, Vec<(usize, slew_msgs::Solution)>);
-
-/// A demo move of several axes: its Play (one problem per joint, the playback solves them, a
-/// name the demo waits for) and, solved here the same way ([`crate::solve::solve_axes`], which
-/// is deterministic), its arrival and each joint's command, for the offline residual.
-fn axes_move(
+/// The problems of demo move `i` of several axes, one per joint of `axes` (its joint's problem
+/// with the move's design options), as TOML for the service: with `sync = "arrival"` each at
+/// the limit scale that makes it arrive with the slowest ([`crate::solve::solve_parsed_axes`],
+/// deterministic: the service's solve of the scaled problem is the command found here).
+fn synced_axes(
     cfg: &BusConfig,
     cmd: &crate::config::DemoCommand,
     axes: &[String],
-    id: &str,
-) -> Result<AxesMove, String> {
+    i: usize,
+) -> Result<(Vec<usize>, Vec<String>), String> {
     let joints: Vec<usize> = axes.iter().filter_map(|a| index(cfg, a)).collect();
-    let problems: Vec<String> = joints
+    let parsed: Vec<_> = joints
         .iter()
-        .map(|&j| cfg.problem_toml_for(j, cmd))
+        .map(|&j| (cmd.problem(cfg.problem_for(j)), cmd.kind()))
         .collect();
     let sync = cmd.sync.as_deref() == Some("arrival");
-    let method = cmd.kind().to_string();
-    let texts: Vec<&str> = problems.iter().map(String::as_str).collect();
-    let sols = crate::solve::solve_axes(&texts, &method, id, sync)
-        .map_err(|(i, e)| format!("{}: {e}", axes[i]))?;
-    let arrival = sols.iter().map(|s| s.arrival_time).fold(0.0, f64::max);
-    let arrival = seconds::duration("the arrival time", arrival, slew_command::MAX_DURATION_S)
-        .map_err(|e| e.to_string())?;
-    let play = Play {
-        command_id: id.to_string(),
-        method,
-        hold_s: cfg.demo.settle_s,
-        joints: axes.to_vec(),
-        joint_problems_toml: problems,
-        sync: cmd.sync.clone().unwrap_or_default(),
-        ..Default::default()
+    let id = |k: usize| format!("demo-{i}/{k}");
+    let scales = tokio::task::block_in_place(|| crate::solve::solve_parsed_axes(&parsed, id, sync))
+        .map_err(|(k, e)| format!("{}: {e}", axes[k]))?;
+    let texts = parsed
+        .iter()
+        .zip(&scales)
+        .map(|((p, _), (scale, _))| {
+            toml::to_string(&crate::solve::scaled(p, *scale)).map_err(|e| e.to_string())
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((joints, texts))
+}
+
+/// One `/slew/solve` call (at most 120 s); a refusal is its kind and message.
+async fn solve_on_service(
+    client: &crate::client::SolveCaller,
+    problem_toml: String,
+    method: &str,
+) -> Result<slew_msgs::SolveCommandResponse, String> {
+    let req = SolveCommandRequest {
+        problem_toml,
+        method: method.to_string(),
     };
-    Ok((play, arrival, joints.into_iter().zip(sols).collect()))
+    let resp = match tokio::time::timeout(Duration::from_secs(120), client.call(req)).await {
+        Ok(Ok(r)) => r,
+        Ok(Err(e)) => return Err(format!("service call failed: {e:?}")),
+        Err(_) => return Err("service call timed out".into()),
+    };
+    if !resp.error_kind.is_empty() {
+        return Err(format!("{}: {}", resp.error_kind, resp.error_message));
+    }
+    Ok(resp)
 }
 
 /// The demo's table (angles in millidegrees: the move is 1 deg = 1000 mdeg).

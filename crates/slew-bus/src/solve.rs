@@ -153,25 +153,35 @@ pub fn solve_axes(
             format!("{command_id}/{i}")
         }
     };
+    let axes = solve_parsed_axes(&parsed, id, sync_arrival)?;
+    Ok(axes.into_iter().map(|(_, s)| s).collect())
+}
+
+/// [`solve_axes`] of parsed problems, with each axis's limit scale (1 unless `sync_arrival`
+/// slowed it): the problem with its limits times the scale is the one its command solves.
+pub fn solve_parsed_axes(
+    parsed: &[(Problem, CommandKind)],
+    id: impl Fn(usize) -> String,
+    sync_arrival: bool,
+) -> Result<Vec<(f64, msgs::Solution)>, (usize, SolveFailure)> {
     let mut sols = parsed
         .iter()
         .enumerate()
-        .map(|(i, (p, kind))| solve(p, kind, &id(i)).map_err(|e| (i, e)))
+        .map(|(i, (p, kind))| solve(p, kind, &id(i)).map(|s| (1.0, s)).map_err(|e| (i, e)))
         .collect::<Result<Vec<_>, _>>()?;
     if !sync_arrival || sols.len() < 2 {
         return Ok(sols);
     }
-    let target = sols.iter().map(|s| s.arrival_time).fold(f64::MIN, f64::max);
+    let target = sols
+        .iter()
+        .map(|s| s.1.arrival_time)
+        .fold(f64::MIN, f64::max);
     for (i, (p, kind)) in parsed.iter().enumerate() {
-        if sols[i].arrival_time == target {
+        if sols[i].1.arrival_time == target {
             continue;
         }
-        let at_scale = |scale: f64| {
-            let mut q = p.clone();
-            q.limits.u_min *= scale;
-            q.limits.u_max *= scale;
-            solve(&q, kind, &id(i)).map(|s| (s.arrival_time, s))
-        };
+        let at_scale =
+            |scale: f64| solve(&scaled(p, scale), kind, &id(i)).map(|s| (s.arrival_time, s));
         let (scale, mut s) = sync::scale_for_arrival(at_scale, target).map_err(|e| match e {
             sync::SyncError::Design(e) => (i, e),
             other => (i, SolveFailure::Sync(other.to_string())),
@@ -179,9 +189,17 @@ pub fn solve_axes(
         s.notes.push(format!(
             "sync = \"arrival\": limits scaled by {scale:.9} to arrive at {target:.9} s with the slowest axis"
         ));
-        sols[i] = s;
+        sols[i] = (scale, s);
     }
     Ok(sols)
+}
+
+/// `p` with both limits times `scale`.
+pub fn scaled(p: &Problem, scale: f64) -> Problem {
+    let mut q = p.clone();
+    q.limits.u_min *= scale;
+    q.limits.u_max *= scale;
+    q
 }
 
 fn step(problem: &Problem, command_id: &str) -> Result<msgs::Solution, SolveFailure> {
