@@ -282,7 +282,11 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         let start_time = start.map(Time::from_nanos).unwrap_or_default();
         let (play, joints) = match axes_play {
             Some(p) => {
-                let joints = p.joints.iter().filter_map(|j| index(&cfg, j)).collect();
+                let joints = p
+                    .joints
+                    .iter()
+                    .filter_map(|j| cfg.joints.index(j))
+                    .collect();
                 (Play { start_time, ..p }, joints)
             }
             None => {
@@ -405,8 +409,9 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             let key = (id.clone(), *j);
             let profile = profiles.iter().find(|(k, _)| *k == key).map(|(_, s)| s);
             let mut row = row.clone();
-            // a move of several axes has no Solution on the bus (the playback solved it): its
-            // t_n is the offline solve's, which the playback repeats exactly
+            // a move of several axes is named by the demo, so the analysis finds no Solution
+            // under its id: each joint's t_n is that of its own command (the service's answer,
+            // recorded on /slew/solutions under the command's id)
             if row.response.arrival_time_s.is_none() {
                 row.response.arrival_time_s = profile.map(|s| s.arrival_time);
             }
@@ -443,11 +448,6 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     })
 }
 
-/// The index of joint `name` in `joints.names`.
-fn index(cfg: &BusConfig, name: &str) -> Option<usize> {
-    cfg.joints.names.iter().position(|n| n == name)
-}
-
 /// The problems of demo move `i` of several axes, one per joint of `axes` (its joint's problem
 /// with the move's design options), as TOML for the service: with `sync = "arrival"` each at
 /// the limit scale that makes it arrive with the slowest ([`crate::solve::solve_parsed_axes`],
@@ -458,19 +458,26 @@ fn synced_axes(
     axes: &[String],
     i: usize,
 ) -> Result<(Vec<usize>, Vec<String>), String> {
-    let joints: Vec<usize> = axes.iter().filter_map(|a| index(cfg, a)).collect();
+    let joints: Vec<usize> = axes.iter().filter_map(|a| cfg.joints.index(a)).collect();
     let parsed: Vec<_> = joints
         .iter()
         .map(|&j| (cmd.problem(cfg.problem_for(j)), cmd.kind()))
         .collect();
-    let sync = cmd.sync.as_deref() == Some("arrival");
-    let id = |k: usize| format!("demo-{i}/{k}");
-    let scales = tokio::task::block_in_place(|| crate::solve::solve_parsed_axes(&parsed, id, sync))
-        .map_err(|(k, e)| format!("{}: {e}", axes[k]))?;
+    // without sync every axis is solved at its own limits: nothing to find here
+    let scales: Vec<f64> = if cmd.sync.as_deref() == Some("arrival") {
+        let id = |k: usize| format!("demo-{i}/{k}");
+        tokio::task::block_in_place(|| crate::solve::solve_parsed_axes(&parsed, id, true))
+            .map_err(|(k, e)| format!("{}: {e}", axes[k]))?
+            .into_iter()
+            .map(|(scale, _)| scale)
+            .collect()
+    } else {
+        vec![1.0; parsed.len()]
+    };
     let texts = parsed
         .iter()
         .zip(&scales)
-        .map(|((p, _), (scale, _))| {
+        .map(|((p, _), scale)| {
             toml::to_string(&crate::solve::scaled(p, *scale)).map_err(|e| e.to_string())
         })
         .collect::<Result<Vec<_>, _>>()?;

@@ -96,16 +96,18 @@ pub struct JointsConfig {
 impl JointsConfig {
     /// Index of the driven joint (checked at load, so an error only for joints changed since).
     pub fn driven_index(&self) -> Result<usize, ConfigError> {
-        self.names
-            .iter()
-            .position(|n| *n == self.driven)
-            .ok_or_else(|| {
-                error::range(
-                    "joints.driven",
-                    &self.driven,
-                    &format!("one of joints.names {:?}", self.names),
-                )
-            })
+        self.index(&self.driven).ok_or_else(|| {
+            error::range(
+                "joints.driven",
+                &self.driven,
+                &format!("one of joints.names {:?}", self.names),
+            )
+        })
+    }
+
+    /// The index of joint `name` in `names` (the setpoint array), if it is one.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
     }
 
     fn check(&self) -> Result<(), ConfigError> {
