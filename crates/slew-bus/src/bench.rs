@@ -283,7 +283,7 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
             .demo
             .commands
             .iter()
-            .find(|c| c.method.is_none() && c.axes.is_none())
+            .find(|c| c.method.is_none() && c.axes.is_none() && c.live_shaping_s.is_none())
             .cloned()
             .unwrap_or(DemoCommand {
                 name: "default".into(),
@@ -291,6 +291,7 @@ pub async fn run(cfg: Arc<BusConfig>, a: BenchArgs) -> Result<BenchReport, Bench
                 design: None,
                 axes: None,
                 sync: None,
+                live_shaping_s: None,
             });
         let cpu0 = cpu_now(&children);
         let t0 = Instant::now();

@@ -234,7 +234,7 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                 cfg,
                 fifo,
                 a.node.duration,
-                |cfg, ctx, stop| async move { crate::shape::run(cfg, &ctx, stop).await },
+                |cfg, ctx, stop| async move { crate::shape::run(cfg, &ctx, stop, None).await },
                 |r| {
                     let s = r.stream;
                     eprintln!(

@@ -209,6 +209,29 @@ pub fn sampling_residual(
     worst
 }
 
+/// The residual of a setpoint stream (one value per tick, each held for `dt`), by simulation
+/// of the plant convention above from rest at the first value: `max |y(t_k) - y_target|` over
+/// the ticks after the last change (`k >= L + 1`, value `L` the first of the final run), with
+/// `y_target = dc_gain * final value`; relative to the start, so a rigid-body plant works too.
+/// 0 for a stream that never changes.
+pub fn stream_residual(ss: &StateSpace, dc_gain: f64, values: &[f64], dt: f64) -> f64 {
+    let (Some(&v0), Some(&last)) = (values.first(), values.last()) else {
+        return 0.0;
+    };
+    let settled_from = values.iter().rposition(|&v| v != last).map_or(0, |i| i + 1);
+    let mut p = PlantSim::new(ss.clone(), dt, dc_gain, 0.0);
+    let target = dc_gain * (last - v0);
+    let mut worst: f64 = 0.0;
+    for (k, &v) in values.iter().enumerate() {
+        if settled_from > 0 && k > settled_from {
+            worst = worst.max((p.position() - target).abs());
+        }
+        p.set_input(v - v0);
+        p.advance();
+    }
+    worst
+}
+
 /// A setpoint stamp farther than this (1 h) from the receive time is not used.
 pub const MAX_STAMP_OFFSET_NS: u64 = 3_600_000_000_000;
 /// Two setpoint stamps are on one grid when their distance is within this of `n dt`. The
@@ -773,7 +796,12 @@ mod tests {
         let truth = cfg.plant.truth_model().unwrap();
         let (ss, dc) = (truth.realize(), truth.dc_gain());
         let dy = 0.017453292519943295;
-        for cmd in cfg.demo.commands.iter().filter(|c| c.method.is_none()) {
+        for cmd in cfg
+            .demo
+            .commands
+            .iter()
+            .filter(|c| c.method.is_none() && c.live_shaping_s.is_none())
+        {
             let text = cfg.problem_toml(cmd);
             let Ok(sol) = crate::solve::solve_text(&text, "", "x") else {
                 eprintln!("WARNING {}: not solved; see solve::tests", cmd.name);
@@ -803,5 +831,38 @@ mod tests {
                 r[2]
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod stream_residual_tests {
+    use super::*;
+
+    /// An undamped 5 Hz mode, DC gain 1: a step leaves y = 1 - cos(wt) (residual 1 per unit
+    /// move); the ZV shaped step (half, then half after half a period = 50 ticks at 2 ms)
+    /// leaves none.
+    #[test]
+    fn a_zv_shaped_stream_leaves_no_residual_and_a_step_all_of_it() {
+        let spec: slew_model::SystemSpec =
+            toml::from_str("modes = [{ hz = 5.0, zeta = 0.0 }]").unwrap();
+        let m = spec.to_model().unwrap();
+        let (ss, dc) = (m.realize(), m.dc_gain());
+        let (v0, dy) = (0.3, 0.02);
+        let step: Vec<f64> = (0..600)
+            .map(|k| if k < 10 { v0 } else { v0 + dy })
+            .collect();
+        let zv: Vec<f64> = (0..600)
+            .map(|k| match k {
+                0..=9 => v0,
+                10..=59 => v0 + dy / 2.0,
+                _ => v0 + dy,
+            })
+            .collect();
+        let r_step = stream_residual(&ss, dc, &step, 0.002) / dy;
+        let r_zv = stream_residual(&ss, dc, &zv, 0.002) / dy;
+        assert!((r_step - 1.0).abs() < 1e-3, "step: {r_step}");
+        assert!(r_zv < 1e-9, "zv: {r_zv}");
+        assert_eq!(stream_residual(&ss, dc, &[v0; 50], 0.002), 0.0);
+        assert_eq!(stream_residual(&ss, dc, &[], 0.002), 0.0);
     }
 }

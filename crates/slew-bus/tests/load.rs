@@ -203,7 +203,7 @@ fn print_run(what: &str, a: &Analysis, took: Duration, late_states: (usize, f64)
             fmt(r.rise_time_s, 1.0),
             s.ticks_sent.unwrap_or(0),
             s.setpoints_recorded,
-            s.setpoints_lost.unwrap_or(i64::MIN),
+            s.setpoints_lost.map_or_else(|| "-".to_string(), |n| n.to_string()),
             s.ticks_late_reported.unwrap_or(0),
             s.max_lateness_us_reported.unwrap_or(f64::NAN),
             s.end_to_end_latency_us.p50.unwrap_or(f64::NAN),
@@ -380,6 +380,53 @@ fn demo_figures_are_the_same_on_a_quiet_and_on_a_saturated_machine() {
     let n = cfg.demo.commands.len();
     assert_eq!(a.moves.len(), n, "quiet: every demo command played");
     assert_eq!(b.moves.len(), n, "loaded: every demo command played");
+    // the live-shaped segment (a move no Play sent): its figures depend on the tick each
+    // target landed on, so what is asserted of it in both runs is that its stream is the
+    // shapers' output for the recorded targets, bit for bit
+    for (run, path, x) in [("quiet", &quiet, &a), ("loaded", &loaded, &b)] {
+        let live = demo::live::explain(path, &cfg, x).unwrap();
+        let want = cfg
+            .demo
+            .commands
+            .iter()
+            .filter(|c| c.live_shaping_s.is_some())
+            .count();
+        assert_eq!(live.len(), want, "{run}: the live-shaped segments");
+        for seg in &live {
+            assert_eq!(
+                seg.explained,
+                Ok(()),
+                "{run}: the live-shaped stream is the filter of its targets"
+            );
+            assert!(seg.landed > 50, "{run}: {} targets landed", seg.landed);
+            eprintln!(
+                "{run} live segment: {} targets on {} ticks, {} setpoints = the shapers' output bit for bit; residual by sim {:?} mdeg, unshaped {:?} mdeg",
+                seg.targets,
+                seg.landed,
+                seg.ticks,
+                seg.sim.iter().map(|r| r.to_degrees() * 1e3).collect::<Vec<_>>(),
+                seg.unshaped.iter().map(|r| r.to_degrees() * 1e3).collect::<Vec<_>>()
+            );
+        }
+    }
+    let played = |x: &Analysis| -> Vec<MoveReport> {
+        x.moves
+            .iter()
+            .filter(|m| m.source == "status")
+            .cloned()
+            .collect()
+    };
+    let (a, b) = (
+        Analysis {
+            moves: played(&a),
+            ..a
+        },
+        Analysis {
+            moves: played(&b),
+            ..b
+        },
+    );
+    let n = a.moves.len();
     // the moves' places on the grid, relative to the first
     let offsets = |x: &Analysis| -> Vec<u64> {
         x.moves

@@ -18,7 +18,7 @@
 use std::time::Duration;
 
 use slew_bus::config::BusConfig;
-use slew_bus::shape::FilterBank;
+use slew_bus::shape::{held_targets, FilterBank};
 use slew_bus::{dds, demo};
 use slew_msgs::Float64MultiArray;
 use slew_recording::read::Recording;
@@ -158,34 +158,21 @@ fn shaped_stream_is_the_offline_filter_of_the_targets() {
         .shapers(&c.joints, &c.design_model().unwrap())
         .unwrap();
     let initial = sp[0].1.clone();
-    let mut bank =
+    let bank =
         FilterBank::new(&shapers, dt_ns as f64 / 1e9, c.shape.delay.mode(), &initial).unwrap();
-    let mut held: Option<usize> = None; // index of the target held (None: the initial value)
-    let mut out = vec![0.0; initial.len()];
-    let mut landed = Vec::new();
-    for (k, (_, y)) in sp.iter().enumerate() {
-        let first = held.map_or(0, |i| i + 1);
-        let mut found = None;
-        let held_input = held.map_or(&initial, |i| &valid[i]);
-        for (cand, input) in std::iter::once((held, held_input))
-            .chain((first..valid.len()).map(|i| (Some(i), &valid[i])))
-        {
-            let mut b = bank.clone();
-            b.push(input, &mut out);
-            if out == *y {
-                found = Some((cand, b));
-                break;
-            }
-        }
-        let (cand, b) = found.unwrap_or_else(|| {
-            panic!("tick {k}: {y:?} is no offline output of the held targets (held {held:?})")
-        });
-        if cand != held {
-            landed.push((k, cand));
-        }
-        held = cand;
-        bank = b;
-    }
+    let arrays: Vec<Vec<f64>> = sp.iter().map(|(_, y)| y.clone()).collect();
+    let per_tick = held_targets(&bank, &initial, &valid, &arrays).unwrap_or_else(|k| {
+        panic!(
+            "tick {k}: {:?} is no offline output of the held targets",
+            arrays[k]
+        )
+    });
+    let held = *per_tick.last().unwrap();
+    let landed: Vec<_> = per_tick
+        .windows(2)
+        .filter(|w| w[0] != w[1])
+        .map(|w| w[1])
+        .collect();
     let last = valid.len() - 1;
     assert_eq!(held, Some(last), "the last target reached the stream");
     assert_eq!(

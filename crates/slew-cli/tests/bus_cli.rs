@@ -33,8 +33,8 @@ fn a_bad_scenario_is_exit_2_naming_the_key() {
         ),
         (
             "method.toml",
-            mace().replacen("method = \"step\"", "method = \"warp\"", 1),
-            "demo.commands[7].method",
+            mace().replacen("method = \"smooth\"", "method = \"warp\"", 1),
+            "demo.commands[6].method",
         ),
     ];
     for (name, text, key) in cases {

@@ -59,6 +59,9 @@ pub struct AnalyzeArgs {
     /// Solutions (slew_interfaces/msg/Solution).
     #[arg(long, default_value = "/slew/solutions")]
     pub solutions_topic: String,
+    /// Plays (slew_interfaces/msg/Play): which command each joint of a move played.
+    #[arg(long, default_value = "/slew/play")]
+    pub play_topic: String,
     /// Nominal setpoint period in ms.
     #[arg(long, default_value_t = 2.0)]
     pub period_ms: f64,
@@ -190,6 +193,7 @@ fn analyze_cmd(a: &AnalyzeArgs) -> Result<String, ReplayError> {
         states_topic: a.states_topic.clone(),
         status_topic: a.status_topic.clone(),
         solutions_topic: a.solutions_topic.clone(),
+        play_topic: a.play_topic.clone(),
         period_s: a.period_ms / 1e3,
         dc_gain: a.dc_gain,
         quiet_s: a.quiet_s.max(0.0),

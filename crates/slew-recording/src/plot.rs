@@ -87,12 +87,21 @@ pub fn plot_recording(
             if let Some(k) = &m.kind {
                 c += &format!(" ({k})");
             }
-            c += &format!(": t = 0 at {:.3} s", m.start_s);
-            if let Some(t) = m.response.arrival_time_s.or(m.response.command_end_s) {
-                c += &format!(", t_n = {t:.4} s");
+            // a move no Play sent (found on the setpoints) has no t_n: its end is the last
+            // change of the setpoint
+            let end = match m.response.arrival_time_s {
+                Some(t) => Some(("t_n", t)),
+                None => m.response.command_end_s.map(|t| ("setpoint end", t)),
+            };
+            if m.source == "setpoints" {
+                c += " (setpoints, no Play)";
             }
-            if let Some(r) = m.response.peak_residual_pct {
-                c += &format!(", peak residual after t_n {r:.3} %");
+            c += &format!(": t = 0 at {:.3} s", m.start_s);
+            if let Some((what, t)) = end {
+                c += &format!(", {what} = {t:.4} s");
+            }
+            if let (Some(r), Some((what, _))) = (m.response.peak_residual_pct, end) {
+                c += &format!(", peak residual after {what} {r:.3} %");
             }
             c
         })

@@ -63,3 +63,63 @@ fn the_killed_recording_is_read_and_recovered() {
     assert_eq!(s.stats.unwrap().message_count, 8861);
     let _ = std::fs::remove_file(&out);
 }
+
+/// The current demo (`config/mace.toml`): seven plays, the second of both gimbal axes
+/// (`sync = "arrival"`), then a live-shaped segment no Play sent.
+#[test]
+fn the_full_demo_recording_has_both_axes_every_kind_and_a_live_segment() {
+    let p = sample("mace-demo-full.mcap");
+    let rec = Recording::read(&p).unwrap();
+    assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());
+    assert_eq!(rec.messages.len(), 39151);
+    let joint = |j: usize| {
+        analyze(
+            &rec,
+            "full",
+            &AnalyzeOptions {
+                joint: Some(j),
+                ..Default::default()
+            },
+        )
+    };
+    let (el, az) = (joint(0), joint(1));
+    let kinds: Vec<_> = el.moves.iter().map(|m| m.kind.as_deref()).collect();
+    assert_eq!(
+        kinds,
+        [
+            Some("time-optimal"),
+            Some("time-optimal"),
+            Some("time-optimal"),
+            Some("time-optimal"),
+            Some("zvd-conv"),
+            Some("ei"),
+            Some("smooth"),
+            None
+        ]
+    );
+    let sources: Vec<_> = el.moves.iter().map(|m| m.source.as_str()).collect();
+    assert_eq!(sources[..7], ["status"; 7]);
+    assert_eq!(sources[7], "setpoints");
+    // the two-axis move: named by the demo, each joint's command found through the recorded
+    // Play; the azimuth moves -0.5 deg and arrives with the elevation (to 1 ns, the search's
+    // tolerance)
+    let (e, a) = (&el.moves[1], &az.moves[1]);
+    assert!(e.command_id.as_deref().unwrap().starts_with("demo-"));
+    assert_eq!(a.kind.as_deref(), Some("time-optimal"));
+    let (te, ta) = (
+        e.response.arrival_time_s.unwrap(),
+        a.response.arrival_time_s.unwrap(),
+    );
+    assert!((te - ta).abs() < 1e-9, "arrivals {te} vs {ta}");
+    assert!((a.response.move_size.unwrap() + 0.5f64.to_radians()).abs() < 1e-9);
+    assert!((e.response.move_size.unwrap() - 1f64.to_radians()).abs() < 1e-9);
+    // a one-joint play analysed on the joint it did not move has no command there
+    assert_eq!(az.moves[0].kind, None);
+    assert_eq!(az.moves[0].response.move_size, Some(0.0));
+    assert!(el
+        .moves
+        .iter()
+        .chain(&az.moves)
+        .filter(|m| m.source == "status")
+        .all(|m| m.stream.setpoints_lost == Some(0)));
+}

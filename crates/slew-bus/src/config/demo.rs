@@ -31,6 +31,12 @@ pub struct DemoCommand {
     /// With `axes`: `"arrival"` makes every axis arrive with the slowest (Play.sync).
     #[serde(default)]
     pub sync: Option<String>,
+    /// Not a Play: this many seconds of joystick targets ([`crate::demo::joystick`]) on
+    /// `topics.targets` through the live-shaping node (`[shape]`), which streams instead of the
+    /// playback (stopped for it and started again after). Refused with `method`, `design`,
+    /// `axes` or `sync`.
+    #[serde(default)]
+    pub live_shaping_s: Option<f64>,
 }
 
 fn method<'de, D: Deserializer<'de>>(d: D) -> Result<Option<CommandKind>, D::Error> {
@@ -76,7 +82,12 @@ impl Default for DemoConfig {
 impl DemoConfig {
     /// Every command named once, of a kind the service can send, with a problem the solver
     /// accepts on top of `base`; `settle_s` 1 to 600 s.
-    pub(crate) fn check(&self, base: &Problem, joints: &[String]) -> Result<(), ConfigError> {
+    pub(crate) fn check(
+        &self,
+        base: &Problem,
+        joints: &[String],
+        rates_hz: (f64, f64),
+    ) -> Result<(), ConfigError> {
         ensure(
             self.settle_s.is_finite() && (1.0..=600.0).contains(&self.settle_s),
             "demo.settle_s",
@@ -92,6 +103,29 @@ impl DemoConfig {
                 &c.name,
                 "a name no other demo command has",
             )?;
+            if let Some(secs) = c.live_shaping_s {
+                ensure(
+                    secs.is_finite() && (0.5..=60.0).contains(&secs),
+                    format!("{key}.live_shaping_s"),
+                    secs,
+                    "0.5 to 60 s of joystick targets",
+                )?;
+                ensure(
+                    c.method.is_none() && c.design.is_none() && c.axes.is_none() && c.sync.is_none(),
+                    format!("{key}.live_shaping_s"),
+                    secs,
+                    "a live-shaped segment alone (no method, design, axes or sync: the shapers are [shape]'s)",
+                )?;
+                ensure(
+                    rates_hz.0 == rates_hz.1,
+                    "shape.rate_hz",
+                    rates_hz.1,
+                    &format!(
+                        "playback.rate_hz = {} (the demo's live-shaped segment and its plays on one period)",
+                        rates_hz.0
+                    ),
+                )?;
+            }
             if c.design.is_some() {
                 check_problem("design", &format!("{key}.design"), &c.problem(base))?;
             }

@@ -223,7 +223,11 @@ impl BusConfig {
             }
         }
         self.shape.check(&self.joints, &self.design_model()?)?;
-        self.demo.check(&self.problem, &self.joints.names)
+        self.demo.check(
+            &self.problem,
+            &self.joints.names,
+            (self.playback.rate_hz, self.shape.rate_hz),
+        )
     }
 
     /// The model of `[design.system]` (checked at load).

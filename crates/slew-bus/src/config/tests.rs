@@ -363,3 +363,27 @@ fn a_demo_move_of_several_axes_is_checked() {
         assert_eq!(refused(&t).0, key, "{text}");
     }
 }
+
+#[test]
+fn a_live_shaped_demo_segment_is_checked() {
+    let ok = format!("{MIN}[[demo.commands]]\nname = \"stick\"\nlive_shaping_s = 3.0\n");
+    let c = BusConfig::from_toml_str(&ok).unwrap();
+    assert_eq!(c.demo.commands.last().unwrap().live_shaping_s, Some(3.0));
+    for (text, key) in [
+        ("live_shaping_s = 0.1", "demo.commands[2].live_shaping_s"),
+        ("live_shaping_s = nan", "demo.commands[2].live_shaping_s"),
+        (
+            "live_shaping_s = 3.0\nmethod = \"zvd\"",
+            "demo.commands[2].live_shaping_s",
+        ),
+        (
+            "live_shaping_s = 3.0\naxes = [\"a\"]",
+            "demo.commands[2].live_shaping_s",
+        ),
+    ] {
+        let t = format!("{MIN}[[demo.commands]]\nname = \"stick\"\n{text}\n");
+        assert_eq!(refused(&t).0, key, "{text}");
+    }
+    let t = format!("{MIN}[shape]\nrate_hz = 250.0\n[[demo.commands]]\nname = \"stick\"\nlive_shaping_s = 3.0\n");
+    assert_eq!(refused(&t).0, "shape.rate_hz");
+}

@@ -17,6 +17,7 @@
 //! restarted playback does), else `joints.initial`, until the first target. `slew shape` and
 //! `slew play` both publish on `topics.commands`: run one of them.
 
+pub mod offline;
 pub mod stream;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,6 +31,7 @@ use crate::dds::{self, DdsError};
 use crate::playback::ports::{self, DdsSink, DdsWriters, SenderReport, Values};
 use crate::playback::{plant_held_setpoints, wait_for_subscribers, RtClock};
 use crate::rt::{self, RtSetup};
+pub use offline::held_targets;
 use slew_msgs::Float64MultiArray;
 pub use stream::{FilterBank, ShapeStream, StreamReport, StreamSettings};
 
@@ -79,11 +81,13 @@ pub fn check_target(data: &[f64], joints: usize) -> Option<String> {
         })
 }
 
-/// Run the node until `stop` changes to `true`.
+/// Run the node until `stop` changes to `true`; `ready` (if given) gets the values the stream
+/// starts at once it streams and takes targets.
 pub async fn run(
     cfg: Arc<BusConfig>,
     ctx: &Context,
     mut stop: tokio::sync::watch::Receiver<bool>,
+    ready: Option<tokio::sync::oneshot::Sender<Vec<f64>>>,
 ) -> Result<ShapeReport, ShapeError> {
     let joints = cfg.joints.names.len();
     let shapers = cfg.shape.shapers(&cfg.joints, &cfg.design_model()?)?;
@@ -128,6 +132,7 @@ pub async fn run(
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();
     let fifo = (cfg.shape.sched_fifo_priority > 0).then_some(cfg.shape.sched_fifo_priority);
+    let start = initial.clone();
     let handle = std::thread::Builder::new()
         .name("slew-shape".into())
         .spawn(move || {
@@ -145,6 +150,9 @@ pub async fn run(
     );
     let mut rejected = 0u64;
     let mut stream = std::pin::pin!(targets.async_stream());
+    if let Some(r) = ready {
+        let _ = r.send(start);
+    }
     loop {
         tokio::select! {
             _ = stop.changed() => break,

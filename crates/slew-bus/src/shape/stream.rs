@@ -95,6 +95,9 @@ pub struct StreamReport {
     /// Targets taken from the inbox (each the input of at least the next tick, unless a newer
     /// one came before that tick).
     pub targets: u64,
+    /// The stamps of the first and the last tick sent (ns since the epoch; 0 before any).
+    pub first_stamp_ns: u64,
+    pub last_stamp_ns: u64,
 }
 
 /// The live-shaping loop.
@@ -172,6 +175,10 @@ impl ShapeStream {
         if out.publish_setpoints(&self.output, stamp).is_err() {
             self.report.refused += 1;
         }
+        if self.k == 0 {
+            self.report.first_stamp_ns = stamp;
+        }
+        self.report.last_stamp_ns = stamp;
         let late = clock.monotonic_ns().saturating_sub(deadline);
         if late > self.s.late_ns {
             self.report.late += 1;

@@ -41,6 +41,8 @@ pub struct AnalyzeOptions {
     pub states_topic: String,
     pub status_topic: String,
     pub solutions_topic: String,
+    /// Plays (which command each joint of a move of several joints played).
+    pub play_topic: String,
     /// Nominal setpoint period (s).
     pub period_s: f64,
     /// Steady-state gain from setpoint to measured position.
@@ -62,6 +64,7 @@ impl Default for AnalyzeOptions {
             states_topic: "/joint_states".into(),
             status_topic: "/slew/status".into(),
             solutions_topic: "/slew/solutions".into(),
+            play_topic: "/slew/play".into(),
             period_s: 0.002,
             dc_gain: 1.0,
             quiet_s: 0.5,
@@ -82,7 +85,16 @@ fn move_report(
 ) -> MoveReport {
     let (sp, ys) = (&m.setpoints, &m.positions);
     let st = span.status.as_ref();
-    let sol = st.and_then(|s| d.solutions.get(&s.command_id));
+    // a play that did not move this joint (a one-joint Play analysed on another joint) has no
+    // command here: its figures are the held setpoint's
+    // (from the setpoint before its own: a step changes at its tick 0)
+    let own = span.own_setpoints(sp, o.period_s);
+    let moved = sp.v[own.start.saturating_sub(1)..own.end]
+        .windows(2)
+        .any(|w| moves::changed(w[0], w[1]));
+    let sol = st
+        .and_then(|s| d.solution_for(&s.command_id, m.joint))
+        .filter(|_| moved);
     let y_rng = ys.range(span.start, span.end);
     let t_last = ys.t_ns[y_rng].last().copied().unwrap_or(span.start);
     MoveReport {

@@ -8,12 +8,18 @@
 //! time base). Its counts and state are those of its last status in file order (`done`,
 //! `aborted`, or `playing` when the recording ends first), except that a `playing` status
 //! recorded after a final one does not replace it. Id and kind come from the
-//! `/slew/solutions` message with the same command id.
+//! `/slew/solutions` message with the same command id; for a Play of several joints (its move
+//! id names no Solution), from the Solution of the command the recorded Play gave the analysed
+//! joint ([`super::Decoded::solution_for`]).
 //!
-//! # From the setpoints (recordings without status)
+//! # From the setpoints (recordings without status, and what no play sent)
 //! On the driven joint's setpoints, a move starts at the first setpoint that differs from the
 //! one before it (relative difference > 1e-12, see [`changed`]) after the setpoint had been
-//! constant for more than `quiet_s`; t = 0 is that setpoint's event time.
+//! constant for more than `quiet_s`; t = 0 is that setpoint's event time. In a recording with
+//! plays, such a move is kept only where it starts outside the own setpoints of every play
+//! (below): another publisher's stream on the same topic between plays, e.g. `slew shape`'s
+//! live-shaped targets after the playback stopped, is a move of its own and ends the window
+//! of the play before it.
 //!
 //! # Window and own setpoints
 //! A move's window is [t = 0, the next move's t = 0), the last one's ends just after the last
@@ -135,8 +141,8 @@ pub struct Moves {
     pub spans: Vec<MoveSpan>,
 }
 
-/// Find the moves of a decoded recording: from the status when it holds any play, else from
-/// the setpoints.
+/// Find the moves of a decoded recording: the plays of the status, and the setpoint moves that
+/// start outside every play's own setpoints (module doc), in order of t = 0.
 pub fn find_moves(d: &Decoded, o: &AnalyzeOptions) -> Moves {
     let Some(j) = pick_joint(d, o) else {
         return Moves {
@@ -148,9 +154,17 @@ pub fn find_moves(d: &Decoded, o: &AnalyzeOptions) -> Moves {
     };
     let (sp, ys) = joint_series(d, j);
     let mut spans = status_moves(d);
-    if spans.is_empty() {
-        spans = setpoint_moves(&sp, (o.quiet_s * 1e9) as u64);
-    }
+    let half = (o.period_s * 0.5e9) as u64;
+    let owned: Vec<(u64, u64)> = spans
+        .iter()
+        .filter_map(|s| Some((s.start.saturating_sub(half), s.status.as_ref()?.stamp_ns)))
+        .collect();
+    spans.extend(
+        setpoint_moves(&sp, (o.quiet_s * 1e9) as u64)
+            .into_iter()
+            .filter(|m| !owned.iter().any(|&(a, b)| (a..=b).contains(&m.start))),
+    );
+    spans.sort_by_key(|s| s.start);
     let last = ys
         .t_ns
         .last()
@@ -211,6 +225,65 @@ mod tests {
         assert_eq!(m.len(), 2);
         assert_eq!(m[0].start, 100 * 2_000_000);
         assert_eq!(m[1].start, 1000 * 2_000_000);
+    }
+
+    #[test]
+    fn a_stream_no_play_sent_is_a_move_of_its_own_and_ends_the_play_before_it() {
+        // a play from tick 100 to its last status at tick 400, then quiet, then another
+        // publisher's changing setpoints from tick 1000 (a live-shaped stream)
+        let t = |k: u64| k * 2_000_000;
+        let pts: Vec<(u64, f64)> = (0..2000u64)
+            .map(|k| {
+                let v = match k {
+                    0..=99 => 0.0,
+                    100..=299 => k as f64 * 1e-3,
+                    300..=999 => 0.3,
+                    1000..=1200 => 0.3 + k as f64 * 1e-4,
+                    _ => 0.5,
+                };
+                (t(k), v)
+            })
+            .collect();
+        let sp = series(&pts);
+        let status = PlaybackStatus {
+            command_id: "m".into(),
+            state: PlaybackStatus::STATE_DONE,
+            start_time: slew_msgs::Time::from_nanos(t(100)),
+            stamp: slew_msgs::Time::from_nanos(t(400)),
+            ..Default::default()
+        };
+        let d = Decoded {
+            setpoint_arrays: pts
+                .iter()
+                .map(|&(t, v)| {
+                    (
+                        Stamp {
+                            t_ns: t,
+                            log_ns: t,
+                            sequence: 0,
+                        },
+                        vec![v],
+                    )
+                })
+                .collect(),
+            statuses: vec![status],
+            ..Default::default()
+        };
+        let m = find_moves(&d, &AnalyzeOptions::default());
+        assert_eq!(m.setpoints.v, sp.v);
+        let starts: Vec<(u64, bool)> = m
+            .spans
+            .iter()
+            .map(|s| (s.start, s.status.is_some()))
+            .collect();
+        // the play's own first change (tick 100) is not a second move
+        assert_eq!(starts, vec![(t(100), true), (t(1000), false)]);
+        assert_eq!(
+            m.spans[0].end,
+            t(1000),
+            "the play's window ends at the stream"
+        );
+        assert_eq!(m.spans[1].end, t(1999) + 1);
     }
 
     #[test]

@@ -24,7 +24,7 @@
 use std::collections::BTreeMap;
 
 use crate::read::{event_time, MessageRec, Recording};
-use slew_msgs::{cdr, Float64MultiArray, JointState, PlaybackStatus, Solution};
+use slew_msgs::{cdr, Float64MultiArray, JointState, Play, PlaybackStatus, Solution};
 
 use super::AnalyzeOptions;
 
@@ -102,8 +102,29 @@ pub struct Decoded {
     pub statuses: Vec<PlaybackStatus>,
     /// Solutions by command id (the last recorded one wins).
     pub solutions: BTreeMap<String, Solution>,
+    /// Plays of several joints by command id (the last recorded one wins): which command each
+    /// joint of such a move played.
+    pub joint_plays: BTreeMap<String, Play>,
     /// Messages that failed to decode, per topic.
     pub decode_errors: BTreeMap<String, u64>,
+}
+
+impl Decoded {
+    /// The command that move `command_id` played on joint `joint` (an index of the setpoint
+    /// array): the Solution of that id, or for a Play of several joints (recorded on the play
+    /// topic) the Solution of the command it gave that joint, found by the joint's name in the
+    /// joint states. `None` when not recorded, when the Play gave the joint no command (it
+    /// held), or when its commands were inline problems (solved by the playback, never on the
+    /// solutions topic).
+    pub fn solution_for(&self, command_id: &str, joint: Option<usize>) -> Option<&Solution> {
+        if let Some(s) = self.solutions.get(command_id) {
+            return Some(s);
+        }
+        let play = self.joint_plays.get(command_id)?;
+        let name = self.joint_names.get(joint?)?;
+        let k = play.joints.iter().position(|j| j == name)?;
+        self.solutions.get(play.joint_command_ids.get(k)?)
+    }
 }
 
 /// The Solutions recorded on `topic`, in file order, each decoded by the layout of its
@@ -150,6 +171,15 @@ pub fn decode(rec: &Recording, o: &AnalyzeOptions) -> Decoded {
         match cdr::decode::<PlaybackStatus>(&m.data) {
             Ok(v) => d.statuses.push(v),
             Err(_) => fail(&o.status_topic),
+        }
+    }
+    for m in rec.topic_messages(&o.play_topic) {
+        match cdr::decode::<Play>(&m.data) {
+            Ok(v) if !v.joints.is_empty() => {
+                d.joint_plays.insert(v.command_id.clone(), v);
+            }
+            Ok(_) => {}
+            Err(_) => fail(&o.play_topic),
         }
     }
     for r in recorded_solutions(rec, &o.solutions_topic) {
@@ -236,4 +266,48 @@ pub fn joint_series(d: &Decoded, joint: usize) -> (Series, Series) {
 /// `a - b` in seconds, exact for epoch nanoseconds.
 pub(crate) fn secs(a: u64, b: u64) -> f64 {
     (i128::from(a) - i128::from(b)) as f64 / 1e9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn solution(id: &str, arrival_time: f64) -> Solution {
+        Solution {
+            command_id: id.into(),
+            arrival_time,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_move_of_several_joints_finds_each_joints_command_through_its_play() {
+        let mut d = Decoded {
+            joint_names: vec!["el".into(), "az".into(), "roll".into()],
+            ..Default::default()
+        };
+        for (id, t) in [("one", 1.0), ("c-el", 2.0), ("c-az", 3.0)] {
+            d.solutions.insert(id.into(), solution(id, t));
+        }
+        d.joint_plays.insert(
+            "move-7".into(),
+            Play {
+                command_id: "move-7".into(),
+                joints: vec!["az".into(), "el".into()],
+                joint_command_ids: vec!["c-az".into(), "c-el".into()],
+                ..Default::default()
+            },
+        );
+        let t = |id: &str, j: Option<usize>| d.solution_for(id, j).map(|s| s.arrival_time);
+        // a move by command id: its Solution whatever the joint
+        assert_eq!(t("one", Some(2)), Some(1.0));
+        // a move of several joints: the joint's own command, by name, in the Play's order
+        assert_eq!(t("move-7", Some(0)), Some(2.0));
+        assert_eq!(t("move-7", Some(1)), Some(3.0));
+        // a joint the Play did not drive, no joint, a joint without a name, an unknown move
+        assert_eq!(t("move-7", Some(2)), None);
+        assert_eq!(t("move-7", None), None);
+        assert_eq!(t("move-7", Some(5)), None);
+        assert_eq!(t("move-8", Some(0)), None);
+    }
 }

@@ -20,11 +20,14 @@ use crate::client::SolveClient;
 use crate::command;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::{plant, playback, recorder, seconds, serve};
+use crate::{plant, playback, recorder, seconds, serve, shape};
+use ros2_client::Context;
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest, Time};
 use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
 use slew_recording::read::Recording;
 use slew_recording::ReplayError;
+
+pub mod live;
 
 /// Errors analysing a recording of the bus.
 #[derive(Debug, thiserror::Error)]
@@ -33,6 +36,8 @@ pub enum AnalysisError {
     Recording(#[from] ReplayError),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    #[error("the shapers of [shape]: {0}")]
+    Shaping(#[from] slew_shaping::ShapingError),
     #[error("{path}: {count} messages on {topic} could not be decoded")]
     Decode {
         path: String,
@@ -56,6 +61,7 @@ pub fn analyze_options_for(cfg: &BusConfig, joint: usize) -> Result<AnalyzeOptio
         states_topic: t.joint_states.clone(),
         status_topic: t.status.clone(),
         solutions_topic: t.solutions.clone(),
+        play_topic: t.play.clone(),
         period_s: 1.0 / cfg.playback.rate_hz,
         dc_gain,
         joint: Some(joint),
@@ -121,6 +127,9 @@ pub struct DemoReport {
     /// Per played command: its name, its move in the recording's analysis, and the
     /// simulated sampling residual (rad).
     pub rows: Vec<(String, MoveReport, f64)>,
+    /// Lines under the table (the live-shaped segments: what was checked, the unshaped
+    /// comparison).
+    pub notes: Vec<String>,
     pub failures: Vec<(String, String)>,
     /// Moves whose tick 0 was not at the start time asked for (the Play came too late), and
     /// by how much (ns): their figures may differ from run to run.
@@ -159,10 +168,8 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
         tokio::spawn(async move { serve::run(cfg, &ctx, stop).await })
     };
-    let play_task = {
-        let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
-        tokio::spawn(async move { playback::run(cfg, &ctx, stop).await })
-    };
+    // the playback has a stop of its own: a live-shaped segment streams instead of it
+    let mut playback_node = Some(PlaybackNode::start(&cfg)?);
     let plant_task = {
         let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
         tokio::spawn(async move { plant::run(cfg, &ctx, stop).await })
@@ -178,17 +185,24 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     if !crate::client::wait_for_subscription(&play_pub, &node, Duration::from_secs(5)).await {
         return Err(DemoError::NoPlayback(5));
     }
-    let mut statuses = std::pin::pin!(status_sub.async_stream());
+    // the Play publisher and status subscription in use (a restarted playback gets new ones)
+    let mut player = (play_pub, status_sub, None::<(Context, ros2_client::Node)>);
     // every command is solved first, then they are played one after the other on one grid:
     // each starts DEMO_GAP_TICKS after the last tick of the one before, so the structure has
     // rung for the same number of ticks before each move whatever the machine's load
     let mut failures = Vec::new();
     // (command id, joint) -> the command played, for the offline residual
     let mut profiles: Vec<((String, usize), slew_msgs::Solution)> = Vec::new();
-    // (name, command id, arrival, the Play of a move of several axes, by its commands' ids)
-    let mut solved: Vec<(String, String, Duration, Option<Play>)> = Vec::new();
+    let mut planned: Vec<Planned> = Vec::new();
     let driven = cfg.joints.driven_index()?;
     for (i, cmd) in cfg.demo.commands.iter().enumerate() {
+        if let Some(seconds) = cmd.live_shaping_s {
+            planned.push(Planned::Live {
+                name: cmd.name.clone(),
+                seconds,
+            });
+            continue;
+        }
         let kind = cmd.kind().to_string();
         // every move is solved by the service before anything plays (a Play then only names
         // commands, so each starts on its requested tick however loaded the machine): a move
@@ -251,7 +265,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         if ids.len() < axes.len() {
             continue;
         }
-        match (&cmd.axes, move_id) {
+        let (id, play) = match (&cmd.axes, move_id) {
             (Some(names), Some(id)) => {
                 let play = Play {
                     command_id: id.clone(),
@@ -260,24 +274,67 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     joint_command_ids: ids,
                     ..Default::default()
                 };
-                solved.push((cmd.name.clone(), id, arrival, Some(play)));
+                (id, Some(Box::new(play)))
             }
-            _ => {
-                let id = ids.remove(0);
-                solved.push((cmd.name.clone(), id, arrival, None));
-            }
-        }
+            _ => (ids.remove(0), None),
+        };
+        planned.push(Planned::Play {
+            name: cmd.name.clone(),
+            id,
+            arrival,
+            play,
+        });
     }
 
     let dt_ns = playback::LoopSettings::from_config(&cfg)?.dt_ns();
+    let gap = Duration::from_nanos(DEMO_GAP_TICKS * dt_ns);
     // (name, command id, the joints it drove)
     let mut played: Vec<(String, String, Vec<usize>)> = Vec::new();
+    // names of the live-shaped segments run, in order
+    let mut live_run: Vec<String> = Vec::new();
     let mut off_schedule = Vec::new();
-    // (the stamp of tick 0, ticks) of the last move played
+    // (the stamp of tick 0, ticks) of the last move played on the current playback's grid
     let mut last: Option<(u64, u64)> = None;
-    // the stamp of the last move's final status
-    let mut last_done: Option<u64> = None;
-    for (name, id, arrival, axes_play) in solved {
+    // (topic, stamp) of the last thing the recorder must hold before it stops
+    let mut last_sent: Option<(String, u64)> = None;
+    for step in planned {
+        let (name, id, arrival, axes_play) = match step {
+            Planned::Live { name, seconds } => {
+                if let Some(p) = playback_node.take() {
+                    p.stop().await?;
+                }
+                match live_segment(&cfg, seconds, gap).await {
+                    Ok(stamp) => {
+                        last_sent = Some((cfg.topics.commands.clone(), stamp));
+                        live_run.push(name);
+                    }
+                    Err(e) => failures.push((name, e)),
+                }
+                last = None;
+                continue;
+            }
+            Planned::Play {
+                name,
+                id,
+                arrival,
+                play,
+            } => (name, id, arrival, play),
+        };
+        if playback_node.is_none() {
+            // after a live-shaped segment: a new playback (it starts where the plant holds)
+            // and, for it, a Play publisher of a new participant (the demo's own may still
+            // count the stopped playback's reader as matched)
+            tokio::time::sleep(gap).await;
+            playback_node = Some(PlaybackNode::start(&cfg)?);
+            let ctx = dds::context(&cfg)?;
+            let mut n = dds::node(&ctx, "demo_resumed")?;
+            let (p, s) = dds::player_endpoints(&mut n, &cfg)?;
+            dds::spawn_spinner(&mut n)?;
+            if !crate::client::wait_for_playback(&p, &s, &n, Duration::from_secs(30)).await {
+                return Err(DemoError::NoPlayback(30));
+            }
+            player = (p, s, Some((ctx, n)));
+        }
         let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
         let start_time = start.map(Time::from_nanos).unwrap_or_default();
         let (play, joints) = match axes_play {
@@ -287,7 +344,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     .iter()
                     .filter_map(|j| cfg.joints.index(j))
                     .collect();
-                (Play { start_time, ..p }, joints)
+                (Play { start_time, ..*p }, joints)
             }
             None => {
                 let play = Play {
@@ -299,15 +356,14 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                 (play, vec![driven])
             }
         };
-        if play_pub.publish(play).is_err() {
+        let mut statuses = std::pin::pin!(player.1.async_stream());
+        if player.0.publish(play).is_err() {
             failures.push((name.clone(), "Play publish refused".into()));
             continue;
         }
         // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
-        let limit = arrival
-            + Duration::from_secs_f64(cfg.demo.settle_s)
-            + Duration::from_nanos(DEMO_GAP_TICKS * dt_ns)
-            + Duration::from_secs(10);
+        let limit =
+            arrival + Duration::from_secs_f64(cfg.demo.settle_s) + gap + Duration::from_secs(10);
         let waited = tokio::time::timeout(limit, async {
             while let Some(r) = statuses.next().await {
                 if let Ok((s, _)) = r {
@@ -333,7 +389,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                     off_schedule.push((name.clone(), late));
                 }
                 last = Some((t0, s.ticks_sent + s.ticks_skipped + s.ticks_failed));
-                last_done = Some(s.stamp.to_nanos());
+                last_sent = Some((cfg.topics.status.clone(), s.stamp.to_nanos()));
                 played.push((name, id, joints));
             }
             Ok(Some(s)) => failures.push((name, format!("aborted: {}", s.message))),
@@ -342,17 +398,19 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     }
     // the last move gets the idle tail the others have before the next, and the recorder the
     // time to take what is still in flight
-    tokio::time::sleep(Duration::from_nanos(DEMO_GAP_TICKS * dt_ns) + Duration::from_millis(300))
-        .await;
+    tokio::time::sleep(gap + Duration::from_millis(300)).await;
     // a recorder running behind on a loaded machine is stopped only once it holds the last
-    // move's final status
-    if let Some(t) = last_done {
+    // move's final status (or a live segment's last setpoint)
+    if let Some((topic, t)) = last_sent {
         let wait = Duration::from_secs(60);
-        if !recorder::wait_recorded(&mut node, &cfg, &cfg.topics.status, t, wait).await? {
+        if !recorder::wait_recorded(&mut node, &cfg, &topic, t, wait).await? {
             tracing::warn!(
-                "the recorder has not taken the last move's final status after {wait:?}: stopping it anyway"
+                "the recorder has not taken the last move's last message on {topic} after {wait:?}: stopping it anyway"
             );
         }
+    }
+    if let Some(p) = playback_node.take() {
+        p.stop().await?;
     }
     let _ = stop_tx.send(true);
     let join_err = |node: &'static str, m: String| DemoError::Node { node, message: m };
@@ -364,12 +422,6 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         (
             "serve",
             serve_task
-                .await
-                .map(|r| r.map(|_| ()).map_err(|e| e.to_string())),
-        ),
-        (
-            "playback",
-            play_task
                 .await
                 .map(|r| r.map(|_| ()).map_err(|e| e.to_string())),
         ),
@@ -386,12 +438,17 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             Err(e) => return Err(join_err(name, e.to_string())),
         }
     }
+    drop(player);
     drop(node);
 
     // figures from the recording
     // one analysis per joint driven, one row per move and joint
     let dt = 1.0 / cfg.playback.rate_hz;
     let mut joints: Vec<usize> = played.iter().flat_map(|p| p.2.clone()).collect();
+    if !live_run.is_empty() {
+        // the joystick moves every joint
+        joints.extend(0..cfg.joints.names.len());
+    }
     joints.sort_unstable();
     joints.dedup();
     let mut analyses = Vec::new();
@@ -408,13 +465,6 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             };
             let key = (id.clone(), *j);
             let profile = profiles.iter().find(|(k, _)| *k == key).map(|(_, s)| s);
-            let mut row = row.clone();
-            // a move of several axes is named by the demo, so the analysis finds no Solution
-            // under its id: each joint's t_n is that of its own command (the service's answer,
-            // recorded on /slew/solutions under the command's id)
-            if row.response.arrival_time_s.is_none() {
-                row.response.arrival_time_s = profile.map(|s| s.arrival_time);
-            }
             let sim = profile
                 .and_then(|s| command::from_msg(s).ok().map(|p| (p, s.final_value)))
                 .map(|(p, fv)| {
@@ -434,7 +484,31 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
             } else {
                 name.clone()
             };
-            rows.push((label, row, sim));
+            rows.push((label, row.clone(), sim));
+        }
+    }
+    let mut notes = Vec::new();
+    if let Some((_, driven_analysis, _, _)) = analyses.iter().find(|a| a.0 == driven) {
+        let segments = live::explain(&summary.path, &cfg, driven_analysis)?;
+        let shapers = cfg.shape.shapers(&cfg.joints, &cfg.design_model()?)?;
+        for (name, seg) in live_run.iter().zip(&segments) {
+            live_rows(&cfg, name, seg, &shapers, &analyses, &mut rows, &mut notes);
+            if let Err(k) = seg.explained {
+                failures.push((
+                    name.clone(),
+                    format!("setpoint {k} of the segment is no output of the [shape] shapers for the recorded targets"),
+                ));
+            }
+        }
+        if segments.len() != live_run.len() {
+            failures.push((
+                "live shaping".into(),
+                format!(
+                    "{} segments run, {} found in the recording",
+                    live_run.len(),
+                    segments.len()
+                ),
+            ));
         }
     }
     let svg = svg_for(&summary.path);
@@ -442,10 +516,145 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     Ok(DemoReport {
         recording: summary.path,
         rows,
+        notes,
         failures,
         off_schedule,
         plot,
     })
+}
+
+/// What the demo does, in order, once everything is solved.
+enum Planned {
+    /// A Play of a command solved by the service (`play`: the Play of a move of several
+    /// axes, by its commands' ids; else one by `id`).
+    Play {
+        name: String,
+        id: String,
+        arrival: Duration,
+        play: Option<Box<Play>>,
+    },
+    /// A live-shaped segment ([`live`]).
+    Live { name: String, seconds: f64 },
+}
+
+/// The playback node, run in this process with a stop of its own.
+struct PlaybackNode {
+    stop: tokio::sync::watch::Sender<bool>,
+    task: tokio::task::JoinHandle<Result<playback::LoopReport, playback::PlaybackError>>,
+}
+
+impl PlaybackNode {
+    fn start(cfg: &Arc<BusConfig>) -> Result<PlaybackNode, DemoError> {
+        let (stop, rx) = tokio::sync::watch::channel(false);
+        let (cfg, ctx) = (cfg.clone(), dds::context(cfg)?);
+        let task = tokio::spawn(async move { playback::run(cfg, &ctx, rx).await });
+        Ok(PlaybackNode { stop, task })
+    }
+
+    async fn stop(self) -> Result<(), DemoError> {
+        let _ = self.stop.send(true);
+        let err = |message: String| DemoError::Node {
+            node: "playback",
+            message,
+        };
+        self.task
+            .await
+            .map_err(|e| err(e.to_string()))?
+            .map_err(|e| err(e.to_string()))?;
+        Ok(())
+    }
+}
+
+/// One live-shaped segment: the shaping node in this process streams instead of the
+/// (stopped) playback, from where the plant holds; `seconds` of joystick targets, then the
+/// shapers' delay, `demo.settle_s` and `gap` of hold. The stamp of the last setpoint it sent.
+async fn live_segment(cfg: &Arc<BusConfig>, seconds: f64, gap: Duration) -> Result<u64, String> {
+    tokio::time::sleep(gap).await;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+    let task = {
+        let (cfg, ctx) = (cfg.clone(), dds::context(cfg).map_err(|e| e.to_string())?);
+        tokio::spawn(async move { shape::run(cfg, &ctx, stop_rx, Some(ready_tx)).await })
+    };
+    let held = match tokio::time::timeout(Duration::from_secs(60), ready_rx).await {
+        Ok(Ok(v)) => Ok(v),
+        _ => Err("the shaping node was not streaming within 60 s".to_string()),
+    };
+    let published = match &held {
+        Ok(h) => live::publish_joystick(cfg, seconds, h).await,
+        Err(e) => Err(e.clone()),
+    };
+    if published.is_ok() {
+        let delay = cfg
+            .shape
+            .shapers(&cfg.joints, &cfg.design_model().map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .flatten()
+            .map(slew_shaping::Shaper::duration)
+            .fold(0.0, f64::max);
+        tokio::time::sleep(Duration::from_secs_f64(delay + cfg.demo.settle_s) + gap).await;
+    }
+    let _ = stop_tx.send(true);
+    let report = task
+        .await
+        .map_err(|e| format!("the shaping node: {e}"))?
+        .map_err(|e| format!("the shaping node: {e}"))?;
+    let n = published?;
+    tracing::info!(
+        "live shaping: {n} targets published, {} taken, {} rejected; {} ticks, {} late, {} refused",
+        report.stream.targets,
+        report.rejected,
+        report.stream.ticks,
+        report.stream.late,
+        report.stream.refused
+    );
+    Ok(report.stream.last_stamp_ns)
+}
+
+/// The table rows of live-shaped segment `seg` (one per joint it moved, from that joint's
+/// analysis: the move no Play sent that starts with the segment) and its notes.
+fn live_rows(
+    cfg: &BusConfig,
+    name: &str,
+    seg: &live::LiveSegment,
+    shapers: &[Option<slew_shaping::Shaper>],
+    analyses: &[(usize, Analysis, slew_model::StateSpace, f64)],
+    rows: &mut Vec<(String, MoveReport, f64)>,
+    notes: &mut Vec<String>,
+) {
+    let dt_ns = (1e9 / cfg.shape.rate_hz).round() as u64;
+    let mdeg = |x: f64| x.to_degrees() * 1e3;
+    notes.push(format!(
+        "{name}: {} recorded targets landed on {} ticks; the {} setpoints are {} the [shape] shapers' output for them",
+        seg.targets,
+        seg.landed,
+        seg.ticks,
+        if seg.explained.is_ok() { "bit for bit" } else { "NOT" }
+    ));
+    for (j, analysis, _, _) in analyses {
+        let Some(m) = analysis.moves.iter().find(|m| {
+            m.source == "setpoints"
+                && m.start_ns + dt_ns >= seg.start_ns
+                && m.start_ns <= seg.start_ns + dt_ns
+        }) else {
+            continue;
+        };
+        let joint = &cfg.joints.names[*j];
+        let shaped = shapers.get(*j).and_then(Option::as_ref);
+        let how = match (shaped, cfg.shape.shapers.get(joint)) {
+            (Some(s), Some(kind)) => format!("{kind}, {} impulses", s.impulses().len()),
+            _ => "unshaped".to_string(),
+        };
+        rows.push((format!("{name} [{joint}, {how}]"), m.clone(), seg.sim[*j]));
+        if shaped.is_some() {
+            notes.push(format!(
+                "{name} [{joint}]: the same targets unshaped (held on the ticks they landed on) would leave {:.4} mdeg (sim; shaped {:.4})",
+                mdeg(seg.unshaped[*j]),
+                mdeg(seg.sim[*j])
+            ));
+        }
+    }
 }
 
 /// The problems of demo move `i` of several axes, one per joint of `axes` (its joint's problem
@@ -532,6 +741,10 @@ pub fn format_table(rep: &DemoReport) -> String {
         "lat p99"
     ));
     let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    // "-": not reported (a move no Play sent has no playback counts)
+    fn count<T: ToString>(x: Option<T>) -> String {
+        x.map_or_else(|| "-".to_string(), |n| n.to_string())
+    }
     for (name, m, sim) in &rep.rows {
         let (r, st) = (&m.response, &m.stream);
         s.push_str(&format!(
@@ -544,10 +757,10 @@ pub fn format_table(rep: &DemoReport) -> String {
             // "-": not within 2 % by the end of the recorded window
             r.settling_time_2pct_s
                 .map_or_else(|| "-".to_string(), |t| format!("{t:.3}")),
-            st.ticks_sent.unwrap_or(0),
-            st.setpoints_lost.unwrap_or(0),
-            st.ticks_late_reported.unwrap_or(0),
-            st.ticks_skipped_reported.unwrap_or(0),
+            count(st.ticks_sent),
+            count(st.setpoints_lost),
+            count(st.ticks_late_reported),
+            count(st.ticks_skipped_reported),
             nan(st.end_to_end_latency_us.p50),
             nan(st.end_to_end_latency_us.p99)
         ));
@@ -559,6 +772,14 @@ pub fn format_table(rep: &DemoReport) -> String {
     s.push_str("on the stamps (setpoint = its tick, joint state = the tick it belongs to): load does not change them.\n");
     s.push_str("After the bar, transport timing: late/skip as the playback reports them; lat: a setpoint's tick ->\n");
     s.push_str("recorder's receipt of the state stamped with it (nearest-rank percentiles; slew analyze reports the same).\n");
+    s.push_str("A live-shaped row (no t_n): resid from its setpoint's last change; sim: the recorded stream simulated;
+");
+    s.push_str("its figures depend on the tick each target landed on (a live stream), the check below does not.
+");
+    for n in &rep.notes {
+        s.push_str(n);
+        s.push('\n');
+    }
     for (name, late) in &rep.off_schedule {
         s.push_str(&format!(
             "OFF SCHEDULE {name}: tick 0 {:.3} ms from its requested start (the figures of this move depend on it)\n",
