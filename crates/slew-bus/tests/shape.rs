@@ -116,6 +116,11 @@ fn shaped_stream_is_the_offline_filter_of_the_targets() {
                 tokio::time::sleep(Duration::from_secs_f64(pause / 1e3)).await;
             }
         }
+        // the last targets acknowledged by both readers before the writer is dropped
+        assert!(
+            tokio::task::block_in_place(|| publ.flush(Duration::from_secs(10))),
+            "targets not acknowledged"
+        );
     });
     common::recorder_caught_up(&c);
     common::assert_clean_exit(&nodes.stop());

@@ -31,6 +31,9 @@ enum Command {
     Bus(slew_bus::cli::BusCommand),
     #[command(flatten)]
     Replay(slew_recording::cli::ReplayCommand),
+    /// Identify the plant from a recording: modes with standard errors, DC gain, zeros, fit
+    /// quality, and a problem file for `slew solve`.
+    Identify(slew_identify::cli::IdentifyArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,5 +64,6 @@ fn main() -> ExitCode {
             slew_recording::cli::run_replay(&args, &slew_bus::republish::Bus)
         }
         Command::Replay(cmd) => slew_recording::cli::run(cmd),
+        Command::Identify(args) => slew_identify::cli::run(&args),
     }
 }

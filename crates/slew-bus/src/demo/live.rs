@@ -124,6 +124,13 @@ pub(crate) async fn publish_joystick(
             tokio::time::sleep(Duration::from_secs_f64(*pause)).await;
         }
     }
+    // every reader (the shaping node, the recorder) has every target before the writer goes:
+    // a recorder that had not yet acknowledged the last one lost it once when the writer was
+    // dropped at once (the shaping node had it)
+    if !tokio::task::block_in_place(|| publ.flush(Duration::from_secs(10))) {
+        tracing::warn!("joystick targets not acknowledged by every reader within 10 s");
+    }
+    tokio::time::sleep(Duration::from_millis(100)).await;
     Ok(targets.len())
 }
 

@@ -28,7 +28,7 @@ pub mod timing;
 pub use metrics::Response;
 pub use moves::MoveSpan;
 pub use report::{Analysis, MoveReport};
-pub use samples::{decode, joint_series, recorded_solutions, Decoded, Series, Stamp};
+pub use samples::{decode, joint_series, pick_joint, recorded_solutions, Decoded, Series, Stamp};
 pub use timing::{MoveStream, SetpointTiming, TopicStats};
 
 use crate::read::Recording;
