@@ -1,4 +1,4 @@
-//! The `slew insensitivity | compare | plot` subcommands.
+//! The `slew insensitivity | compare | recommend | plot` subcommands.
 //!
 //! Exit codes: 0 success; 2 bad input (unreadable or invalid problem file, unknown kind, bad
 //! range, kind not applicable), with one line on stderr, or `{"error":{"kind","message"}}` on
@@ -18,6 +18,9 @@ pub enum AnalysisCommand {
     Insensitivity(InsensitivityArgs),
     /// One row per command kind: time, peak, tail, residuals at +-10/20 %, widths, switches.
     Compare(CompareArgs),
+    /// The fastest command kind whose worst residual over an uncertainty band of every mode's
+    /// frequency and damping stays under a tolerance (with the table it is chosen from).
+    Recommend(RecommendArgs),
     /// Plot commands and their simulated responses.
     Plot(PlotArgs),
 }
@@ -63,6 +66,63 @@ pub struct CompareArgs {
     pub out: Option<PathBuf>,
 }
 
+/// `slew recommend PROBLEM.toml [--uncertainty 10%] [--max-residual 5%] [--out FILE.svg]`
+#[derive(Debug, clap::Args)]
+pub struct RecommendArgs {
+    /// problem file (TOML)
+    pub problem: PathBuf,
+    /// relative uncertainty of every mode's natural frequency: `10%` or `0.1`
+    #[arg(long, default_value = "10%", value_parser = parse_fraction)]
+    pub uncertainty: f64,
+    /// relative uncertainty of every mode's damping ratio (default: as --uncertainty)
+    #[arg(long, value_parser = parse_fraction)]
+    pub damping_uncertainty: Option<f64>,
+    /// largest acceptable residual, % of the move: `5%` or `5`
+    #[arg(long, default_value = "5%", value_parser = parse_percent)]
+    pub max_residual: f64,
+    /// Monte-Carlo draws of all modes at once
+    #[arg(long, default_value_t = 200)]
+    pub samples: usize,
+    /// seed of the draws
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// kinds to consider (default: every applicable kind, as `slew compare`)
+    #[arg(long = "kind")]
+    pub kinds: Vec<String>,
+    /// machine-readable output
+    #[arg(long)]
+    pub json: bool,
+    /// SVG: residual against each mode's frequency ratio for the candidates (like Klipper's
+    /// calibrate_shaper graph)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn parse_fraction(s: &str) -> Result<f64, String> {
+    let v = match s.strip_suffix('%') {
+        Some(p) => p.trim().parse::<f64>().map(|v| v / 100.0),
+        None => s.trim().parse::<f64>(),
+    }
+    .map_err(|_| format!("{s:?}: expected a percentage (10%) or a fraction (0.1)"))?;
+    if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+        return Err(format!("{s:?}: expected 0 <= uncertainty < 100 %"));
+    }
+    Ok(v)
+}
+
+fn parse_percent(s: &str) -> Result<f64, String> {
+    let v = s
+        .strip_suffix('%')
+        .unwrap_or(s)
+        .trim()
+        .parse::<f64>()
+        .map_err(|_| format!("{s:?}: expected a percentage of the move (5% or 5)"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{s:?}: expected a percentage > 0"));
+    }
+    Ok(v)
+}
+
 /// `slew plot PROBLEM.toml [--kind K]... --out FILE.svg`
 #[derive(Debug, clap::Args)]
 pub struct PlotArgs {
@@ -87,11 +147,13 @@ pub fn run(cmd: AnalysisCommand) -> ExitCode {
     let json = match &cmd {
         AnalysisCommand::Insensitivity(a) => a.json,
         AnalysisCommand::Compare(a) => a.json,
+        AnalysisCommand::Recommend(a) => a.json,
         AnalysisCommand::Plot(a) => a.json,
     };
     let result = match cmd {
         AnalysisCommand::Insensitivity(a) => insensitivity(&a),
         AnalysisCommand::Compare(a) => compare_cmd(&a),
+        AnalysisCommand::Recommend(a) => recommend_cmd(&a),
         AnalysisCommand::Plot(a) => plot_cmd(&a),
     };
     match result {
@@ -241,6 +303,66 @@ fn compare_cmd(a: &CompareArgs) -> Result<String, AnalysisError> {
         return Ok(serde_json::to_string(&cmp).unwrap_or_default());
     }
     Ok(cmp.to_markdown())
+}
+
+fn recommend_cmd(a: &RecommendArgs) -> Result<String, AnalysisError> {
+    let problem = load(&a.problem)?;
+    let model = problem.system.to_model()?;
+    let list = if a.kinds.is_empty() {
+        default_kinds(&model)
+    } else {
+        kinds(&a.kinds)?
+    };
+    let band = crate::recommend::Band {
+        frequency: a.uncertainty,
+        damping: a.damping_uncertainty.unwrap_or(a.uncertainty),
+    };
+    let r = crate::recommend::recommend(&problem, &list, band, a.max_residual, a.samples, a.seed)?;
+    let mut text = r.to_text();
+    if let Some(out) = &a.out {
+        // the recommended kind, time-optimal and every other kind within the tolerance (at
+        // most six), against each mode's frequency ratio over twice the band
+        let f = band.frequency.max(0.05);
+        let grid = ratio_grid((1.0 - 2.0 * f).max(0.05), 1.0 + 2.0 * f, 81)?;
+        let mut shown: Vec<&str> = r
+            .candidates
+            .iter()
+            .filter(|c| c.within_tolerance || c.kind == "time-optimal")
+            .map(|c| c.kind.as_str())
+            .take(6)
+            .collect();
+        if shown.is_empty() {
+            shown = r
+                .candidates
+                .iter()
+                .map(|c| c.kind.as_str())
+                .take(6)
+                .collect();
+        }
+        let mut sets = Vec::new();
+        for k in shown {
+            let d = design(&problem, &k.parse()?)?;
+            let cs = curves(&model, &d, problem.motion.dy, &grid)?
+                .into_iter()
+                .filter(|c| c.item.what == "pole")
+                .collect();
+            sets.push((k.to_string(), cs));
+        }
+        plot::plot_curves(
+            out,
+            &format!(
+                "{}: residual vs mode frequency (tolerance {} %)",
+                title(&a.problem),
+                a.max_residual
+            ),
+            &sets,
+        )?;
+        text += &format!("plot: {}\n", out.display());
+    }
+    if a.json {
+        return Ok(serde_json::to_string(&r).unwrap_or_default());
+    }
+    Ok(text)
 }
 
 fn plot_cmd(a: &PlotArgs) -> Result<String, AnalysisError> {

@@ -20,6 +20,7 @@ pub mod excite;
 pub mod insensitivity;
 mod kind;
 pub mod plot;
+pub mod recommend;
 pub mod residual;
 
 pub use compare::{compare, default_kinds, row, Comparison, RootRow, Row};
