@@ -4,6 +4,7 @@
 //! argument.
 
 use std::future::Future;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -271,13 +272,19 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
             let rep = runtime()?
                 .block_on(demo::run(cfg, out))
                 .map_err(|e| fail("demo", e))?;
-            print!("{}", demo::format_table(&rep));
-            println!("recording: {}", rep.recording.display());
+            let mut o = std::io::stdout();
+            // a closed pipe (`| head`) is not an error worth a panic
+            let _ = write!(o, "{}", demo::format_table(&rep));
+            let _ = writeln!(o, "recording: {}", rep.recording.display());
             match &rep.plot {
-                Ok(svg) => println!("plot:      {}", svg.display()),
-                Err(e) => println!("plot:      not drawn: {e}"),
+                Ok(svg) => {
+                    let _ = writeln!(o, "plot:      {}", svg.display());
+                }
+                Err(e) => {
+                    let _ = writeln!(o, "plot:      not drawn: {e}");
+                }
             }
-            println!("demo took {:.1} s", t0.elapsed().as_secs_f64());
+            let _ = writeln!(o, "demo took {:.1} s", t0.elapsed().as_secs_f64());
             if rep.failures.is_empty() {
                 Ok(())
             } else {

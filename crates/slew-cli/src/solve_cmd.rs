@@ -64,7 +64,7 @@ pub fn run(args: &SolveArgs) -> ExitCode {
                 .ok()
                 .and_then(|t| Problem::from_toml_str(&t).ok())
                 .map_or("time-optimal", |p| p.command_label());
-            print!("{}", sol.table(label));
+            out(&sol.table(label));
             ExitCode::SUCCESS
         }
         Err(e) => fail(args.json, e.kind(), e.to_string()),
@@ -75,7 +75,7 @@ pub fn run(args: &SolveArgs) -> ExitCode {
 fn print_json(value: &impl Serialize, what: &str) -> ExitCode {
     match serde_json::to_string_pretty(value) {
         Ok(s) => {
-            println!("{s}");
+            out(&format!("{s}\n"));
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -90,10 +90,10 @@ fn print_json(value: &impl Serialize, what: &str) -> ExitCode {
 fn fail(json: bool, kind: &str, message: String) -> ExitCode {
     eprintln!("slew: {message}");
     if json {
-        println!(
-            "{}",
+        out(&format!(
+            "{}\n",
             json!({ "error": { "kind": kind, "message": message } })
-        );
+        ));
     }
     ExitCode::from(2)
 }
@@ -111,9 +111,15 @@ fn run_kind(args: &SolveArgs, path: &Path, kind: &str) -> ExitCode {
     match slew_design::design(&problem, &kind) {
         Ok(d) if args.json => print_json(&d, "command"),
         Ok(d) => {
-            print!("{}", d.table());
+            out(&d.table());
             ExitCode::SUCCESS
         }
         Err(e) => fail(args.json, "design", e.to_string()),
     }
+}
+
+/// Write to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn out(text: &str) {
+    use std::io::Write as _;
+    let _ = std::io::stdout().write_all(text.as_bytes());
 }

@@ -8,6 +8,7 @@ use crate::insensitivity::{curves, ratio_grid};
 use crate::{compare, default_kinds, design, plot, AnalysisError, CommandKind};
 use serde_json::json;
 use slew_solver::Problem;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -158,13 +159,15 @@ pub fn run(cmd: AnalysisCommand) -> ExitCode {
     };
     match result {
         Ok(out) => {
-            println!("{out}");
+            // a closed pipe (`| head`) is not an error worth a panic
+            let _ = writeln!(std::io::stdout(), "{out}");
             ExitCode::SUCCESS
         }
         Err(e) => {
             let code = if is_input_error(&e) { 2 } else { 1 };
             if json {
-                println!(
+                let _ = writeln!(
+                    std::io::stdout(),
                     "{}",
                     json!({"error": {"kind": e.kind(), "message": e.to_string()}})
                 );
