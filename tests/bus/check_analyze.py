@@ -2,8 +2,9 @@
 
     check_analyze.py ANALYZE.json EXPECTED_MOVES
 
-Every play of the demo is found (from /slew/status), each is `done` with no setpoint lost, the
-intact file has no decode errors, and the first move (time-optimal, no zeros, so no tail) ends
+Every play of the demo is found (from /slew/status), each is `done` with no setpoint lost (a
+move no Play sent, the live-shaped segment, found on the setpoints, has setpoints), the intact
+file has no decode errors, and the first move (time-optimal, no zeros, so no tail) ends
 its command within one 2 ms sample of the solver's arrival time and leaves a residual under
 0.1 % of the move on the matching plant (config/mace.toml: truth = design model).
 """
@@ -29,6 +30,12 @@ def main():
         problems.append(f"decode errors: {a['decode_errors']}")
     for m in moves:
         name = f"move {m['index']} ({m['kind']})"
+        if m["source"] == "setpoints":
+            # a stream no Play sent (the demo's live-shaped segment): no status to be done,
+            # no count of ticks sent to lose any against; it must be there
+            if not m["setpoints_recorded"]:
+                problems.append(f"{name}: no setpoints")
+            continue
         if m["state"] != "done":
             problems.append(f"{name}: state {m['state']}")
         if m["setpoints_lost"] != 0:
@@ -51,7 +58,7 @@ def main():
         print("FAIL: " + "; ".join(problems))
         return 1
     print(
-        f"analyze: {len(moves)} moves, all done, none lost; first residual "
+        f"analyze: {len(moves)} moves, every play done, none lost; first residual "
         f"{first['peak_residual_pct']:.4f} % of the move"
     )
     return 0

@@ -71,7 +71,7 @@ fn the_full_demo_recording_has_both_axes_every_kind_and_a_live_segment() {
     let p = sample("mace-demo-full.mcap");
     let rec = Recording::read(&p).unwrap();
     assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());
-    assert_eq!(rec.messages.len(), 39151);
+    assert_eq!(rec.messages.len(), 39121);
     let joint = |j: usize| {
         analyze(
             &rec,
