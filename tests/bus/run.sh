@@ -17,6 +17,8 @@
 #      stream through `slew shape`; the recorded setpoints are the offline filter bit for bit;
 #    - `slew send` (crates/slew-bus/tests/send.rs, --ignored): answers equal the offline solve,
 #      every kind played streams exactly its command's area samples, a bad kind is refused;
+#    - slew tune (crates/slew-bus/tests/tune.rs, --ignored): the perturbed plant identified from
+#      the recording, the redesigned command played, its residual at least 5x smaller;
 #    - faults (crates/slew-bus/tests/faults.rs, --ignored): plant, playback, solver service and
 #      recorder each killed with SIGKILL while the others run (and restarted), SIGTERM to every
 #      node: grid kept, gaps marked, no jump on resume, at most a chunk interval lost;
@@ -102,6 +104,9 @@ cargo test --offline --workspace --test faults -- --ignored --nocapture --test-t
 
 echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
 cargo test --offline --workspace --test load -- --ignored --nocapture --test-threads=1
+
+echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
+cargo test --offline --workspace --test tune -- --ignored --nocapture --test-threads=1
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
 cargo test --offline --workspace --test replay_roundtrip -- --ignored --nocapture --test-threads=1

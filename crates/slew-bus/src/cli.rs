@@ -101,6 +101,51 @@ pub struct DemoArgs {
     pub out: Option<PathBuf>,
 }
 
+/// Options of `slew tune`.
+#[derive(Args, Debug, Clone)]
+pub struct TuneArgs {
+    /// The scenario: its plant is the truth, its `[design]` problem the model believed.
+    #[arg(long, default_value = "config/mace-perturbed.toml")]
+    pub config: PathBuf,
+    /// Recording (default recordings/tune-<time>.mcap); the SVG plot is written next to it.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// The design model's command, played first (any kind of `slew compare`).
+    #[arg(long, default_value = "time-optimal", value_parser = parse_kind)]
+    pub kind: slew_design::CommandKind,
+    /// When to play the excitation: when the first fit is poor, always, never.
+    #[arg(long, value_enum, default_value_t = crate::tune::Excite::Auto)]
+    pub excite: crate::tune::Excite,
+    /// The excitation played (an `excite:` kind, or any other).
+    #[arg(long, default_value = "excite:chirp", value_parser = parse_kind)]
+    pub excitation: slew_design::CommandKind,
+    /// Seconds each move is held after its command ends (the identification's data).
+    #[arg(long, default_value_t = 6.0, value_parser = parse_tune_seconds)]
+    pub hold: f64,
+    /// Seconds of rest before the redesigned move (the structure stops ringing).
+    #[arg(long, default_value_t = 8.0, value_parser = parse_tune_seconds)]
+    pub rest: f64,
+    /// The recommendation's tolerance: the largest worst-case residual, % of the move.
+    #[arg(long, default_value_t = 5.0)]
+    pub max_residual: f64,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Seconds of a tune's hold or rest: 0 to 600.
+fn parse_tune_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|e| format!("{s:?}: {e}"))?;
+    crate::seconds::duration("the seconds", v, 600.0)
+        .map(|_| v)
+        .map_err(|e| e.to_string())
+}
+
+fn parse_kind(s: &str) -> Result<slew_design::CommandKind, String> {
+    s.parse()
+        .map_err(|e: slew_design::AnalysisError| e.to_string())
+}
+
 /// Options of `slew bench-bus`.
 #[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
@@ -150,6 +195,9 @@ pub enum BusCommand {
     /// Call /slew/solve with a problem file and print the answer as `slew solve` does; with
     /// --play publish a Play of it, with --wait follow it until done.
     Send(crate::send::SendArgs),
+    /// Play the design model's command on the plant, identify the plant from the recording,
+    /// redesign (the recommended kind on the identified model), play it, print before/after.
+    Tune(TuneArgs),
 }
 
 /// Install the stderr tracing subscriber, unless one is installed already. `SLEW_LOG` (or
@@ -309,6 +357,40 @@ fn run_inner(cmd: BusCommand) -> Result<(), ExitCode> {
                     Err(ExitCode::from(e.exit_code()))
                 }
             }
+        }
+        BusCommand::Tune(a) => {
+            let cfg = load(&a.config, |_| ())?;
+            let out = a.out.clone().unwrap_or_else(|| {
+                PathBuf::from(format!(
+                    "recordings/tune-{}.mcap",
+                    slew_recording::timestamp::file_stamp(crate::rt::system_now_ns())
+                ))
+            });
+            let o = crate::tune::TuneOptions {
+                kind: a.kind,
+                excite: a.excite,
+                excitation: a.excitation,
+                hold_s: a.hold,
+                rest_s: a.rest,
+                max_residual_percent: a.max_residual,
+                ..Default::default()
+            };
+            let t0 = std::time::Instant::now();
+            let rep = runtime()?
+                .block_on(crate::tune::run(cfg, out, &o))
+                .map_err(|e| fail("tune", e))?;
+            let mut o = std::io::stdout();
+            if a.json {
+                let _ = writeln!(
+                    o,
+                    "{}",
+                    serde_json::to_string_pretty(&rep).unwrap_or_default()
+                );
+            } else {
+                let _ = write!(o, "{}", crate::tune::format_report(&rep));
+                let _ = writeln!(o, "tune took {:.1} s", t0.elapsed().as_secs_f64());
+            }
+            Ok(())
         }
         BusCommand::BenchBus(a) => {
             let cfg = load(&a.config, |_| ())?;

@@ -34,5 +34,7 @@ pub mod rt;
 pub mod seconds;
 pub mod send;
 pub mod serve;
+pub mod session;
 pub mod shape;
 pub mod solve;
+pub mod tune;

@@ -44,6 +44,13 @@ pub enum SolveFailure {
     /// An axis of a `sync = "arrival"` move cannot be made to arrive with the slowest (`sync`).
     #[error("sync = \"arrival\": {0}")]
     Sync(String),
+    /// The command designed is one the playback would refuse (`unplayable`): answered as an
+    /// error rather than sent, so a caller learns why before it asks for a Play.
+    #[error("the {kind} command cannot be played: {reason} (a shorter excitation or a coarser sampling fits)")]
+    Unplayable {
+        kind: String,
+        reason: slew_command::CommandError,
+    },
 }
 
 impl SolveFailure {
@@ -56,6 +63,7 @@ impl SolveFailure {
             SolveFailure::Design(e) => e.kind(),
             SolveFailure::StepGain { .. } | SolveFailure::StepLimits { .. } => "step",
             SolveFailure::Sync(_) => "sync",
+            SolveFailure::Unplayable { .. } => "unplayable",
         }
     }
 }
@@ -116,18 +124,24 @@ pub fn solve(
     kind: &CommandKind,
     command_id: &str,
 ) -> Result<msgs::Solution, SolveFailure> {
-    match kind {
-        CommandKind::Step => step(problem, command_id),
-        CommandKind::TimeOptimal => Ok(to_msg(command_id, kind, &slew_solver::solve(problem)?)),
+    let sol = match kind {
+        CommandKind::Step => step(problem, command_id)?,
+        CommandKind::TimeOptimal => to_msg(command_id, kind, &slew_solver::solve(problem)?),
         _ => match slew_design::solver_problem(problem, kind)? {
-            Some(p) => Ok(to_msg(command_id, kind, &slew_solver::solve(&p)?)),
+            Some(p) => to_msg(command_id, kind, &slew_solver::solve(&p)?),
             None => {
                 let start = Instant::now();
                 let d = slew_design::design(problem, kind)?;
-                Ok(designed_to_msg(command_id, &d, start))
+                designed_to_msg(command_id, &d, start)
             }
         },
-    }
+    };
+    // the playback's own check of a received command
+    crate::command::from_msg(&sol).map_err(|reason| SolveFailure::Unplayable {
+        kind: kind.to_string(),
+        reason,
+    })?;
+    Ok(sol)
 }
 
 /// The commands of one move of several axes: `problems[i]` (problem-file text) designed as

@@ -54,6 +54,29 @@ fn identify_writes_a_problem_that_solves_to_the_thesis_answer() {
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let t_n = s["arrival_time"].as_f64().unwrap();
     assert!((t_n - 0.0638).abs() < 5e-4, "t_n {t_n}");
+    // recommend from the identification itself: its problem file, the band from its
+    // standard errors (a noise-free recording: tiny, so the floors of 1 % and 10 %)
+    let json = dir.join("el.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&j).unwrap()).unwrap();
+    let o = slew()
+        .arg("recommend")
+        .arg(&json)
+        .args([
+            "--kind",
+            "time-optimal",
+            "--kind",
+            "zvd",
+            "--samples",
+            "10",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["band"]["frequency"].as_f64(), Some(0.01), "{r}");
+    assert_eq!(r["band"]["damping"].as_f64(), Some(0.1), "{r}");
+    assert_eq!(r["candidates"].as_array().unwrap().len(), 2, "{r}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -5,6 +5,7 @@
 //! stdout with `--json`; 1 when a valid problem could not be designed or written.
 
 use crate::insensitivity::{curves, ratio_grid};
+use crate::recommend::Band;
 use crate::{compare, default_kinds, design, plot, AnalysisError, CommandKind};
 use serde_json::json;
 use slew_solver::Problem;
@@ -70,11 +71,13 @@ pub struct CompareArgs {
 /// `slew recommend PROBLEM.toml [--uncertainty 10%] [--max-residual 5%] [--out FILE.svg]`
 #[derive(Debug, clap::Args)]
 pub struct RecommendArgs {
-    /// problem file (TOML)
+    /// problem file (TOML), or the output of `slew identify --json` (a `.json` file: its
+    /// problem file, and the band from its standard errors unless --uncertainty is given)
     pub problem: PathBuf,
-    /// relative uncertainty of every mode's natural frequency: `10%` or `0.1`
-    #[arg(long, default_value = "10%", value_parser = parse_fraction)]
-    pub uncertainty: f64,
+    /// relative uncertainty of every mode's natural frequency: `10%` or `0.1` (default 10 %,
+    /// or from an identification's standard errors)
+    #[arg(long, value_parser = parse_fraction)]
+    pub uncertainty: Option<f64>,
     /// relative uncertainty of every mode's damping ratio (default: as --uncertainty)
     #[arg(long, value_parser = parse_fraction)]
     pub damping_uncertainty: Option<f64>,
@@ -308,20 +311,57 @@ fn compare_cmd(a: &CompareArgs) -> Result<String, AnalysisError> {
     Ok(cmp.to_markdown())
 }
 
+/// The problem and, for an identification's JSON, the band its standard errors leave open.
+fn recommend_input(path: &Path) -> Result<(Problem, Option<Band>), AnalysisError> {
+    if path.extension().is_none_or(|e| e != "json") {
+        return Ok((load(path)?, None));
+    }
+    let io = |message: String| AnalysisError::Io {
+        path: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| io(e.to_string()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| io(e.to_string()))?;
+    let toml = v["problem_toml"].as_str().ok_or_else(|| {
+        io("no \"problem_toml\" string (expected the output of slew identify --json)".into())
+    })?;
+    let band = Band::from_identify_json(&v).map_err(io)?;
+    Ok((Problem::from_toml_str(toml)?, Some(band)))
+}
+
 fn recommend_cmd(a: &RecommendArgs) -> Result<String, AnalysisError> {
-    let problem = load(&a.problem)?;
+    let (problem, identified) = recommend_input(&a.problem)?;
     let model = problem.system.to_model()?;
     let list = if a.kinds.is_empty() {
         default_kinds(&model)
     } else {
         kinds(&a.kinds)?
     };
-    let band = crate::recommend::Band {
-        frequency: a.uncertainty,
-        damping: a.damping_uncertainty.unwrap_or(a.uncertainty),
+    let band = match (a.uncertainty, identified) {
+        (Some(f), _) => Band {
+            frequency: f,
+            damping: a.damping_uncertainty.unwrap_or(f),
+        },
+        (None, Some(b)) => Band {
+            damping: a.damping_uncertainty.unwrap_or(b.damping),
+            ..b
+        },
+        (None, None) => Band {
+            frequency: 0.1,
+            damping: a.damping_uncertainty.unwrap_or(0.1),
+        },
     };
     let r = crate::recommend::recommend(&problem, &list, band, a.max_residual, a.samples, a.seed)?;
-    let mut text = r.to_text();
+    let mut text = String::new();
+    if identified.is_some() && a.uncertainty.is_none() {
+        text += &format!(
+            "band from the identification's standard errors ({} of the least certain mode, at least {:.0} % / {:.0} %)\n",
+            crate::recommend::SIGMAS,
+            crate::recommend::MIN_FREQUENCY_BAND * 100.0,
+            crate::recommend::MIN_DAMPING_BAND * 100.0
+        );
+    }
+    text += &r.to_text();
     if let Some(out) = &a.out {
         // the recommended kind, time-optimal and every other kind within the tolerance (at
         // most six), against each mode's frequency ratio over twice the band

@@ -8,7 +8,8 @@
 //!   (f1 - f0) t / T`), `w` a Tukey window with 10 % cosine tapers (no jump at either end),
 //!   held over [`EXCITE_PERIOD`] (the value at each sample's midpoint), then 0. `A = AMPLITUDE x
 //!   min(-u_min, u_max)`. Defaults: `F0` half the slowest flexible mode's frequency, `F1` twice
-//!   the fastest (0.1 and 10 Hz for a model without flexible modes), 20 s, 0.5. `F1` must stay
+//!   the fastest (0.1 and 10 Hz for a model without flexible modes), 8 s (4001 samples: the playback
+//!   takes at most 4096 switches), 0.5. `F1` must stay
 //!   below a quarter of the sample rate (125 Hz).
 //! - **PRBS** `excite:prbs[:BIT_SECONDS:ORDER:AMPLITUDE]`: the maximal-length sequence of a
 //!   Fibonacci LFSR of `ORDER` bits (2..=16, `2^ORDER - 1` bits, each held `BIT_SECONDS`)
@@ -101,8 +102,7 @@ impl Excitation {
         let fraction = |a: f64| a > 0.0 && a <= 1.0;
         match signal {
             "chirp" if nums.len() <= 4 => {
-                let (f0, f1, seconds, amplitude) =
-                    (at(0, 0.0), at(1, 0.0), at(2, 20.0), at(3, 0.5));
+                let (f0, f1, seconds, amplitude) = (at(0, 0.0), at(1, 0.0), at(2, 8.0), at(3, 0.5));
                 let ok = f0 >= 0.0
                     && f1 >= 0.0
                     && (f0 == 0.0 || f1 == 0.0 || f1 > f0)

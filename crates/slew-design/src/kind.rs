@@ -246,7 +246,7 @@ mod tests {
         );
         assert_eq!(
             "excite:chirp".parse::<CommandKind>().unwrap().to_string(),
-            "excite:chirp:0:0:20:0.5"
+            "excite:chirp:0:0:8:0.5"
         );
         for bad in ["zx", "ei:2", "zv:1", "sampled:-1", "excite", "excite:sine"] {
             assert!(

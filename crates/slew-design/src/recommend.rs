@@ -35,6 +35,52 @@ pub struct Band {
     pub damping: f64,
 }
 
+/// A band from an identification (`slew identify`'s modes with their standard errors):
+/// [`SIGMAS`] standard errors of the least certain mode, relative, at least
+/// [`MIN_FREQUENCY_BAND`] in frequency and [`MIN_DAMPING_BAND`] in damping (the standard errors
+/// count only the measurement noise, not what a reduced model leaves out), at most 90 %; a
+/// mode without a standard error (a singular fit) gives the widest band.
+pub const SIGMAS: f64 = 3.0;
+/// The least frequency band [`Band::from_estimates`] gives.
+pub const MIN_FREQUENCY_BAND: f64 = 0.01;
+/// The least damping band [`Band::from_estimates`] gives.
+pub const MIN_DAMPING_BAND: f64 = 0.1;
+
+/// One identified mode: `(hz, hz_se, zeta, zeta_se)`.
+pub type Estimate = (f64, Option<f64>, f64, Option<f64>);
+
+impl Band {
+    /// The band an identification leaves open ([`SIGMAS`]).
+    pub fn from_estimates(modes: &[Estimate]) -> Band {
+        let rel = |v: f64, se: Option<f64>| se.map_or(f64::INFINITY, |s| SIGMAS * s / v.abs());
+        let worst = |f: &dyn Fn(&Estimate) -> f64, floor: f64| {
+            modes.iter().map(f).fold(floor, f64::max).min(0.9)
+        };
+        Band {
+            frequency: worst(&|m| rel(m.0, m.1), MIN_FREQUENCY_BAND),
+            damping: worst(&|m| rel(m.2, m.3), MIN_DAMPING_BAND),
+        }
+    }
+
+    /// The band of `slew identify --json`'s output `v` (its `modes`), or what is missing.
+    pub fn from_identify_json(v: &serde_json::Value) -> Result<Band, String> {
+        let modes = v["modes"]
+            .as_array()
+            .ok_or("no \"modes\" array (expected the output of slew identify --json)")?;
+        let est = modes
+            .iter()
+            .map(|m| {
+                let num = |k: &str| m[k].as_f64();
+                match (num("hz"), num("zeta")) {
+                    (Some(hz), Some(z)) => Ok((hz, num("hz_se"), z, num("zeta_se"))),
+                    _ => Err(format!("mode {m}: expected hz and zeta numbers")),
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Band::from_estimates(&est))
+    }
+}
+
 /// One kind's figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
@@ -303,6 +349,32 @@ impl Recommendation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_identification_band_is_three_standard_errors_of_the_least_certain_mode_with_floors() {
+        // mode 2 is the least certain in frequency (3 * 0.04 / 2 = 6 %), mode 1 in damping
+        // (3 * 0.02 / 0.1 = 60 %)
+        let b = Band::from_estimates(&[
+            (1.0, Some(0.001), 0.1, Some(0.02)),
+            (2.0, Some(0.04), 0.2, Some(0.001)),
+        ]);
+        assert!((b.frequency - 0.06).abs() < 1e-12, "{b:?}");
+        assert!((b.damping - 0.6).abs() < 1e-12, "{b:?}");
+        // tiny standard errors: the floors
+        let b = Band::from_estimates(&[(1.0, Some(1e-9), 0.1, Some(1e-9))]);
+        assert_eq!(
+            (b.frequency, b.damping),
+            (MIN_FREQUENCY_BAND, MIN_DAMPING_BAND)
+        );
+        // no standard error (a singular fit): the widest band recommend accepts
+        let b = Band::from_estimates(&[(1.0, None, 0.1, Some(1e-9))]);
+        assert_eq!(b.frequency, 0.9);
+        // from slew identify's JSON; a file without modes says what it expected
+        let v = serde_json::json!({"modes": [{"hz": 2.0, "hz_se": 0.04, "zeta": 0.2, "zeta_se": 0.001}]});
+        assert!((Band::from_identify_json(&v).unwrap().frequency - 0.06).abs() < 1e-12);
+        let e = Band::from_identify_json(&serde_json::json!({"x": 1})).unwrap_err();
+        assert!(e.contains("slew identify --json"), "{e}");
+    }
 
     fn mace() -> Problem {
         let text = std::fs::read_to_string(concat!(

@@ -76,6 +76,20 @@ fn model(text: &str) -> Model {
 /// `(hz, zeta)` of the truth.
 type Truth = [(f64, f64)];
 
+/// Mode `m` within `f_tol` (relative) of the truth's frequency and 25 % of its damping.
+fn assert_near(m: &slew_identify::IdentifiedMode, (hz, zeta): (f64, f64), f_tol: f64, what: &str) {
+    assert!(
+        (m.hz / hz - 1.0).abs() < f_tol,
+        "{what}: {} Hz vs {hz}",
+        m.hz
+    );
+    assert!(
+        (m.zeta / zeta - 1.0).abs() < 0.25,
+        "{what}: zeta {} vs {zeta}",
+        m.zeta
+    );
+}
+
 /// Identify seeds 1..=5; assert the tolerances; the number of seeds whose standard errors
 /// cover the truth of every mode's frequency and damping within 3 SE.
 fn check(text: &str, truth: &Truth, dc: f64, sigma: f64, modes: Option<usize>) -> usize {
@@ -94,16 +108,7 @@ fn check(text: &str, truth: &Truth, dc: f64, sigma: f64, modes: Option<usize>) -
         assert_eq!(id.modes.len(), truth.len(), "seed {seed}: the order");
         let mut all = true;
         for (m, &(hz, zeta)) in id.modes.iter().zip(truth) {
-            assert!(
-                (m.hz / hz - 1.0).abs() < 0.01,
-                "seed {seed}: {} Hz vs {hz}",
-                m.hz
-            );
-            assert!(
-                (m.zeta / zeta - 1.0).abs() < 0.25,
-                "seed {seed}: zeta {} vs {zeta}",
-                m.zeta
-            );
+            assert_near(m, (hz, zeta), 0.01, &format!("seed {seed}"));
             let within = |est: f64, se: Option<f64>, t: f64| {
                 se.is_some_and(|se| (est - t).abs() <= 3.0 * se)
             };
@@ -167,6 +172,74 @@ fn the_four_mace_modes_with_zeros_are_found() {
         covered >= 3,
         "standard errors cover the truth in {covered} of 5 seeds"
     );
+}
+
+/// The plant of `config/mace-unmodelled.toml`: Table 7.1 and three modes above it.
+fn unmodelled_plant() -> String {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/mace-unmodelled.toml"
+    ))
+    .unwrap();
+    text.split("[plant.truth]")
+        .nth(1)
+        .and_then(|s| s.split("\n[").next())
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn a_plant_with_more_modes_than_the_fit_gives_its_four_lower_modes() {
+    let m = model(&unmodelled_plant());
+    assert_eq!(m.poles.len(), 14, "seven pole pairs");
+    let u = input();
+    let table_7_1 = [(1.55, 0.04), (3.86, 0.22), (4.03, 0.46), (7.43, 0.03)];
+    for seed in 1..=2 {
+        let s = Samples::new(DT, u.clone(), measure(&m, &u, 2e-6, seed)).unwrap();
+        // four modes asked for in the band the design model covers (below 9 Hz): the lower
+        // four, the higher ones left in the residual
+        let o = FitOptions {
+            modes: Some(4),
+            band_hz: Some((0.5, 9.0)),
+            ..Default::default()
+        };
+        let id = identify(&s, &o, &ProblemBase::FromData).unwrap();
+        eprintln!("seed {seed}, 4 modes:\n{}", id.to_text());
+        // the reduced fit: the lightly damped modes (those a command must cancel) within 1 %,
+        // the heavily damped pair at 3.86 / 4.03 Hz (zeta 0.22 / 0.46) within 3 %: what
+        // leaving three modes out of the fit costs
+        for (m, &(hz, zeta)) in id.modes.iter().zip(&table_7_1) {
+            let tol = if zeta < 0.1 { 0.01 } else { 0.03 };
+            assert_near(m, (hz, zeta), tol, &format!("seed {seed}"));
+        }
+        assert!(
+            (id.dc_gain - 1.0).abs() < 0.02,
+            "seed {seed}: DC {}",
+            id.dc_gain
+        );
+        // the order by BIC sees more than four modes in the data
+        let all = FitOptions {
+            max_modes: 8,
+            ..Default::default()
+        };
+        let free = identify(&s, &all, &ProblemBase::FromData).unwrap();
+        eprintln!("seed {seed}, by BIC:\n{}", free.to_text());
+        assert!(
+            free.modes.len() > 4,
+            "seed {seed}: BIC chose {} modes on a plant of seven",
+            free.modes.len()
+        );
+        assert!(free.residual_rms <= id.residual_rms, "seed {seed}");
+        // and with the order free, Table 7.1's modes within 1 % / 25 %
+        for &(hz, zeta) in &table_7_1 {
+            let m = free
+                .modes
+                .iter()
+                .min_by(|a, b| (a.hz - hz).abs().total_cmp(&(b.hz - hz).abs()))
+                .unwrap();
+            assert_near(m, (hz, zeta), 0.01, &format!("seed {seed}, free"));
+        }
+    }
 }
 
 #[test]

@@ -267,7 +267,10 @@ fn shipped_configs_load() {
                 .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         }
     }
-    assert!(scenarios >= 2, "mace.toml and mace-perturbed.toml");
+    assert!(
+        scenarios >= 3,
+        "mace.toml, mace-perturbed.toml, mace-unmodelled.toml"
+    );
 }
 
 #[test]

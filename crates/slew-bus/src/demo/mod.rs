@@ -14,15 +14,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use futures::StreamExt;
-
-use crate::client::SolveClient;
 use crate::command;
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
-use crate::{plant, playback, recorder, seconds, serve, shape};
-use ros2_client::Context;
-use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest, Time};
+use crate::session::Session;
+use crate::{plant, playback, seconds, shape};
+use slew_msgs::{Play, Time};
 use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
 use slew_recording::read::Recording;
 use slew_recording::ReplayError;
@@ -149,44 +146,7 @@ pub fn default_out() -> PathBuf {
 /// Run the demo with `cfg`, recording to `out`; the table's figures and the plot come from
 /// the recording.
 pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoError> {
-    // One DDS participant per node, as if they were separate processes (ros2-client only
-    // reports matches with remote endpoints, so nodes sharing a participant cannot wait for
-    // each other).
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-
-    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
-    let rec_task = {
-        let (cfg, ctx, stop, out) = (
-            cfg.clone(),
-            dds::context(&cfg)?,
-            stop_rx.clone(),
-            out.clone(),
-        );
-        tokio::spawn(async move { recorder::run(cfg, &ctx, out, stop, Some(ready_tx)).await })
-    };
-    let serve_task = {
-        let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
-        tokio::spawn(async move { serve::run(cfg, &ctx, stop).await })
-    };
-    // the playback has a stop of its own: a live-shaped segment streams instead of it
-    let mut playback_node = Some(PlaybackNode::start(&cfg)?);
-    let plant_task = {
-        let (cfg, ctx, stop) = (cfg.clone(), dds::context(&cfg)?, stop_rx.clone());
-        tokio::spawn(async move { plant::run(cfg, &ctx, stop).await })
-    };
-    let _ = ready_rx.await;
-
-    // the demo's own node: solver client, Play publisher, status subscription
-    let SolveClient {
-        mut node,
-        client,
-        extra: (play_pub, status_sub),
-    } = SolveClient::connect(&cfg, "demo", |node| dds::player_endpoints(node, &cfg)).await?;
-    if !crate::client::wait_for_subscription(&play_pub, &node, Duration::from_secs(5)).await {
-        return Err(DemoError::NoPlayback(5));
-    }
-    // the Play publisher and status subscription in use (a restarted playback gets new ones)
-    let mut player = (play_pub, status_sub, None::<(Context, ros2_client::Node)>);
+    let mut session = Session::start(cfg.clone(), out, "demo").await?;
     // every command is solved first, then they are played one after the other on one grid:
     // each starts DEMO_GAP_TICKS after the last tick of the one before, so the structure has
     // rung for the same number of ticks before each move whatever the machine's load
@@ -227,7 +187,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
         let mut ids = Vec::new();
         let mut arrival = Duration::ZERO;
         for (&j, text) in axes.iter().zip(problems) {
-            let resp = match solve_on_service(&client, text, &kind).await {
+            let resp = match session.solve(text, &kind).await {
                 Ok(r) => r,
                 Err(e) => {
                     tracing::warn!("{}: {e}", cmd.name);
@@ -300,9 +260,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     for step in planned {
         let (name, id, arrival, axes_play) = match step {
             Planned::Live { name, seconds } => {
-                if let Some(p) = playback_node.take() {
-                    p.stop().await?;
-                }
+                session.stop_playback().await?;
                 match live_segment(&cfg, seconds, gap).await {
                     Ok(stamp) => {
                         last_sent = Some((cfg.topics.commands.clone(), stamp));
@@ -320,20 +278,10 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                 play,
             } => (name, id, arrival, play),
         };
-        if playback_node.is_none() {
-            // after a live-shaped segment: a new playback (it starts where the plant holds)
-            // and, for it, a Play publisher of a new participant (the demo's own may still
-            // count the stopped playback's reader as matched)
+        if !session.playback_running() {
+            // after a live-shaped segment: the structure rests for the gap, then the session
+            // starts a new playback for this Play
             tokio::time::sleep(gap).await;
-            playback_node = Some(PlaybackNode::start(&cfg)?);
-            let ctx = dds::context(&cfg)?;
-            let mut n = dds::node(&ctx, "demo_resumed")?;
-            let (p, s) = dds::player_endpoints(&mut n, &cfg)?;
-            dds::spawn_spinner(&mut n)?;
-            if !crate::client::wait_for_playback(&p, &s, &n, Duration::from_secs(30)).await {
-                return Err(DemoError::NoPlayback(30));
-            }
-            player = (p, s, Some((ctx, n)));
         }
         let start = last.map(|(t0, n)| t0 + (n + DEMO_GAP_TICKS) * dt_ns);
         let start_time = start.map(Time::from_nanos).unwrap_or_default();
@@ -356,30 +304,11 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                 (play, vec![driven])
             }
         };
-        let mut statuses = std::pin::pin!(player.1.async_stream());
-        if player.0.publish(play).is_err() {
-            failures.push((name.clone(), "Play publish refused".into()));
-            continue;
-        }
         // demo.settle_s is checked (1 to 600 s) when the configuration is loaded
         let limit =
             arrival + Duration::from_secs_f64(cfg.demo.settle_s) + gap + Duration::from_secs(10);
-        let waited = tokio::time::timeout(limit, async {
-            while let Some(r) = statuses.next().await {
-                if let Ok((s, _)) = r {
-                    if s.command_id == id
-                        && (s.state == PlaybackStatus::STATE_DONE
-                            || s.state == PlaybackStatus::STATE_ABORTED)
-                    {
-                        return Some(s);
-                    }
-                }
-            }
-            None
-        })
-        .await;
-        match waited {
-            Ok(Some(s)) if s.state == PlaybackStatus::STATE_DONE => {
+        match session.play(play, &id, limit).await {
+            Ok(s) => {
                 let t0 = s.start_time.to_nanos();
                 if let Some(want) = start.filter(|&w| w != t0) {
                     let late = i128::from(t0) - i128::from(want);
@@ -392,8 +321,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
                 last_sent = Some((cfg.topics.status.clone(), s.stamp.to_nanos()));
                 played.push((name, id, joints));
             }
-            Ok(Some(s)) => failures.push((name, format!("aborted: {}", s.message))),
-            _ => failures.push((name, "no done status in time".into())),
+            Err(e) => failures.push((name, e)),
         }
     }
     // the last move gets the idle tail the others have before the next, and the recorder the
@@ -401,45 +329,7 @@ pub async fn run(cfg: Arc<BusConfig>, out: PathBuf) -> Result<DemoReport, DemoEr
     tokio::time::sleep(gap + Duration::from_millis(300)).await;
     // a recorder running behind on a loaded machine is stopped only once it holds the last
     // move's final status (or a live segment's last setpoint)
-    if let Some((topic, t)) = last_sent {
-        let wait = Duration::from_secs(60);
-        if !recorder::wait_recorded(&mut node, &cfg, &topic, t, wait).await? {
-            tracing::warn!(
-                "the recorder has not taken the last move's last message on {topic} after {wait:?}: stopping it anyway"
-            );
-        }
-    }
-    if let Some(p) = playback_node.take() {
-        p.stop().await?;
-    }
-    let _ = stop_tx.send(true);
-    let join_err = |node: &'static str, m: String| DemoError::Node { node, message: m };
-    let summary = rec_task
-        .await
-        .map_err(|e| join_err("record", e.to_string()))?
-        .map_err(|e| join_err("record", e.to_string()))?;
-    for (name, r) in [
-        (
-            "serve",
-            serve_task
-                .await
-                .map(|r| r.map(|_| ()).map_err(|e| e.to_string())),
-        ),
-        (
-            "plant",
-            plant_task
-                .await
-                .map(|r| r.map(|_| ()).map_err(|e| e.to_string())),
-        ),
-    ] {
-        match r {
-            Ok(Ok(())) => {}
-            Ok(Err(m)) => return Err(join_err(name, m)),
-            Err(e) => return Err(join_err(name, e.to_string())),
-        }
-    }
-    drop(player);
-    drop(node);
+    let summary = session.finish(last_sent).await?;
 
     // figures from the recording
     // one analysis per joint driven, one row per move and joint
@@ -535,34 +425,6 @@ enum Planned {
     },
     /// A live-shaped segment ([`live`]).
     Live { name: String, seconds: f64 },
-}
-
-/// The playback node, run in this process with a stop of its own.
-struct PlaybackNode {
-    stop: tokio::sync::watch::Sender<bool>,
-    task: tokio::task::JoinHandle<Result<playback::LoopReport, playback::PlaybackError>>,
-}
-
-impl PlaybackNode {
-    fn start(cfg: &Arc<BusConfig>) -> Result<PlaybackNode, DemoError> {
-        let (stop, rx) = tokio::sync::watch::channel(false);
-        let (cfg, ctx) = (cfg.clone(), dds::context(cfg)?);
-        let task = tokio::spawn(async move { playback::run(cfg, &ctx, rx).await });
-        Ok(PlaybackNode { stop, task })
-    }
-
-    async fn stop(self) -> Result<(), DemoError> {
-        let _ = self.stop.send(true);
-        let err = |message: String| DemoError::Node {
-            node: "playback",
-            message,
-        };
-        self.task
-            .await
-            .map_err(|e| err(e.to_string()))?
-            .map_err(|e| err(e.to_string()))?;
-        Ok(())
-    }
 }
 
 /// One live-shaped segment: the shaping node in this process streams instead of the
@@ -691,27 +553,6 @@ fn synced_axes(
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok((joints, texts))
-}
-
-/// One `/slew/solve` call (at most 120 s); a refusal is its kind and message.
-async fn solve_on_service(
-    client: &crate::client::SolveCaller,
-    problem_toml: String,
-    method: &str,
-) -> Result<slew_msgs::SolveCommandResponse, String> {
-    let req = SolveCommandRequest {
-        problem_toml,
-        method: method.to_string(),
-    };
-    let resp = match tokio::time::timeout(Duration::from_secs(120), client.call(req)).await {
-        Ok(Ok(r)) => r,
-        Ok(Err(e)) => return Err(format!("service call failed: {e:?}")),
-        Err(_) => return Err("service call timed out".into()),
-    };
-    if !resp.error_kind.is_empty() {
-        return Err(format!("{}: {}", resp.error_kind, resp.error_message));
-    }
-    Ok(resp)
 }
 
 /// The demo's table (angles in millidegrees: the move is 1 deg = 1000 mdeg).

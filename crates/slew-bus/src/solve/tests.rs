@@ -233,3 +233,17 @@ fn sync_arrival_on_two_mace_axes_ends_them_on_one_instant_and_refuses_a_step() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_command_the_playback_would_refuse_is_an_error_reply_not_a_solution() {
+    let text = mace_text(|_| ());
+    // 20 s of 2 ms samples: 10001 switches, beyond the playback's 4096
+    let e = solve_text(&text, "excite:chirp:0.5:12:20:0.5", "x").unwrap_err();
+    assert_eq!(e.kind(), "unplayable");
+    let m = e.to_string();
+    assert!(m.contains("10001 switches") && m.contains("4096"), "{m}");
+    // the default chirp fits
+    let s = solve_text(&text, "excite:chirp", "x").unwrap();
+    assert_eq!(s.switch_times.len(), 4001);
+    assert!(command::from_msg(&s).is_ok());
+}
