@@ -44,6 +44,12 @@ use slew_solver::Problem;
 
 /// A fit whose residual RMS exceeds this many times the noise estimate is poor.
 pub const POOR_FIT_RATIO: f64 = 1.5;
+/// The least band recommended over when even the last fit is poor (it leaves dynamics out,
+/// so its standard errors, which count only the noise, say too little).
+pub const POOR_FIT_BAND: Band = Band {
+    frequency: 0.05,
+    damping: 0.2,
+};
 /// Seconds of rest recorded before the first move's tick 0 in the identification window.
 const LEAD_S: f64 = 0.2;
 
@@ -134,6 +140,8 @@ pub struct TuneReport {
     pub fit_ratios: Vec<f64>,
     pub modes: Vec<ModeCheck>,
     pub band: Band,
+    /// Where the band comes from.
+    pub band_reason: String,
     pub recommendation: Recommendation,
     /// before residual / after residual.
     pub improvement: Option<f64>,
@@ -300,6 +308,35 @@ pub fn band_of(id: &Identified) -> Band {
     Band::from_estimates(&est)
 }
 
+/// The band recommended over for `id`, and why: [`band_of`], widened to at least
+/// [`POOR_FIT_BAND`] when the fit is poor.
+pub fn band_for(id: &Identified) -> (Band, String) {
+    let b = band_of(id);
+    let r = fit_ratio(id);
+    if r <= POOR_FIT_RATIO {
+        return (
+            b,
+            format!(
+                "{SIGMAS} standard errors of the least certain mode, at least {:.0} % / {:.0} %",
+                MIN_FREQUENCY_BAND * 100.0,
+                MIN_DAMPING_BAND * 100.0
+            ),
+        );
+    }
+    let w = Band {
+        frequency: b.frequency.max(POOR_FIT_BAND.frequency),
+        damping: b.damping.max(POOR_FIT_BAND.damping),
+    };
+    (
+        w,
+        format!(
+            "the fit leaves {r:.2} x the noise (dynamics the model does not hold; its standard errors count only the noise): at least +-{:.0} % / +-{:.0} %",
+            POOR_FIT_BAND.frequency * 100.0,
+            POOR_FIT_BAND.damping * 100.0
+        ),
+    )
+}
+
 /// The flexible modes of `model` as (Hz, ζ).
 fn modes_hz(model: &slew_model::Model) -> Vec<(f64, f64)> {
     recommend::flexible(model)
@@ -390,7 +427,7 @@ pub async fn run(
         .map_err(|e| step("identify")(format!("the identified problem: {e}")))?;
 
     // 3. recommend
-    let band = band_of(&identified);
+    let (band, band_reason) = band_for(&identified);
     let model = problem
         .system
         .to_model()
@@ -481,6 +518,7 @@ pub async fn run(
         fit_ratios,
         modes,
         band,
+        band_reason,
         recommendation,
         improvement,
         plot: Err(String::new()),
@@ -591,11 +629,10 @@ pub fn format_report(r: &TuneReport) -> String {
         );
     }
     s += &format!(
-        "recommend over +-{:.1} % frequency, +-{:.1} % damping ({SIGMAS} standard errors of the least certain mode, at least {:.0} % / {:.0} %): {}\n",
+        "recommend over +-{:.1} % frequency, +-{:.1} % damping ({}): {}\n",
         r.band.frequency * 100.0,
         r.band.damping * 100.0,
-        MIN_FREQUENCY_BAND * 100.0,
-        MIN_DAMPING_BAND * 100.0,
+        r.band_reason,
         r.recommendation.rule
     );
     s += &format!(
@@ -654,6 +691,7 @@ mod tests {
             dc_gain_se: None,
             zeros: vec![],
             feedthrough_delay: 0,
+            input_shift: 0,
             residual_rms: residual,
             noise_rms_estimate: noise,
             variance_explained: 0.99,
@@ -679,6 +717,20 @@ mod tests {
             Band::from_estimates(&[(2.0, Some(0.04), 0.2, Some(0.001))])
         );
         assert!((band_of(&id).frequency - 0.06).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_poor_fit_widens_the_band() {
+        let m = vec![mode(2.0, Some(1e-6), 0.2, Some(1e-6))];
+        let (b, why) = band_for(&identified(m.clone(), 1.0e-6, 1.0e-6));
+        assert_eq!(
+            b,
+            Band::from_estimates(&[(2.0, Some(1e-6), 0.2, Some(1e-6))])
+        );
+        assert!(why.contains("standard errors"), "{why}");
+        let (b, why) = band_for(&identified(m, 4.0e-6, 1.0e-6));
+        assert_eq!(b, POOR_FIT_BAND);
+        assert!(why.contains("4.00 x the noise"), "{why}");
     }
 
     #[test]

@@ -26,7 +26,7 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub modes: Option<usize>,
     /// The most modes the order search tries.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 8)]
     pub max_modes: usize,
     /// START:END in seconds from the recording's start (the plant at rest at START).
     #[arg(long, value_parser = parse_window)]

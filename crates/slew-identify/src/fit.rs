@@ -14,6 +14,14 @@
 //! with the k - 1 modes found so far, then all k are refined. The feedthrough's delay `f` (0 or
 //! 1 sample) is chosen on the first mode by the smaller residual.
 //!
+//! **Input shift**: the pairing of positions with setpoints ([`crate::data`]) trusts the
+//! stamps; a recording whose setpoints carry receive times (rosbags writes publish time = log
+//! time) pairs each position with a setpoint one or more samples late. The model fitted at
+//! the chosen order is refined with the input shifted by each of [`SHIFTS`] samples (`u_k`
+//! replaced by `u_(k-s)`: `s > 0` the plant responds later, `s < 0` earlier than the stamps
+//! say); if one fits better than unshifted (by more than 0.1 %), the whole search is run
+//! again on that shift, and the shift is reported.
+//!
 //! **Order**: `BIC(n) = M ln(RSS_n / M) + P_n ln M` (M samples, P_n parameters; RSS floored at
 //! `1e-20 Σ (y - ȳ)²`, the precision of exact data); without a
 //! given order the smallest BIC up to the largest order tried wins (the search stops after two
@@ -48,7 +56,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
             modes: None,
-            max_modes: 6,
+            max_modes: 8,
             band_hz: None,
         }
     }
@@ -64,6 +72,8 @@ pub struct Fit {
     pub beta: Vec<f64>,
     /// The feedthrough's delay in samples.
     pub delay: usize,
+    /// The input's shift in samples (module doc; 0 when the stamps are right).
+    pub input_shift: isize,
     pub rss: f64,
     pub samples: usize,
     /// Covariance of `(ln ω_1, ln ζ_1, .., β..)`, if `JᵀJ` was invertible.
@@ -87,8 +97,46 @@ impl Fit {
 /// The orders tried: order, BIC, residual RMS.
 pub type OrderTrial = (usize, f64, f64);
 
+/// The input shifts tried (samples; module doc).
+pub const SHIFTS: [isize; 5] = [-2, -1, 1, 2, 3];
+
+/// `s` with the input shifted by `shift` samples: `u_k <- u_(k - shift)`, the first (last)
+/// setpoint repeated where the shift reaches outside the window.
+pub fn shifted(s: &Samples, shift: isize) -> Samples {
+    let n = s.u.len() as isize;
+    let u = (0..n)
+        .map(|k| s.u[(k - shift).clamp(0, n - 1) as usize])
+        .collect();
+    Samples { u, ..s.clone() }
+}
+
 /// Fit the samples (module doc); the chosen fit and the trials of the order search.
 pub fn fit(s: &Samples, o: &FitOptions) -> Result<(Fit, Vec<OrderTrial>), IdentifyError> {
+    let (f0, trials0) = fit_at(s, o)?;
+    let mut best = (0, f0.rss);
+    for shift in SHIFTS {
+        if let Ok(r) = refine(&shifted(s, shift), f0.structure, &f0.modes, f0.delay) {
+            if r.rss < 0.999 * best.1 {
+                best = (shift, r.rss);
+            }
+        }
+    }
+    if best.0 == 0 {
+        return Ok((f0, trials0));
+    }
+    tracing::info!(
+        "the input shifted by {} samples fits better ({:.3e} vs {:.3e}): the search runs again on it",
+        best.0,
+        best.1,
+        f0.rss
+    );
+    let (mut f, trials) = fit_at(&shifted(s, best.0), o)?;
+    f.input_shift = best.0;
+    Ok((f, trials))
+}
+
+/// [`fit`] at the stamps' pairing (no input shift).
+fn fit_at(s: &Samples, o: &FitOptions) -> Result<(Fit, Vec<OrderTrial>), IdentifyError> {
     let (lo, hi) = o.band_hz.unwrap_or_else(|| {
         let nyq_tenth = 0.1 / s.dt;
         ((2.0 / s.duration()).max(0.01), nyq_tenth.min(50.0))
@@ -316,6 +364,7 @@ fn refine(
         modes,
         beta,
         delay,
+        input_shift: 0,
         rss,
         samples: s.y.len(),
         cov: None,

@@ -64,6 +64,9 @@ pub struct Identified {
     pub zeros: Vec<[f64; 2]>,
     /// Samples between a setpoint and the feedthrough it causes in the measured position.
     pub feedthrough_delay: usize,
+    /// Samples the plant responds later (> 0) or earlier (< 0) than the stamps pair setpoints
+    /// and positions ([`crate::fit`], "Input shift"); 0 when the stamps are right.
+    pub input_shift: isize,
     pub residual_rms: f64,
     /// The measurement noise estimated from the data alone (median absolute second
     /// difference / (0.6745 sqrt 6)): a residual near it leaves nothing to fit.
@@ -167,6 +170,7 @@ impl Identified {
             dc_gain_se,
             zeros,
             feedthrough_delay: f.delay,
+            input_shift: f.input_shift,
             residual_rms: (f.rss / s.y.len() as f64).sqrt(),
             noise_rms_estimate: noise_estimate(&s.y),
             variance_explained: if tss > 0.0 {
@@ -252,6 +256,13 @@ impl Identified {
         );
         if self.structure == Structure::ModalSum {
             s += &format!("; feedthrough delay {} sample(s)", self.feedthrough_delay);
+        }
+        if self.input_shift != 0 {
+            s += &format!(
+                "; input shifted {} sample(s): the plant responds {} than the stamps pair setpoints and positions",
+                self.input_shift.abs(),
+                if self.input_shift > 0 { "later" } else { "earlier" }
+            );
         }
         s.push('\n');
         for n in &self.notes {
