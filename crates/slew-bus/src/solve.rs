@@ -46,7 +46,7 @@ pub enum SolveFailure {
     Sync(String),
     /// The command designed is one the playback would refuse (`unplayable`): answered as an
     /// error rather than sent, so a caller learns why before it asks for a Play.
-    #[error("the {kind} command cannot be played: {reason} (a shorter excitation or a coarser sampling fits)")]
+    #[error("the {kind} command cannot be played: {reason}")]
     Unplayable {
         kind: String,
         reason: slew_command::CommandError,

@@ -366,29 +366,25 @@ async fn solve_and_play(
     Ok((resp, status))
 }
 
-/// Run a tune with `cfg` (its plant is the truth, its `[design]` problem the model believed),
-/// recording to `out`.
-pub async fn run(
-    cfg: Arc<BusConfig>,
-    out: PathBuf,
+/// Steps 1 to 4 of the module doc on the session's bus.
+async fn on_bus(
+    s: &mut Session,
+    cfg: &Arc<BusConfig>,
+    out: &std::path::Path,
     o: &TuneOptions,
-) -> Result<TuneReport, TuneError> {
-    let joint = cfg.joints.driven_index().map_err(DemoError::from)?;
-    let design = cfg.problem_for(joint).clone();
-    let design_toml = toml::to_string(&design).map_err(|e| step("design")(e.to_string()))?;
-    let mut s = Session::start(cfg.clone(), out.clone(), "tune").await?;
-
+    joint: usize,
+    design: &Problem,
+    design_toml: &str,
+) -> Result<Played4, TuneError> {
     // 1. before
     let (before, st1) =
-        solve_and_play(&mut s, "before", design_toml.clone(), &o.kind, o.hold_s).await?;
+        solve_and_play(s, "before", design_toml.to_string(), &o.kind, o.hold_s).await?;
     let mut window = (st1.start_time.to_nanos(), st1.stamp.to_nanos());
     let mut last = st1.stamp.to_nanos();
 
     // 2. identify (and excite)
-    let rec = read_until(&out, &cfg, last)
-        .await
-        .map_err(step("identify"))?;
-    let first = identify(rec, &cfg, joint, window, &design).await;
+    let rec = read_until(out, cfg, last).await.map_err(step("identify"))?;
+    let first = identify(rec, cfg, joint, window, design).await;
     let mut fit_ratios = Vec::new();
     if let Ok(id) = &first {
         fit_ratios.push(fit_ratio(id));
@@ -397,9 +393,9 @@ pub async fn run(
     let mut excitation = None;
     let identified = if excite {
         let (resp, st) = solve_and_play(
-            &mut s,
+            s,
             "excitation",
-            design_toml.clone(),
+            design_toml.to_string(),
             &o.excitation,
             o.hold_s,
         )
@@ -407,10 +403,8 @@ pub async fn run(
         window.1 = st.stamp.to_nanos();
         last = window.1;
         excitation = Some(resp);
-        let rec = read_until(&out, &cfg, last)
-            .await
-            .map_err(step("identify"))?;
-        identify(rec, &cfg, joint, window, &design)
+        let rec = read_until(out, cfg, last).await.map_err(step("identify"))?;
+        identify(rec, cfg, joint, window, design)
             .await
             .map_err(step("identify"))?
     } else {
@@ -436,7 +430,7 @@ pub async fn run(
     let rec_t = std::time::Instant::now();
     let recommendation = {
         let (p, tol, n, seed) = (problem.clone(), o.max_residual_percent, o.samples, o.seed);
-        niced(&cfg, move || {
+        niced(cfg, move || {
             recommend::recommend(&p, &kinds, band, tol, n, seed)
         })
         .await
@@ -459,10 +453,82 @@ pub async fn run(
 
     // 4. after, once the structure has rested
     tokio::time::sleep(Duration::from_secs_f64(o.rest_s)).await;
-    let (after, st3) =
-        solve_and_play(&mut s, "after", problem_toml.clone(), &kind, o.hold_s).await?;
+    let (after, st3) = solve_and_play(s, "after", problem_toml.clone(), &kind, o.hold_s).await?;
     last = last.max(st3.stamp.to_nanos());
-    let summary = s.finish(Some((cfg.topics.status.clone(), last))).await?;
+    Ok(Played4 {
+        before,
+        excitation,
+        excitation_reason,
+        identified,
+        fit_ratios,
+        problem_toml,
+        band,
+        band_reason,
+        recommendation,
+        kind,
+        after,
+        last,
+    })
+}
+
+/// What the moves on the bus produced (steps 1 to 4 of the module doc).
+struct Played4 {
+    before: SolveCommandResponse,
+    excitation: Option<SolveCommandResponse>,
+    excitation_reason: String,
+    identified: Identified,
+    fit_ratios: Vec<f64>,
+    problem_toml: String,
+    band: Band,
+    band_reason: String,
+    recommendation: Recommendation,
+    kind: CommandKind,
+    after: SolveCommandResponse,
+    /// The stamp of the last final status.
+    last: u64,
+}
+
+/// Run a tune with `cfg` (its plant is the truth, its `[design]` problem the model believed),
+/// recording to `out`. A step that fails still leaves a finished recording of what ran.
+pub async fn run(
+    cfg: Arc<BusConfig>,
+    out: PathBuf,
+    o: &TuneOptions,
+) -> Result<TuneReport, TuneError> {
+    let joint = cfg.joints.driven_index().map_err(DemoError::from)?;
+    let design = cfg.problem_for(joint).clone();
+    let design_toml = toml::to_string(&design).map_err(|e| step("design")(e.to_string()))?;
+    let mut s = Session::start(cfg.clone(), out.clone(), "tune").await?;
+    let p = match on_bus(&mut s, &cfg, &out, o, joint, &design, &design_toml).await {
+        Ok(p) => p,
+        Err(e) => {
+            if let Err(f) = s.finish(None).await {
+                tracing::warn!("stopping the nodes after the failure: {f}");
+            }
+            return Err(match e {
+                TuneError::Step { step, message } => TuneError::Step {
+                    step,
+                    message: format!("{message} (what ran is recorded in {})", out.display()),
+                },
+                other => other,
+            });
+        }
+    };
+    let summary = s.finish(Some((cfg.topics.status.clone(), p.last))).await?;
+    let Played4 {
+        before,
+        excitation,
+        excitation_reason,
+        identified,
+        fit_ratios,
+        problem_toml,
+        band,
+        band_reason,
+        recommendation,
+        kind,
+        after,
+        ..
+    } = p;
 
     // 5. figures from the recording, and the file made to explain itself
     let analysis =

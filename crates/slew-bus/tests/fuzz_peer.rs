@@ -270,8 +270,10 @@ fn solutions_from_peers() {
 // ---------------------------------------------------------------- the service
 
 /// The `error_kind`s of the service besides the solver's own ([`SolveError::KINDS`]).
-const SERVICE_KINDS: [&str; 12] = [
+const SERVICE_KINDS: [&str; 14] = [
     "too_large",
+    "unplayable",
+    "sync",
     "bad_method",
     "step",
     "shaping",
