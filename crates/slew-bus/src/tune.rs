@@ -50,6 +50,10 @@ pub const POOR_FIT_BAND: Band = Band {
     frequency: 0.05,
     damping: 0.2,
 };
+/// The least solve budget of the tune's own service (s): the redesign on an identified model
+/// of many modes may take longer than `serve.budget_s` allows a request in operation (a
+/// debug build solving MACE with seven modes took more than 5 s).
+pub const TUNE_BUDGET_S: f64 = 100.0;
 /// Seconds of rest recorded before the first move's tick 0 in the identification window.
 const LEAD_S: f64 = 0.2;
 
@@ -498,6 +502,11 @@ pub async fn run(
     let joint = cfg.joints.driven_index().map_err(DemoError::from)?;
     let design = cfg.problem_for(joint).clone();
     let design_toml = toml::to_string(&design).map_err(|e| step("design")(e.to_string()))?;
+    let cfg = {
+        let mut c = (*cfg).clone();
+        c.serve.budget_s = c.serve.budget_s.max(TUNE_BUDGET_S);
+        Arc::new(c)
+    };
     let mut s = Session::start(cfg.clone(), out.clone(), "tune").await?;
     let p = match on_bus(&mut s, &cfg, &out, o, joint, &design, &design_toml).await {
         Ok(p) => p,
