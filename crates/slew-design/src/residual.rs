@@ -219,29 +219,53 @@ impl ResidualResponse {
     /// Builds the closed form valid for `t >= t_ref` (`t_ref` at or after the last atom start).
     pub fn new(model: &Model, atoms: &[Atom], t_ref: f64) -> ResidualResponse {
         let mut terms: Vec<(Complex64, Vec<Complex64>)> = Vec::new();
+        // the partial fractions once per distinct (root, power), as in Response::new (a
+        // convolved multi-mode shaper has thousands of steps of one shape), each of their
+        // roots mapped once to its term
+        let mut keys: Vec<(Complex64, u32)> = Vec::new();
+        let mut shapes: Vec<(Vec<(Complex64, Vec<Complex64>)>, Vec<usize>)> = Vec::new();
         for atom in atoms {
             let delta = t_ref - atom.start;
-            for (lambda, r) in atom_response(model, atom) {
-                let shift = (lambda * delta).exp();
-                let q = r.len();
-                let mut poly = vec![Complex64::new(0.0, 0.0); q];
-                for (k1, rk) in r.iter().enumerate() {
+            let idx = match keys.iter().position(|(r, p)| {
+                *p == atom.power && (*r == atom.root || same_root(*r, atom.root))
+            }) {
+                Some(i) => i,
+                None => {
+                    keys.push((atom.root, atom.power));
+                    let unit = Atom {
+                        coefficient: Complex64::new(1.0, 0.0),
+                        ..*atom
+                    };
+                    let shape = atom_response(model, &unit);
+                    let at = shape
+                        .iter()
+                        .map(|(lambda, _)| {
+                            match terms.iter().position(|(l, _)| same_root(*l, *lambda)) {
+                                Some(t) => t,
+                                None => {
+                                    terms.push((*lambda, Vec::new()));
+                                    terms.len() - 1
+                                }
+                            }
+                        })
+                        .collect();
+                    shapes.push((shape, at));
+                    shapes.len() - 1
+                }
+            };
+            let (shape, at) = &shapes[idx];
+            for ((lambda, unit_r), &t) in shape.iter().zip(at) {
+                let shift = (lambda * delta).exp() * atom.coefficient;
+                let p = &mut terms[t].1;
+                if p.len() < unit_r.len() {
+                    p.resize(unit_r.len(), Complex64::new(0.0, 0.0));
+                }
+                for (k1, rk) in unit_r.iter().enumerate() {
                     // (tau + delta)^{k1} / k1!  =  sum_j C(k1, j) tau^j delta^{k1-j} / k1!
-                    for (j, pj) in poly.iter_mut().enumerate().take(k1 + 1) {
+                    for (j, pj) in p.iter_mut().enumerate().take(k1 + 1) {
                         *pj +=
                             rk * shift * binom(k1, j) * delta.powi((k1 - j) as i32) / factorial(k1);
                     }
-                }
-                match terms.iter_mut().find(|(l, _)| same_root(*l, lambda)) {
-                    Some((_, p)) => {
-                        if p.len() < poly.len() {
-                            p.resize(poly.len(), Complex64::new(0.0, 0.0));
-                        }
-                        for (a, b) in p.iter_mut().zip(poly) {
-                            *a += b;
-                        }
-                    }
-                    None => terms.push((lambda, poly)),
                 }
             }
         }
