@@ -133,9 +133,12 @@ fn atom_poles(model: &Model, atom: &Atom) -> Vec<(Complex64, usize)> {
     poles
 }
 
+/// An atom's response as `(lambda, r_k)` per root ([`atom_response`]).
+type Shape = Vec<(Complex64, Vec<Complex64>)>;
+
 /// The response of `model` to one atom, as `(lambda, r_k)` with
 /// `y(t) = c sum r_k (t-T)^{k-1}/(k-1)! e^{lambda (t - T)}` (coefficient `c` included).
-fn atom_response(model: &Model, atom: &Atom) -> Vec<(Complex64, Vec<Complex64>)> {
+fn atom_response(model: &Model, atom: &Atom) -> Shape {
     let zeros: Vec<(Complex64, usize)> = model
         .zeros
         .iter()
@@ -154,7 +157,7 @@ pub struct Response {
     /// per atom: start, coefficient, index into `shapes`
     atoms: Vec<(f64, Complex64, usize)>,
     /// unit-coefficient responses `(lambda, r_k)`
-    shapes: Vec<Vec<(Complex64, Vec<Complex64>)>>,
+    shapes: Vec<Shape>,
 }
 
 impl Response {
@@ -223,7 +226,7 @@ impl ResidualResponse {
         // convolved multi-mode shaper has thousands of steps of one shape), each of their
         // roots mapped once to its term
         let mut keys: Vec<(Complex64, u32)> = Vec::new();
-        let mut shapes: Vec<(Vec<(Complex64, Vec<Complex64>)>, Vec<usize>)> = Vec::new();
+        let mut shapes: Vec<(Shape, Vec<usize>)> = Vec::new();
         for atom in atoms {
             let delta = t_ref - atom.start;
             let idx = match keys.iter().position(|(r, p)| {
