@@ -524,20 +524,6 @@ pub async fn run(
         }
     };
     let summary = s.finish(Some((cfg.topics.status.clone(), p.last))).await?;
-    let Played4 {
-        before,
-        excitation,
-        excitation_reason,
-        identified,
-        fit_ratios,
-        problem_toml,
-        band,
-        band_reason,
-        recommendation,
-        kind,
-        after,
-        ..
-    } = p;
 
     // 5. figures from the recording, and the file made to explain itself
     let analysis =
@@ -554,14 +540,18 @@ pub async fn run(
             settling_time_2pct_s: m.and_then(|m| m.response.settling_time_2pct_s),
         }
     };
-    let before = row("before", &o.kind.to_string(), "design", &before);
-    let excitation = excitation.map(|r| row("excitation", &o.excitation.to_string(), "design", &r));
-    let after = row("after", &kind.to_string(), "identified", &after);
+    let before = row("before", &o.kind.to_string(), "design", &p.before);
+    let excitation = p
+        .excitation
+        .as_ref()
+        .map(|r| row("excitation", &o.excitation.to_string(), "design", r));
+    let after = row("after", &p.kind.to_string(), "identified", &p.after);
     let truth = cfg
         .truth_model_for(joint)
         .map(|m| modes_hz(&m))
         .unwrap_or_default();
-    let modes = identified
+    let modes = p
+        .identified
         .modes
         .iter()
         .map(|m| {
@@ -588,17 +578,17 @@ pub async fn run(
         before,
         excitation,
         after,
-        excitation_reason,
-        identified,
-        fit_ratios,
+        excitation_reason: p.excitation_reason,
+        identified: p.identified,
+        fit_ratios: p.fit_ratios,
         modes,
-        band,
-        band_reason,
-        recommendation,
+        band: p.band,
+        band_reason: p.band_reason,
+        recommendation: p.recommendation,
         improvement,
         plot: Err(String::new()),
     };
-    annotate(&report, &problem_toml).map_err(step("annotate"))?;
+    annotate(&report, &p.problem_toml).map_err(step("annotate"))?;
     let svg = crate::demo::svg_for(&summary.path);
     report.plot = slew_recording::plot::plot_recording(&summary.path, &svg, &[])
         .map(|_| svg)

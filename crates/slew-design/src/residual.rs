@@ -150,6 +150,33 @@ fn atom_response(model: &Model, atom: &Atom) -> Shape {
         .collect()
 }
 
+/// The unit-coefficient responses of the distinct atom shapes `(root, power)` met so far.
+#[derive(Default)]
+struct Shapes {
+    keys: Vec<(Complex64, u32)>,
+}
+
+impl Shapes {
+    /// The index of `atom`'s shape and, when it is new, its unit response to store there.
+    fn index(&mut self, model: &Model, atom: &Atom) -> (usize, Option<Shape>) {
+        let found = self
+            .keys
+            .iter()
+            .position(|(r, p)| *p == atom.power && (*r == atom.root || same_root(*r, atom.root)));
+        match found {
+            Some(i) => (i, None),
+            None => {
+                self.keys.push((atom.root, atom.power));
+                let unit = Atom {
+                    coefficient: Complex64::new(1.0, 0.0),
+                    ..*atom
+                };
+                (self.keys.len() - 1, Some(atom_response(model, &unit)))
+            }
+        }
+    }
+}
+
 /// The full response `y(t)` for any `t >= 0` (atoms not yet started contribute nothing), with
 /// the partial fractions computed once per distinct `(root, power)`.
 #[derive(Debug, Clone)]
@@ -163,25 +190,12 @@ pub struct Response {
 impl Response {
     /// Precomputes the atom responses.
     pub fn new(model: &Model, atoms: &[Atom]) -> Response {
-        let mut keys: Vec<(Complex64, u32)> = Vec::new();
+        let mut seen = Shapes::default();
         let mut shapes = Vec::new();
         let mut list = Vec::with_capacity(atoms.len());
         for a in atoms {
-            let idx = match keys
-                .iter()
-                .position(|(r, p)| *p == a.power && same_root(*r, a.root))
-            {
-                Some(i) => i,
-                None => {
-                    keys.push((a.root, a.power));
-                    let unit = Atom {
-                        coefficient: Complex64::new(1.0, 0.0),
-                        ..*a
-                    };
-                    shapes.push(atom_response(model, &unit));
-                    shapes.len() - 1
-                }
-            };
+            let (idx, new) = seen.index(model, a);
+            shapes.extend(new);
             list.push((a.start, a.coefficient, idx));
         }
         Response {
@@ -225,37 +239,26 @@ impl ResidualResponse {
         // the partial fractions once per distinct (root, power), as in Response::new (a
         // convolved multi-mode shaper has thousands of steps of one shape), each of their
         // roots mapped once to its term
-        let mut keys: Vec<(Complex64, u32)> = Vec::new();
+        let mut seen = Shapes::default();
         let mut shapes: Vec<(Shape, Vec<usize>)> = Vec::new();
         for atom in atoms {
             let delta = t_ref - atom.start;
-            let idx = match keys.iter().position(|(r, p)| {
-                *p == atom.power && (*r == atom.root || same_root(*r, atom.root))
-            }) {
-                Some(i) => i,
-                None => {
-                    keys.push((atom.root, atom.power));
-                    let unit = Atom {
-                        coefficient: Complex64::new(1.0, 0.0),
-                        ..*atom
-                    };
-                    let shape = atom_response(model, &unit);
-                    let at = shape
-                        .iter()
-                        .map(|(lambda, _)| {
-                            match terms.iter().position(|(l, _)| same_root(*l, *lambda)) {
-                                Some(t) => t,
-                                None => {
-                                    terms.push((*lambda, Vec::new()));
-                                    terms.len() - 1
-                                }
+            let (idx, new) = seen.index(model, atom);
+            if let Some(shape) = new {
+                let at = shape
+                    .iter()
+                    .map(|(lambda, _)| {
+                        match terms.iter().position(|(l, _)| same_root(*l, *lambda)) {
+                            Some(t) => t,
+                            None => {
+                                terms.push((*lambda, Vec::new()));
+                                terms.len() - 1
                             }
-                        })
-                        .collect();
-                    shapes.push((shape, at));
-                    shapes.len() - 1
-                }
-            };
+                        }
+                    })
+                    .collect();
+                shapes.push((shape, at));
+            }
             let (shape, at) = &shapes[idx];
             for ((lambda, unit_r), &t) in shape.iter().zip(at) {
                 let shift = (lambda * delta).exp() * atom.coefficient;
