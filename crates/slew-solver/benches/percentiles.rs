@@ -6,31 +6,13 @@
 //! `cargo bench -p slew-solver --bench percentiles` (SLEW_BENCH_RUNS sets the
 //! number of timed solves per case, default 200).
 
-use std::time::Instant;
-
-use slew_recording::stats;
-
 mod common;
+#[path = "common/timing.rs"]
+mod timing;
 
 use common::{config, modes_problem, SHIPPED};
-use slew_solver::{solve, Problem};
-
-fn percentiles(p: &Problem, runs: usize) -> (f64, f64) {
-    for _ in 0..3 {
-        solve(p).expect("solves");
-    }
-    let mut t: Vec<f64> = (0..runs)
-        .map(|_| {
-            let s = Instant::now();
-            std::hint::black_box(solve(std::hint::black_box(p)).expect("solves"));
-            s.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    // the one percentile definition of slew (nearest rank, slew_recording::stats)
-    stats::sort(&mut t);
-    let q = |p: f64| stats::percentile(&t, p).unwrap_or(f64::NAN);
-    (q(50.0), q(99.0))
-}
+use slew_solver::Problem;
+use timing::percentiles;
 
 fn main() {
     // `cargo bench` passes --bench; nothing else to parse.

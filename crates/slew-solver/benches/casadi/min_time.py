@@ -1,0 +1,109 @@
+"""The reference solver of the `casadi` bench: the same minimum-time rest-to-rest
+problem as slew's, by CasADi + IPOPT, the general optimal-control route a user would
+take without slew.
+
+Reads one problem per line on stdin (JSON, written by benches/casadi.rs):
+  {"name", "a": [[..]], "b": [..], "c": [..], "d", "u_min", "u_max", "dy",
+   "intervals", "runs"}
+and writes one line per problem on stdout (JSON):
+  {"name", "t_n", "status", "iterations", "median_s", "p99_s", "runs"}.
+
+Formulation (direct multiple shooting, free final time): N intervals of length T/N,
+one control value u_k in [u_min, u_max] on each (piecewise constant, as the time-optimal
+command is), the state at every interval boundary a decision variable, x' = A x + B u
+integrated across each interval by RK4 with M substeps (M from the fastest eigenvalue,
+so that h |lambda| <= 0.5), x(0) = 0, and the end at rest at the move: A x_N + B u_f = 0,
+C x_N + D u_f = dy, u_f in [u_min, u_max] (covers rigid-body poles, whose final
+position is free). Objective: T. Start: T = 1 s, u = 0, x = 0 (no knowledge of the
+answer). The NLP is built once; each timed run is one call of the solver from that
+same start (the build is not timed, which favours CasADi).
+"""
+
+import json
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+
+
+def solver_for(p):
+    a = np.array(p["a"], dtype=float)
+    b = np.array(p["b"], dtype=float)
+    c = np.array(p["c"], dtype=float)
+    d = float(p["d"])
+    n = a.shape[0]
+    big_n = int(p["intervals"])
+    lam = max(1e-9, float(np.max(np.abs(np.linalg.eigvals(a)))))
+    # T is at most a few slow periods; the substeps keep RK4 stable up to T = 20 s
+    substeps = max(1, int(np.ceil(20.0 / big_n * lam / 0.5)))
+    substeps = min(substeps, 50)
+
+    x = ca.MX.sym("x", n)
+    u = ca.MX.sym("u")
+    h = ca.MX.sym("h")
+    am, bm = ca.DM(a), ca.DM(b)
+    f = lambda xx: ca.mtimes(am, xx) + bm * u
+    xx = x
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = f(xx)
+        k2 = f(xx + dt / 2 * k1)
+        k3 = f(xx + dt / 2 * k2)
+        k4 = f(xx + dt * k3)
+        xx = xx + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    step = ca.Function("step", [x, u, h], [xx])
+
+    opti = ca.Opti()
+    t = opti.variable()
+    us = opti.variable(big_n)
+    xs = opti.variable(n, big_n + 1)
+    uf = opti.variable()
+    opti.minimize(t)
+    opti.subject_to(xs[:, 0] == 0)
+    for k in range(big_n):
+        opti.subject_to(xs[:, k + 1] == step(xs[:, k], us[k], t / big_n))
+    opti.subject_to(opti.bounded(p["u_min"], us, p["u_max"]))
+    opti.subject_to(opti.bounded(p["u_min"], uf, p["u_max"]))
+    opti.subject_to(ca.mtimes(am, xs[:, big_n]) + bm * uf == 0)
+    opti.subject_to(ca.mtimes(ca.DM(c).T, xs[:, big_n]) + d * uf == p["dy"])
+    opti.subject_to(t >= 1e-3)
+    opti.set_initial(t, 1.0)
+    opti.set_initial(us, 0.0)
+    opti.set_initial(xs, 0.0)
+    opti.set_initial(uf, 0.0)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000})
+    return opti, t
+
+
+def main():
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        p = json.loads(line)
+        opti, t = solver_for(p)
+        times = []
+        t_n, status, iters = float("nan"), "not run", 0
+        for _ in range(int(p["runs"])):
+            start = time.perf_counter()
+            try:
+                sol = opti.solve()
+                stats = sol.stats()
+                t_n = float(sol.value(t))
+            except RuntimeError:
+                stats = opti.stats()
+                t_n = float(opti.debug.value(t))
+            times.append(time.perf_counter() - start)
+            status = stats.get("return_status", "unknown")
+            iters = int(stats.get("iter_count", 0))
+        times.sort()
+        rank = lambda q: times[max(0, int(np.ceil(q / 100.0 * len(times))) - 1)]
+        print(json.dumps({
+            "name": p["name"], "t_n": t_n, "status": status, "iterations": iters,
+            "median_s": rank(50.0), "p99_s": rank(99.0), "runs": len(times),
+            "casadi": ca.__version__,
+        }), flush=True)
+
+
+if __name__ == "__main__":
+    main()
