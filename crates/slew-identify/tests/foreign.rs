@@ -6,7 +6,9 @@
 //! creates the venv and runs it with `--ignored`, where a missing venv is a failure.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "../../slew-recording/tests/fixtures/venv.rs"]
+mod venv;
 
 use slew_identify::{identify, DataOptions, FitOptions, ProblemBase};
 use slew_recording::read::Recording;
@@ -20,23 +22,9 @@ fn tmp(name: &str) -> PathBuf {
 #[test]
 #[ignore = "needs the project's .venv (Python mcap writer, rosbags): tests/run.sh creates it and runs this with --ignored"]
 fn a_plant_recorded_by_python_mcap_and_by_rosbags_is_identified() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let python = root.join(".venv/bin/python");
-    assert!(
-        python.exists(),
-        "{} is missing: run tests/run.sh, which creates the venv",
-        python.display()
-    );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/foreign_plant.py");
     let (a, bag) = (tmp("plant-python.mcap"), tmp("plant-rosbags"));
-    let _ = std::fs::remove_dir_all(&bag);
-    let st = Command::new(&python)
-        .arg(&script)
-        .arg(&a)
-        .arg(&bag)
-        .status()
-        .unwrap();
-    assert!(st.success(), "foreign_plant.py failed");
+    venv::write_foreign(&script, &a, &bag);
     for (path, stamped) in [(a.as_path(), true), (bag.as_path(), false)] {
         let rec = Recording::read(path).unwrap();
         assert!(rec.integrity.is_intact(), "{}", rec.integrity.describe());

@@ -4,6 +4,8 @@
 //! runs it with `--ignored`, where a missing venv is a failure.
 
 mod common;
+#[path = "fixtures/venv.rs"]
+mod venv;
 
 use std::path::Path;
 use std::process::Command;
@@ -14,24 +16,10 @@ use slew_recording::read::Recording;
 #[test]
 #[ignore = "needs the project's .venv (Python mcap writer, rosbags): tests/run.sh creates it and runs this with --ignored"]
 fn files_from_python_mcap_and_rosbags_read_analyse_and_replay() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let python = root.join(".venv/bin/python");
-    assert!(
-        python.exists(),
-        "{} is missing: run tests/run.sh, which creates the venv",
-        python.display()
-    );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/foreign.py");
     let a = common::tmp("foreign-mcap-python.mcap");
     let bag = common::tmp("foreign-rosbags");
-    let _ = std::fs::remove_dir_all(&bag);
-    let st = Command::new(&python)
-        .arg(&script)
-        .arg(&a)
-        .arg(&bag)
-        .status()
-        .unwrap();
-    assert!(st.success(), "foreign.py failed");
+    venv::write_foreign(&script, &a, &bag);
     let tau: f64 = 0.05;
     for (path, has_publish_time) in [(a.as_path(), true), (bag.as_path(), false)] {
         let rec = Recording::read(path).unwrap();
@@ -82,7 +70,7 @@ fn files_from_python_mcap_and_rosbags_read_analyse_and_replay() {
     let fixed = common::tmp("foreign-recovered.mcap");
     let r = slew_recording::recover(&cut, &fixed).unwrap();
     let check = "import sys\nfrom mcap.reader import make_reader\nfrom pathlib import Path\nfrom rosbags.highlevel import AnyReader\nr = make_reader(open(sys.argv[1], 'rb'))\nn = r.get_summary().statistics.message_count\nwith AnyReader([Path(sys.argv[1])]) as ar:\n    assert ar.message_count == n\nprint(n)\n";
-    let out = Command::new(&python)
+    let out = Command::new(venv::python())
         .arg("-c")
         .arg(check)
         .arg(&fixed)

@@ -34,6 +34,7 @@
 //! assert!((s.arrival_time - 0.5).abs() < 1e-12); // thesis 4.1
 //! ```
 
+mod candidate;
 pub mod check;
 pub mod constraints;
 mod costate;
@@ -52,14 +53,13 @@ mod transversality;
 
 use std::time::Instant;
 
-use num_complex::Complex64;
-
 pub use error::SolveError;
 pub use pmp::{PmpReport, PmpStatus};
 pub use problem::{Design, Limits, Move, Problem, Robust, TailSettle, Zeros};
 pub use solution::{Solution, TailTerm, Verification};
 
-use constraints::{amplitudes, Equations, Part};
+use candidate::{check_candidate, simulated, LIMIT_TOLERANCE};
+use constraints::Equations;
 use design::DesignModel;
 
 /// LP grid sizes tried in turn; a finer grid resolves switches a coarse one merged.
@@ -88,7 +88,10 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     unit.motion.dy = problem.motion.dy / scale;
     let mut sol = solve_unit(&unit, start).map_err(|e| match e {
         // Messages that quote the move or the limits quote the caller's units.
-        SolveError::Move(_) => check_reachable(problem).err().unwrap_or(e),
+        SolveError::Move(_) => DesignModel::new(problem)
+            .and_then(|dm| check_reachable(&dm, problem))
+            .err()
+            .unwrap_or(e),
         other => other,
     })?;
     // Back to the caller's units; levels at the limits become the limits exactly.
@@ -117,8 +120,7 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
 }
 
 /// dy/G(0) must lie strictly inside the limits for a system without rigid-body poles.
-fn check_reachable(problem: &Problem) -> Result<(), SolveError> {
-    let dm = DesignModel::new(problem)?;
+fn check_reachable(dm: &DesignModel, problem: &Problem) -> Result<(), SolveError> {
     let (limits, dy) = (problem.limits, problem.motion.dy);
     let u_final = dm.final_level(dy);
     if !(u_final > limits.u_min && u_final < limits.u_max) {
@@ -137,8 +139,8 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
             "design.sample_period asks for a sampled command: it is designed by slew_design::design (`slew solve` does this), not by the continuous-time solver".into(),
         ));
     }
-    check_reachable(problem)?;
     let dm = DesignModel::new(problem)?;
+    check_reachable(&dm, problem)?;
     let limits = problem.limits;
     let dy = problem.motion.dy;
     if problem.design.staircase {
@@ -284,50 +286,6 @@ fn costate_start(
     Some(sol)
 }
 
-/// A candidate's [`Solution`] (simulated), its PMP report and how far it leaves the limits.
-fn check_candidate(
-    dm: &DesignModel,
-    eq: &Equations,
-    cand: &newton::Candidate,
-    problem: &Problem,
-    start: Instant,
-) -> (Solution, PmpReport, f64) {
-    let (sol, tail_extrema) = assemble(dm, eq, cand, problem, start);
-    let over = limit_violation(&cand.levels, tail_extrema, problem.limits);
-    // With a tail-length bound (5.7) the tail is not free inside the limits: its
-    // transversality condition would need the bound's subgradient, so the test
-    // applies to the pulse train and the final state the tail needs only.
-    let tail = if problem.design.tail_settle.is_some() {
-        &[][..]
-    } else {
-        &sol.tail[..]
-    };
-    let report = pmp::verify(
-        &dm.poles_only,
-        &cand.levels,
-        &sol.switch_times,
-        tail,
-        eq.u_final,
-        problem.limits,
-    );
-    (sol, report, over)
-}
-
-/// How far (in unit-scaled command units) a returned command may overshoot a limit: the
-/// accuracy of the tail's extremum search, far below anything a servo resolves.
-const LIMIT_TOLERANCE: f64 = 1e-6;
-
-/// How far a command leaves `[u_min, u_max]`: the largest excess of a pulse-train
-/// level or of the tail's true extrema `(hi, lo)` (3.38, found by [`tail::Tail::extrema`])
-/// over the limits; 0 when inside.
-fn limit_violation(levels: &[f64], (hi, lo): (f64, f64), limits: Limits) -> f64 {
-    levels
-        .iter()
-        .chain([hi, lo].iter())
-        .map(|&u| (u - limits.u_max).max(limits.u_min - u))
-        .fold(0.0, f64::max)
-}
-
 /// The positive staircase of 5.3 (see [`staircase`]), checked by simulation.
 fn solve_staircase(
     dm: &DesignModel,
@@ -418,91 +376,4 @@ fn switch_times(tau: &[f64]) -> Vec<f64> {
     let mut t: Vec<f64> = tau.iter().map(|tau| tn - tau).collect();
     t[0] = 0.0;
     t
-}
-
-/// The verification of a command checked by simulation only (residual `max_residual`, peak
-/// `peak_command`): `pmp` is `NotApplicable` until a PMP test sets it.
-fn simulated(max_residual: f64, peak_command: f64) -> Verification {
-    Verification {
-        pmp: PmpStatus::NotApplicable,
-        max_residual,
-        peak_command,
-    }
-}
-
-/// Builds the [`Solution`] of a candidate and runs the simulation check; also returns
-/// the tail's true maximum and minimum.
-fn assemble(
-    dm: &DesignModel,
-    eq: &Equations,
-    cand: &newton::Candidate,
-    problem: &Problem,
-    start: Instant,
-) -> (Solution, (f64, f64)) {
-    let tn = cand.tau[0];
-    let switch_times = switch_times(&cand.tau);
-    let amps = amplitudes(&cand.levels, eq.u_final);
-    let mut tail = Vec::new();
-    let mut i = 0;
-    while i < eq.tail.len() {
-        let p = eq.tail[i];
-        if p.zero.im > 0.0 {
-            debug_assert_eq!(eq.tail[i + 1].part, Part::Im);
-            let c = Complex64::new(cand.c[i], cand.c[i + 1]);
-            tail.push(TailTerm {
-                zero: [p.zero.re, p.zero.im],
-                coefficient: [c.re, c.im],
-                power: p.power as u32,
-            });
-            tail.push(TailTerm {
-                zero: [p.zero.re, -p.zero.im],
-                coefficient: [c.re, -c.im],
-                power: p.power as u32,
-            });
-            i += 2;
-        } else {
-            tail.push(TailTerm {
-                zero: [p.zero.re, 0.0],
-                coefficient: [cand.c[i], 0.0],
-                power: p.power as u32,
-            });
-            i += 1;
-        }
-    }
-    let sim = check::simulate(
-        &dm.plant,
-        &switch_times,
-        &amps,
-        &tail,
-        eq.u_final,
-        problem.motion.dy,
-    );
-    // The true extremes of the tail, not the simulation's samples of it.
-    let (hi, lo) = tail::Tail {
-        params: &eq.tail,
-        coeffs: &cand.c,
-        u_final: eq.u_final,
-    }
-    .extrema();
-    let levels_peak = cand.levels.iter().fold(0.0f64, |m, l| m.max(l.abs()));
-    let peak = sim
-        .peak_command
-        .max(hi.abs())
-        .max(lo.abs())
-        .max(levels_peak);
-    let mut notes = dm.notes.clone();
-    if cand.residual > 1e-9 {
-        notes.push(format!("constraint residual {:.1e}", cand.residual));
-    }
-    let sol = Solution {
-        arrival_time: tn,
-        switch_times,
-        amplitudes: amps,
-        tail,
-        final_value: eq.u_final,
-        verification: simulated(sim.max_residual, peak),
-        notes,
-        solve_time_us: elapsed_us(start),
-    };
-    (sol, (hi, lo))
 }
