@@ -1,5 +1,5 @@
 //! The demo's live-shaped segment: joystick targets through the shaping node (`slew shape`),
-//! and its figures from the recording.
+//! and its figures from the recording (the segment's rows and notes under the demo's table).
 //!
 //! The joystick ([`joystick`]) is a deterministic hand: positions along a stick profile (push,
 //! hold, pull back past the start, settle at a new point) with a small tremor, published at
@@ -11,17 +11,18 @@
 //! recorded targets held on the ticks they landed on ([`crate::shape::held_targets`]).
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Duration;
 
 use slew_msgs::{cdr, Float64MultiArray};
-use slew_recording::analysis::{decode, Analysis};
+use slew_recording::analysis::{decode, Analysis, MoveReport};
 use slew_recording::read::Recording;
 
 use super::{analyze_options, AnalysisError};
 use crate::config::BusConfig;
 use crate::dds;
 use crate::plant;
-use crate::shape::{held_targets, FilterBank};
+use crate::shape::{self, held_targets, FilterBank};
 
 /// The stick's full deflection on the first joint (rad): 0.5 deg. Joint `i` moves
 /// `(-1/2)^i` times as far.
@@ -227,6 +228,102 @@ pub fn explain(
 fn column<'a>(rows: impl Iterator<Item = &'a [f64]>, j: usize) -> Vec<f64> {
     rows.map(|r| r.get(j).copied().unwrap_or(f64::NAN))
         .collect()
+}
+
+/// One live-shaped segment: the shaping node in this process streams instead of the
+/// (stopped) playback, from where the plant holds; `seconds` of joystick targets, then the
+/// shapers' delay, `demo.settle_s` and `gap` of hold. The stamp of the last setpoint it sent.
+pub(super) async fn live_segment(
+    cfg: &Arc<BusConfig>,
+    seconds: f64,
+    gap: Duration,
+) -> Result<u64, String> {
+    tokio::time::sleep(gap).await;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+    let task = {
+        let (cfg, ctx) = (cfg.clone(), dds::context(cfg).map_err(|e| e.to_string())?);
+        tokio::spawn(async move { shape::run(cfg, &ctx, stop_rx, Some(ready_tx)).await })
+    };
+    let held = match tokio::time::timeout(Duration::from_secs(60), ready_rx).await {
+        Ok(Ok(v)) => Ok(v),
+        _ => Err("the shaping node was not streaming within 60 s".to_string()),
+    };
+    let published = match &held {
+        Ok(h) => publish_joystick(cfg, seconds, h).await,
+        Err(e) => Err(e.clone()),
+    };
+    if published.is_ok() {
+        let delay = cfg
+            .shape
+            .shapers(&cfg.joints, &cfg.design_model().map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .flatten()
+            .map(slew_shaping::Shaper::duration)
+            .fold(0.0, f64::max);
+        tokio::time::sleep(Duration::from_secs_f64(delay + cfg.demo.settle_s) + gap).await;
+    }
+    let _ = stop_tx.send(true);
+    let report = task
+        .await
+        .map_err(|e| format!("the shaping node: {e}"))?
+        .map_err(|e| format!("the shaping node: {e}"))?;
+    let n = published?;
+    tracing::info!(
+        "live shaping: {n} targets published, {} taken, {} rejected; {} ticks, {} late, {} refused",
+        report.stream.targets,
+        report.rejected,
+        report.stream.ticks,
+        report.stream.late,
+        report.stream.refused
+    );
+    Ok(report.stream.last_stamp_ns)
+}
+
+/// The table rows of live-shaped segment `seg` (one per joint it moved, from that joint's
+/// analysis: the move no Play sent that starts with the segment) and its notes.
+pub(super) fn live_rows(
+    cfg: &BusConfig,
+    name: &str,
+    seg: &LiveSegment,
+    shapers: &[Option<slew_shaping::Shaper>],
+    analyses: &[(usize, Analysis, slew_model::StateSpace, f64)],
+    rows: &mut Vec<(String, MoveReport, f64)>,
+    notes: &mut Vec<String>,
+) {
+    let dt_ns = (1e9 / cfg.shape.rate_hz).round() as u64;
+    let mdeg = |x: f64| x.to_degrees() * 1e3;
+    notes.push(format!(
+        "{name}: {} recorded targets landed on {} ticks; the {} setpoints are {} the [shape] shapers' output for them",
+        seg.targets,
+        seg.landed,
+        seg.ticks,
+        if seg.explained.is_ok() { "bit for bit" } else { "NOT" }
+    ));
+    for (j, analysis, _, _) in analyses {
+        let Some(m) = analysis.moves.iter().find(|m| {
+            m.source == "setpoints"
+                && m.start_ns + dt_ns >= seg.start_ns
+                && m.start_ns <= seg.start_ns + dt_ns
+        }) else {
+            continue;
+        };
+        let joint = &cfg.joints.names[*j];
+        let shaped = shapers.get(*j).and_then(Option::as_ref);
+        let how = match (shaped, cfg.shape.shapers.get(joint)) {
+            (Some(s), Some(kind)) => format!("{kind}, {} impulses", s.impulses().len()),
+            _ => "unshaped".to_string(),
+        };
+        rows.push((format!("{name} [{joint}, {how}]"), m.clone(), seg.sim[*j]));
+        if shaped.is_some() {
+            notes.push(format!(
+                "{name} [{joint}]: the same targets unshaped (held on the ticks they landed on) would leave {:.4} mdeg (sim; shaped {:.4})",
+                mdeg(seg.unshaped[*j]),
+                mdeg(seg.sim[*j])
+            ));
+        }
+    }
 }
 
 #[cfg(test)]

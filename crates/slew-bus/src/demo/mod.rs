@@ -10,89 +10,28 @@
 //! setpoint sequence whatever the scheduling. Only the transport timing columns change
 //! (`crates/slew-bus/tests/load.rs` runs the demo both ways and compares).
 
-use std::path::{Path, PathBuf};
+mod analysis;
+mod axes;
+pub mod live;
+mod report;
+
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
 use crate::command;
 use crate::config::BusConfig;
-use crate::dds::{self, DdsError};
+use crate::dds::DdsError;
 use crate::session::Session;
-use crate::{plant, playback, seconds, shape};
+use crate::{plant, playback, seconds};
+use axes::synced_axes;
+use live::{live_rows, live_segment};
 use slew_msgs::{Play, Time};
-use slew_recording::analysis::{analyze, Analysis, AnalyzeOptions, MoveReport};
-use slew_recording::read::Recording;
-use slew_recording::ReplayError;
 
-pub mod live;
-
-/// Errors analysing a recording of the bus.
-#[derive(Debug, thiserror::Error)]
-pub enum AnalysisError {
-    #[error(transparent)]
-    Recording(#[from] ReplayError),
-    #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
-    #[error("the shapers of [shape]: {0}")]
-    Shaping(#[from] slew_shaping::ShapingError),
-    #[error("{path}: {count} messages on {topic} could not be decoded")]
-    Decode {
-        path: String,
-        topic: String,
-        count: u64,
-    },
-}
-
-/// The options of the recording analysis for a run with `cfg`: its topics, the setpoint
-/// period 1 / `playback.rate_hz`, the driven joint and the DC gain of its truth model.
-pub fn analyze_options(cfg: &BusConfig) -> Result<AnalyzeOptions, AnalysisError> {
-    analyze_options_for(cfg, cfg.joints.driven_index()?)
-}
-
-/// [`analyze_options`] for joint `joint` (an index of `joints.names`).
-pub fn analyze_options_for(cfg: &BusConfig, joint: usize) -> Result<AnalyzeOptions, AnalysisError> {
-    let dc_gain = cfg.truth_model_for(joint)?.dc_gain();
-    let t = &cfg.topics;
-    Ok(AnalyzeOptions {
-        commands_topic: t.commands.clone(),
-        states_topic: t.joint_states.clone(),
-        status_topic: t.status.clone(),
-        solutions_topic: t.solutions.clone(),
-        play_topic: t.play.clone(),
-        period_s: 1.0 / cfg.playback.rate_hz,
-        dc_gain,
-        joint: Some(joint),
-        ..Default::default()
-    })
-}
-
-/// The analysis of a recording made with `cfg` (what `slew analyze` reports, with the
-/// options of [`analyze_options`]); a message that does not decode is an error.
-pub fn analyze_recording(path: &Path, cfg: &BusConfig) -> Result<Analysis, AnalysisError> {
-    analyze_recording_for(path, cfg, cfg.joints.driven_index()?)
-}
-
-/// [`analyze_recording`] of joint `joint`'s moves.
-pub fn analyze_recording_for(
-    path: &Path,
-    cfg: &BusConfig,
-    joint: usize,
-) -> Result<Analysis, AnalysisError> {
-    let rec = Recording::read(path)?;
-    let a = analyze(
-        &rec,
-        &path.display().to_string(),
-        &analyze_options_for(cfg, joint)?,
-    );
-    if let Some((topic, &count)) = a.decode_errors.iter().next() {
-        return Err(AnalysisError::Decode {
-            path: a.file.clone(),
-            topic: topic.clone(),
-            count,
-        });
-    }
-    Ok(a)
-}
+pub use analysis::{
+    analyze_options, analyze_options_for, analyze_recording, analyze_recording_for, AnalysisError,
+};
+pub use report::{format_table, svg_for, DemoReport};
 
 /// Errors of the demo.
 #[derive(Debug, thiserror::Error)]
@@ -116,24 +55,6 @@ pub enum DemoError {
 /// starts at the same tick of the stream, and from the same state of the structure, on a
 /// quiet and on a loaded machine.
 pub const DEMO_GAP_TICKS: u64 = 250;
-
-/// What the demo produced.
-#[derive(Debug)]
-pub struct DemoReport {
-    pub recording: PathBuf,
-    /// Per played command: its name, its move in the recording's analysis, and the
-    /// simulated sampling residual (rad).
-    pub rows: Vec<(String, MoveReport, f64)>,
-    /// Lines under the table (the live-shaped segments: what was checked, the unshaped
-    /// comparison).
-    pub notes: Vec<String>,
-    pub failures: Vec<(String, String)>,
-    /// Moves whose tick 0 was not at the start time asked for (the Play came too late), and
-    /// by how much (ns): their figures may differ from run to run.
-    pub off_schedule: Vec<(String, i128)>,
-    /// The SVG drawn next to the recording ([`svg_for`]), or why it was not.
-    pub plot: Result<PathBuf, ReplayError>,
-}
 
 /// `recordings/demo-<UTC time>.mcap`.
 pub fn default_out() -> PathBuf {
@@ -425,217 +346,6 @@ enum Planned {
     },
     /// A live-shaped segment ([`live`]).
     Live { name: String, seconds: f64 },
-}
-
-/// One live-shaped segment: the shaping node in this process streams instead of the
-/// (stopped) playback, from where the plant holds; `seconds` of joystick targets, then the
-/// shapers' delay, `demo.settle_s` and `gap` of hold. The stamp of the last setpoint it sent.
-async fn live_segment(cfg: &Arc<BusConfig>, seconds: f64, gap: Duration) -> Result<u64, String> {
-    tokio::time::sleep(gap).await;
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
-    let task = {
-        let (cfg, ctx) = (cfg.clone(), dds::context(cfg).map_err(|e| e.to_string())?);
-        tokio::spawn(async move { shape::run(cfg, &ctx, stop_rx, Some(ready_tx)).await })
-    };
-    let held = match tokio::time::timeout(Duration::from_secs(60), ready_rx).await {
-        Ok(Ok(v)) => Ok(v),
-        _ => Err("the shaping node was not streaming within 60 s".to_string()),
-    };
-    let published = match &held {
-        Ok(h) => live::publish_joystick(cfg, seconds, h).await,
-        Err(e) => Err(e.clone()),
-    };
-    if published.is_ok() {
-        let delay = cfg
-            .shape
-            .shapers(&cfg.joints, &cfg.design_model().map_err(|e| e.to_string())?)
-            .map_err(|e| e.to_string())?
-            .iter()
-            .flatten()
-            .map(slew_shaping::Shaper::duration)
-            .fold(0.0, f64::max);
-        tokio::time::sleep(Duration::from_secs_f64(delay + cfg.demo.settle_s) + gap).await;
-    }
-    let _ = stop_tx.send(true);
-    let report = task
-        .await
-        .map_err(|e| format!("the shaping node: {e}"))?
-        .map_err(|e| format!("the shaping node: {e}"))?;
-    let n = published?;
-    tracing::info!(
-        "live shaping: {n} targets published, {} taken, {} rejected; {} ticks, {} late, {} refused",
-        report.stream.targets,
-        report.rejected,
-        report.stream.ticks,
-        report.stream.late,
-        report.stream.refused
-    );
-    Ok(report.stream.last_stamp_ns)
-}
-
-/// The table rows of live-shaped segment `seg` (one per joint it moved, from that joint's
-/// analysis: the move no Play sent that starts with the segment) and its notes.
-fn live_rows(
-    cfg: &BusConfig,
-    name: &str,
-    seg: &live::LiveSegment,
-    shapers: &[Option<slew_shaping::Shaper>],
-    analyses: &[(usize, Analysis, slew_model::StateSpace, f64)],
-    rows: &mut Vec<(String, MoveReport, f64)>,
-    notes: &mut Vec<String>,
-) {
-    let dt_ns = (1e9 / cfg.shape.rate_hz).round() as u64;
-    let mdeg = |x: f64| x.to_degrees() * 1e3;
-    notes.push(format!(
-        "{name}: {} recorded targets landed on {} ticks; the {} setpoints are {} the [shape] shapers' output for them",
-        seg.targets,
-        seg.landed,
-        seg.ticks,
-        if seg.explained.is_ok() { "bit for bit" } else { "NOT" }
-    ));
-    for (j, analysis, _, _) in analyses {
-        let Some(m) = analysis.moves.iter().find(|m| {
-            m.source == "setpoints"
-                && m.start_ns + dt_ns >= seg.start_ns
-                && m.start_ns <= seg.start_ns + dt_ns
-        }) else {
-            continue;
-        };
-        let joint = &cfg.joints.names[*j];
-        let shaped = shapers.get(*j).and_then(Option::as_ref);
-        let how = match (shaped, cfg.shape.shapers.get(joint)) {
-            (Some(s), Some(kind)) => format!("{kind}, {} impulses", s.impulses().len()),
-            _ => "unshaped".to_string(),
-        };
-        rows.push((format!("{name} [{joint}, {how}]"), m.clone(), seg.sim[*j]));
-        if shaped.is_some() {
-            notes.push(format!(
-                "{name} [{joint}]: the same targets unshaped (held on the ticks they landed on) would leave {:.4} mdeg (sim; shaped {:.4})",
-                mdeg(seg.unshaped[*j]),
-                mdeg(seg.sim[*j])
-            ));
-        }
-    }
-}
-
-/// The problems of demo move `i` of several axes, one per joint of `axes` (its joint's problem
-/// with the move's design options), as TOML for the service: with `sync = "arrival"` each at
-/// the limit scale that makes it arrive with the slowest ([`crate::solve::solve_parsed_axes`],
-/// deterministic: the service's solve of the scaled problem is the command found here).
-fn synced_axes(
-    cfg: &BusConfig,
-    cmd: &crate::config::DemoCommand,
-    axes: &[String],
-    i: usize,
-) -> Result<(Vec<usize>, Vec<String>), String> {
-    let joints: Vec<usize> = axes.iter().filter_map(|a| cfg.joints.index(a)).collect();
-    let parsed: Vec<_> = joints
-        .iter()
-        .map(|&j| (cmd.problem(cfg.problem_for(j)), cmd.kind()))
-        .collect();
-    // without sync every axis is solved at its own limits: nothing to find here
-    let scales: Vec<f64> = if cmd.sync.as_deref() == Some("arrival") {
-        let id = |k: usize| format!("demo-{i}/{k}");
-        tokio::task::block_in_place(|| crate::solve::solve_parsed_axes(&parsed, id, true))
-            .map_err(|(k, e)| format!("{}: {e}", axes[k]))?
-            .into_iter()
-            .map(|(scale, _)| scale)
-            .collect()
-    } else {
-        vec![1.0; parsed.len()]
-    };
-    let texts = parsed
-        .iter()
-        .zip(&scales)
-        .map(|((p, _), scale)| {
-            toml::to_string(&crate::solve::scaled(p, *scale)).map_err(|e| e.to_string())
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok((joints, texts))
-}
-
-/// The demo's table (angles in millidegrees: the move is 1 deg = 1000 mdeg).
-///
-/// The columns up to `lost` are figures of the data: the plant's response and the command,
-/// on the stamps of the recorded setpoints (their ticks) and joint states (the ticks they
-/// belong to), so they do not depend on the machine's load ([`slew_recording::analysis`]).
-/// The last four are transport timing: ticks the playback woke late for or skipped, and the
-/// end-to-end latency (a setpoint's tick to the recorder's receipt of the state stamped with
-/// it).
-pub fn format_table(rep: &DemoReport) -> String {
-    let mut s = String::new();
-    let w = rep.rows.iter().map(|r| r.0.len()).fold(34, usize::max);
-    s.push_str(&format!(
-        "{:w$} {:>8} {:>8} {:>13} {:>12} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>9} {:>9}\n",
-        "command",
-        "t_n [s]",
-        "end [s]",
-        "resid [mdeg]",
-        "sim [mdeg]",
-        "settle[s]",
-        "sent",
-        "lost",
-        "late",
-        "skip",
-        "lat p50",
-        "lat p99"
-    ));
-    let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
-    // "-": not reported (a move no Play sent has no playback counts)
-    fn count<T: ToString>(x: Option<T>) -> String {
-        x.map_or_else(|| "-".to_string(), |n| n.to_string())
-    }
-    for (name, m, sim) in &rep.rows {
-        let (r, st) = (&m.response, &m.stream);
-        s.push_str(&format!(
-            "{:w$} {:>8.4} {:>8.4} {:>13.4} {:>12.2e} {:>9} {:>6} {:>5} | {:>5} {:>5} {:>7.0}us {:>7.0}us\n",
-            name,
-            nan(r.arrival_time_s),
-            nan(r.command_end_s),
-            nan(r.peak_residual).to_degrees() * 1e3,
-            sim.to_degrees() * 1e3,
-            // "-": not within 2 % by the end of the recorded window
-            r.settling_time_2pct_s
-                .map_or_else(|| "-".to_string(), |t| format!("{t:.3}")),
-            count(st.ticks_sent),
-            count(st.setpoints_lost),
-            count(st.ticks_late_reported),
-            count(st.ticks_skipped_reported),
-            nan(st.end_to_end_latency_us.p50),
-            nan(st.end_to_end_latency_us.p99)
-        ));
-    }
-    s.push_str("resid: max |y - target| on /joint_states from t_n + 2 ms (from the recording); sim: the same\n");
-    s.push_str("by offline simulation of the truth model with the 2 ms sampled command (no bus): with truth =\n");
-    s.push_str("design model (config/mace.toml) it is the residual of the sampling itself. end: the last change of\n");
-    s.push_str("the setpoint; settle: from t = 0 until |y - target| stays within 2 % of the move (-: not by the\nend of the window). These figures are\n");
-    s.push_str("on the stamps (setpoint = its tick, joint state = the tick it belongs to): load does not change them.\n");
-    s.push_str("After the bar, transport timing: late/skip as the playback reports them; lat: a setpoint's tick ->\n");
-    s.push_str("recorder's receipt of the state stamped with it (nearest-rank percentiles; slew analyze reports the same).\n");
-    s.push_str("A live-shaped row (no t_n): resid from its setpoint's last change; sim: the recorded stream simulated;
-");
-    s.push_str("its figures depend on the tick each target landed on (a live stream), the check below does not.
-");
-    for n in &rep.notes {
-        s.push_str(n);
-        s.push('\n');
-    }
-    for (name, late) in &rep.off_schedule {
-        s.push_str(&format!(
-            "OFF SCHEDULE {name}: tick 0 {:.3} ms from its requested start (the figures of this move depend on it)\n",
-            *late as f64 / 1e6
-        ));
-    }
-    for (name, why) in &rep.failures {
-        s.push_str(&format!("FAILED {name}: {why}\n"));
-    }
-    s
-}
-
-/// The SVG next to the recording: `x.mcap` -> `x.svg`.
-pub fn svg_for(out: &Path) -> PathBuf {
-    out.with_extension("svg")
 }
 
 #[cfg(test)]

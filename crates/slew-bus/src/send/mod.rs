@@ -15,19 +15,24 @@
 //! service, no reply within `--timeout`, the move aborted or rejected, or no final status
 //! within the move's length plus `--timeout`.
 
+mod answer;
+#[cfg(test)]
+mod tests;
+
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use futures::StreamExt;
-use serde_json::json;
-use slew_design::{CommandKind, Designed};
+use slew_design::CommandKind;
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest, SolveCommandResponse};
-use slew_solver::{PmpStatus, Problem, Solution, TailTerm, Verification};
+use slew_solver::Problem;
 
 use crate::client::{ClientError, SolveClient};
 use crate::config::BusConfig;
 use crate::dds::{self, DdsError};
 use ros2_client::{Publisher, Subscription};
+
+pub use answer::{answer, render, Answer};
 
 /// `slew send` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -135,106 +140,6 @@ impl SendError {
             SendError::Aborted { .. } => "aborted",
         }
     }
-}
-
-/// The answer as `slew solve` would give it: the solver's [`Solution`] for the time-optimal
-/// family (verified, `pmp` other than `not_applicable`), else a [`Designed`] command.
-#[derive(Debug)]
-pub enum Answer {
-    Solved(Solution),
-    Designed(Designed),
-}
-
-/// The response as the solver's own types (peer input: `None` when it does not make a command).
-pub fn answer(r: &SolveCommandResponse, kind: CommandKind) -> Option<Answer> {
-    let pmp = match r.pmp.as_str() {
-        "optimal" => Some(PmpStatus::Optimal),
-        "not_optimal" => Some(PmpStatus::NotOptimal),
-        _ => None,
-    };
-    match pmp {
-        Some(pmp) => {
-            let n = r.tail_zeros_re.len();
-            let ok = [
-                r.tail_zeros_im.len(),
-                r.tail_coefficients_re.len(),
-                r.tail_coefficients_im.len(),
-                r.tail_powers.len(),
-            ]
-            .iter()
-            .all(|&l| l == n)
-                && r.switch_times.len() == r.amplitudes.len();
-            ok.then(|| {
-                Answer::Solved(Solution {
-                    switch_times: r.switch_times.clone(),
-                    amplitudes: r.amplitudes.clone(),
-                    tail: (0..n)
-                        .map(|i| TailTerm {
-                            zero: [r.tail_zeros_re[i], r.tail_zeros_im[i]],
-                            coefficient: [r.tail_coefficients_re[i], r.tail_coefficients_im[i]],
-                            power: r.tail_powers[i],
-                        })
-                        .collect(),
-                    final_value: r.final_value,
-                    arrival_time: r.arrival_time,
-                    verification: Verification {
-                        pmp,
-                        max_residual: r.max_residual,
-                        peak_command: r.peak_command,
-                    },
-                    notes: Vec::new(),
-                    solve_time_us: r.solve_time_us,
-                })
-            })
-        }
-        None => {
-            let msg = r.solution(&kind.to_string())?;
-            let command = crate::command::from_msg(&msg).ok()?;
-            Some(Answer::Designed(Designed {
-                kind,
-                command,
-                move_time: r.arrival_time,
-                sample_period: None,
-                notes: Vec::new(),
-            }))
-        }
-    }
-}
-
-/// What `slew send` prints on stdout: the table of [`Answer`] (headed as `slew solve` heads
-/// it: `label` for the time-optimal family) and the id, or the JSON of the answer with a
-/// `command_id` field.
-pub fn render(
-    r: &SolveCommandResponse,
-    kind: CommandKind,
-    label: &str,
-    json: bool,
-) -> Result<String, SendError> {
-    let a = answer(r, kind).ok_or_else(|| SendError::Call(format!(
-        "the service answered {} with a command that does not check (switch times {}, amplitudes {}, tail {} terms)",
-        r.command_id,
-        r.switch_times.len(),
-        r.amplitudes.len(),
-        r.tail_zeros_re.len()
-    )))?;
-    if json {
-        let mut v = match &a {
-            Answer::Solved(s) => serde_json::to_value(s),
-            Answer::Designed(d) => serde_json::to_value(d),
-        }
-        .map_err(|e| SendError::Call(e.to_string()))?;
-        if let Some(o) = v.as_object_mut() {
-            o.insert("command_id".into(), json!(r.command_id));
-        }
-        return serde_json::to_string_pretty(&v)
-            .map(|s| s + "\n")
-            .map_err(|e| SendError::Call(e.to_string()));
-    }
-    let table = match &a {
-        Answer::Solved(s) => s.table(label),
-        Answer::Designed(d) => d.table(),
-    };
-    Ok(format!("{table}command_id: {}\n", r.command_id))
 }
 
 /// The kind and the label of the request: `--kind` parsed (an unknown one is refused here, as
@@ -474,91 +379,4 @@ async fn play_and_follow(
         fin.ticks_sent, fin.ticks_late, fin.ticks_skipped, fin.ticks_failed, fin.max_lateness_us
     );
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn problem() -> Problem {
-        Problem::from_toml_str(
-            "[system]\nmodes = [{ hz = 1.0, zeta = 0.0 }]\n[limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = 0.5\n",
-        )
-        .unwrap()
-    }
-
-    #[test]
-    fn a_solver_answer_prints_as_slew_solve_prints_it() {
-        let p = problem();
-        let sol = slew_solver::solve(&p).unwrap();
-        let msg = crate::solve::to_msg("id-1", &CommandKind::TimeOptimal, &sol);
-        let r = SolveCommandResponse::from_solution(&msg);
-        let text = render(&r, CommandKind::TimeOptimal, p.command_label(), false).unwrap();
-        // the notes do not travel in the response; everything else is the same table
-        let want = Solution {
-            notes: Vec::new(),
-            ..sol.clone()
-        }
-        .table("time-optimal");
-        assert_eq!(text, format!("{want}command_id: id-1\n"));
-        let j: serde_json::Value =
-            serde_json::from_str(&render(&r, CommandKind::TimeOptimal, "", true).unwrap()).unwrap();
-        assert_eq!(j["command_id"], "id-1");
-        assert_eq!(j["switch_times"], json!(sol.switch_times));
-        assert_eq!(j["verification"]["pmp"], "optimal");
-    }
-
-    #[test]
-    fn a_designed_answer_prints_as_slew_solve_kind_prints_it() {
-        let p = problem();
-        let kind: CommandKind = "zvd".parse().unwrap();
-        let d = slew_design::design(&p, &kind).unwrap();
-        let msg = crate::solve::solve(&p, &kind, "id-2").unwrap();
-        let r = SolveCommandResponse::from_solution(&msg);
-        let text = render(&r, kind, "", false).unwrap();
-        let want = Designed {
-            notes: Vec::new(),
-            ..d
-        }
-        .table();
-        assert_eq!(text, format!("{want}command_id: id-2\n"));
-    }
-
-    #[test]
-    fn a_malformed_answer_is_an_error_not_a_panic() {
-        let r = SolveCommandResponse {
-            command_id: "x".into(),
-            pmp: "optimal".into(),
-            switch_times: vec![0.0, 1.0],
-            amplitudes: vec![1.0],
-            ..Default::default()
-        };
-        assert!(render(&r, CommandKind::TimeOptimal, "", false).is_err());
-        let r = SolveCommandResponse {
-            pmp: "not_applicable".into(),
-            switch_times: vec![f64::NAN],
-            amplitudes: vec![1.0],
-            ..Default::default()
-        };
-        assert!(render(&r, CommandKind::Step, "", false).is_err());
-    }
-
-    #[test]
-    fn an_unknown_kind_is_refused_before_the_bus() {
-        let a = SendArgs {
-            problem: Some("p.toml".into()),
-            axis: Vec::new(),
-            sync: None,
-            kind: Some("zvq".into()),
-            json: false,
-            config: "c.toml".into(),
-            play: false,
-            wait: false,
-            hold: None,
-            timeout: Duration::from_secs(1),
-        };
-        let e = kind_of(&a, "").unwrap_err();
-        assert_eq!((e.kind(), e.exit_code()), ("bad_method", 2));
-        assert!(e.to_string().contains("zvq"), "{e}");
-    }
 }
