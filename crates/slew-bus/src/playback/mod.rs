@@ -204,9 +204,7 @@ pub async fn run(
         commands,
         status: Some(status),
     };
-    let sender = std::thread::Builder::new()
-        .name("slew-sender".into())
-        .spawn(move || ports::run_sender(out_rx, writers))
+    let sender = ports::spawn_sender(out_rx, writers, settings.fifo_priority)
         .map_err(|_| PlaybackError::Thread)?;
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();

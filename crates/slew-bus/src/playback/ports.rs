@@ -212,8 +212,6 @@ pub const SEND_QUEUE: usize = 2048;
 /// How long the sender thread retries a setpoint or status the DDS writer refuses (its
 /// reliable send window is full until the readers acknowledge) before it drops it.
 pub const SEND_RETRY: Duration = Duration::from_secs(1);
-/// How long the sender thread sleeps when the queue is empty.
-const SEND_POLL: Duration = Duration::from_micros(400);
 
 /// The DDS writers of the playback (or of the shaping node, which has no status writer: it
 /// queues no status), used by the sender thread.
@@ -249,13 +247,36 @@ fn write_retrying<M: Clone, E>(m: M, mut write: impl FnMut(M) -> Result<(), E>) 
     }
 }
 
+/// Starts the sender thread ([`run_sender`]) beside a loop that runs at SCHED_FIFO
+/// `loop_priority`: the sender then runs at one priority below it (at least 1), so that the
+/// loop's wake-up of it is served at once and never preempts the loop itself (the DDS write
+/// used to be made on the loop thread, at its priority).
+pub fn spawn_sender(
+    rx: mpsc::Receiver<Outgoing>,
+    out: DdsWriters,
+    loop_priority: Option<i32>,
+) -> std::io::Result<std::thread::JoinHandle<SenderReport>> {
+    std::thread::Builder::new()
+        .name("slew-sender".into())
+        .spawn(move || {
+            rt::setup_thread(loop_priority.map(|p| (p - 1).max(1)));
+            run_sender(rx, out)
+        })
+}
+
 /// The sender thread: write everything the loop queues, in order, until the loop's end of the
 /// queue is dropped and the queue is empty. The two log lines of a command (done; rejected)
 /// are written here, so the loop thread makes no `tracing` call.
+///
+/// It blocks on the queue (the loop's `try_send` wakes it: one futex wake per tick on the loop
+/// thread, no allocation). It used to poll every 400 us instead, which made every setpoint
+/// wait ~250 us on this VM before it was written (`bench-bus --duration 60`, same run: latency
+/// playback -> recorder p50 167 -> 410 us and 20.5 % instead of 15.2 % CPU against the loop
+/// before the sender thread existed).
 pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderReport {
     let mut rep = SenderReport::default();
     loop {
-        match rx.try_recv() {
+        match rx.recv() {
             Ok(Outgoing::Setpoints { values, stamp_ns }) => {
                 let delay = rt::system_now_ns().saturating_sub(stamp_ns) as f64 / 1e3;
                 rep.max_delay_us = rep.max_delay_us.max(delay);
@@ -292,8 +313,7 @@ pub fn run_sender(rx: mpsc::Receiver<Outgoing>, mut out: DdsWriters) -> SenderRe
                     rep.statuses_dropped += 1;
                 }
             }
-            Err(mpsc::TryRecvError::Empty) => std::thread::sleep(SEND_POLL),
-            Err(mpsc::TryRecvError::Disconnected) => break,
+            Err(mpsc::RecvError) => break,
         }
     }
     if !out.commands.flush(SEND_RETRY) {

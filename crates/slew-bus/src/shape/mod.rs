@@ -124,14 +124,11 @@ pub async fn run(
         commands,
         status: None,
     };
-    let sender = std::thread::Builder::new()
-        .name("slew-sender".into())
-        .spawn(move || ports::run_sender(out_rx, writers))
-        .map_err(|_| ShapeError::Thread)?;
+    let fifo = (cfg.shape.sched_fifo_priority > 0).then_some(cfg.shape.sched_fifo_priority);
+    let sender = ports::spawn_sender(out_rx, writers, fifo).map_err(|_| ShapeError::Thread)?;
     let (tx, rx) = mpsc::channel::<Values>();
     let stop_flag = Arc::new(AtomicBool::new(false));
     let sf = stop_flag.clone();
-    let fifo = (cfg.shape.sched_fifo_priority > 0).then_some(cfg.shape.sched_fifo_priority);
     let start = initial.clone();
     let handle = std::thread::Builder::new()
         .name("slew-shape".into())
