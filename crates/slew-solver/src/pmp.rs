@@ -25,7 +25,6 @@
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
-use slew_lp::{Accuracy, CscMatrix, Solved, SupportedConeT};
 use slew_model::{linalg, Model};
 
 use crate::modal::Modal;
@@ -347,56 +346,50 @@ fn choose_costate(samples: &Samples, rows: &[usize], nus: &[Vec<f64>]) -> Option
             .sum();
         return Some(vec![if score >= 0.0 { 1.0 } else { -1.0 }]);
     }
-    // maximise ε s.t. want_k q_k·w >= ε, −1 <= w <= 1 (variables w, ε).
-    let nv = d + 1;
-    let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // maximise ε s.t. want_k q_k·w >= ε, ν_a·w >= 0, −1 <= w <= 1, 0 <= ε <= d: as the
+    // dense simplex wants it, A x = 0 with a slack s >= 0 per inequality (x = 0 is a vertex;
+    // the slacks are the first basis), variables (w, ε, s).
     let scale = rows
         .iter()
         .flat_map(|&i| samples.q(i).iter())
         .fold(0.0f64, |m, x| m.max(x.abs()))
         .max(1e-300);
+    let contacts: Vec<(&Vec<f64>, f64)> = nus
+        .iter()
+        .map(|nu| (nu, nu.iter().fold(0.0f64, |m, x| m.max(x.abs()))))
+        .filter(|(_, norm)| *norm > 0.0)
+        .collect();
+    let m = rows.len() + contacts.len();
+    let nv = d + 1 + m;
+    let mut a = DMatrix::zeros(m, nv);
     for (row, &i) in rows.iter().enumerate() {
         let want = samples.want[i];
         for (k, &qk) in samples.q(i).iter().enumerate() {
-            ri.push(row);
-            ci.push(k);
-            vv.push(-want * qk / scale);
+            a[(row, k)] = want * qk / scale;
         }
-        ri.push(row);
-        ci.push(d);
-        vv.push(1.0);
-        b.push(0.0);
+        a[(row, d)] = -1.0;
     }
-    let mut row = rows.len();
-    for nu in nus {
-        let norm = nu.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if norm == 0.0 {
-            continue;
-        }
+    for (row, (nu, norm)) in contacts.iter().enumerate() {
         for (k, &v) in nu.iter().enumerate() {
-            ri.push(row);
-            ci.push(k);
-            vv.push(-v / norm);
-        }
-        b.push(0.0);
-        row += 1;
-    }
-    for k in 0..d {
-        for s in [1.0, -1.0] {
-            ri.push(row);
-            ci.push(k);
-            vv.push(s);
-            b.push(1.0);
-            row += 1;
+            a[(rows.len() + row, k)] = v / norm;
         }
     }
-    let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
-    let mut q = vec![0.0; nv];
-    q[d] = -1.0;
-    let cones = [SupportedConeT::NonnegativeConeT(row)];
-    let Solved { x, .. } = slew_lp::solve(&q, &a, &b, &cones, Accuracy::Default).ok()?;
-    if x[d] > 1e-9 {
-        Some(x[..d].to_vec())
+    for row in 0..m {
+        a[(row, d + 1 + row)] = -1.0;
+    }
+    let mut c = vec![0.0; nv];
+    c[d] = 1.0;
+    let mut lo = vec![-1.0; nv];
+    let mut hi = vec![1.0; nv];
+    lo[d] = 0.0;
+    hi[d] = d as f64;
+    for j in d + 1..nv {
+        lo[j] = 0.0;
+        hi[j] = f64::INFINITY;
+    }
+    let v = slew_lp::maximize(&a, &c, &lo, &hi, None).ok()?;
+    if v.x[d] > 1e-9 {
+        Some(v.x[..d].to_vec())
     } else {
         None
     }

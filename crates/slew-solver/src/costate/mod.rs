@@ -63,6 +63,12 @@ struct Search<'a> {
 /// the horizon and costate of the one before (the new rows' costates zero), where its
 /// k* is a fair fraction of the move; the tail joins at the last stage.
 pub(crate) fn guess(eq: &Equations, limits: Limits, dy: f64) -> Option<Guess> {
+    // A tail with as many coefficients as there are rows meets them alone: null(Dᵀ) is {0},
+    // the free-tail dual has no costate and the answer is set by the tail's limits (3.38),
+    // which this search does not see. The stages before the last would be spent for nothing.
+    if eq.tail.len() >= eq.len() {
+        return None;
+    }
     let mut poles: Vec<Complex64> = Vec::new();
     for r in &eq.rows {
         if !poles.contains(&r.pole) {
