@@ -149,7 +149,7 @@ pub fn simulate(
     } else {
         horizon
     };
-    let steps = ((horizon / (period / 16.0)).ceil() as usize).clamp(500, 100_000);
+    let steps = ((horizon / (period / 16.0)).ceil() as usize).clamp(128, 100_000);
     let dt = horizon / steps as f64;
     let exo = exosystem(tail, u_final);
     let nw = exo.h.len();

@@ -120,15 +120,15 @@ pub fn verify(
         .fold(0.0, f64::max)
         .max(1e-12);
     let k =
-        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(1000, 200_000);
+        ((tn * fastest * 50.0 / (2.0 * std::f64::consts::PI)).ceil() as usize).clamp(256, 200_000);
     let dt = tn / k as f64;
     let samples = Samples::new(&modal, &basis, levels, t, limits.u_max, dt, k);
     let d = basis.len();
-    // The LP needs only a few hundred of the samples; all of them are checked below.
-    // With a multi-dimensional null space the LP sees a few hundred samples, then
-    // every sample is checked and the worst offenders join the LP (cutting planes).
+    // With a multi-dimensional null space the LP sees about 64 evenly spaced samples (its
+    // cost grows with the square of its rows), then every sample is checked and the worst
+    // offenders join the LP (cutting planes).
     let count = samples.time.len();
-    let stride = (count / 150).max(1);
+    let stride = count.div_ceil(64).max(1);
     let mut coarse: Vec<usize> = (0..count).step_by(stride).collect();
     if count > 0 {
         coarse.push(count - 1);
