@@ -157,6 +157,8 @@ fn search(
         .map(|l| s.to_mu(l))
         .filter(|m| m.dot(&s.beta).abs() > 0.0);
     let (mut lo, mut hi): (f64, f64) = (0.0, f64::INFINITY);
+    // whether the last horizon's k* was more than 30 % from the move (unknown at first)
+    let mut far = true;
     for _ in 0..60 {
         let grid = s.grid(t);
         // a new stage (or a cold start) begins with steps of reweighted least squares
@@ -165,8 +167,10 @@ fn search(
             (None, Some(m)) => (m.clone(), 1.0),
             (None, None) => (s.least_squares(&grid)?, 1.0),
         };
-        // k* is stationary in μ: a costate to 10⁻⁶ gives k* to about 10⁻¹²
-        let Some((m, p)) = s.newton(&grid, start, reg, 1e-6) else {
+        // k* is stationary in μ: a costate to 10⁻⁶ gives k* to about 10⁻¹², one to 10⁻³
+        // (enough for a horizon step while k* is far from the move) to about 10⁻⁶
+        let inner = if far { 1e-3 } else { 1e-6 };
+        let Some((m, p)) = s.newton(&grid, start, reg, inner) else {
             // Back halfway (in ln T) towards the last horizon that converged.
             let (good, _) = last.as_ref()?;
             t = (t * good).sqrt();
@@ -188,6 +192,7 @@ fn search(
                 return Some((tj, lambda, s.extract(pj)));
             }
         }
+        far = (k / s.target - 1.0).abs() >= 0.3;
         if k < s.target {
             lo = lo.max(t);
         } else {

@@ -82,11 +82,20 @@ impl Basis {
         z.map(|z| if im { z.im } else { z.re })
     }
 
-    /// [f, f', f''] of every row at τ.
+    /// [f, f', f''] of every row at τ. One exponential per run of rows of the same pole
+    /// (the rows of a pole are consecutive), no allocation once `out` has its capacity.
     pub(super) fn eval(&self, tau: f64, out: &mut Vec<[f64; 3]>) {
-        let e: Vec<Complex64> = self.poles.iter().map(|&p| (p * tau).exp()).collect();
         out.clear();
-        out.extend((0..self.rows.len()).map(|i| self.row(i, e[self.rows[i].0], tau)));
+        let mut last: Option<(usize, Complex64)> = None;
+        for i in 0..self.rows.len() {
+            let k = self.rows[i].0;
+            let e = match last {
+                Some((lk, e)) if lk == k => e,
+                _ => (self.poles[k] * tau).exp(),
+            };
+            last = Some((k, e));
+            out.push(self.row(i, e, tau));
+        }
     }
 }
 
@@ -150,15 +159,17 @@ impl Search<'_> {
         // with each its q' and the rows' values there.
         let mut scratch = Vec::with_capacity(self.eq.len());
         let mut roots: Vec<(f64, f64)> = Vec::new();
-        let mut at_roots: Vec<Vec<[f64; 3]>> = Vec::new();
+        // the rows' values at each root, root after root (m per root)
+        let mut at_roots: Vec<[f64; 3]> = Vec::new();
         for k in (0..cells).rev() {
             let (qa, qb) = (qs[k], qs[k + 1]);
             if (qa > 0.0) == (qb > 0.0) {
                 continue;
             }
             let (mut a, mut b) = (k as f64 * dt, (k + 1) as f64 * dt);
-            // Newton converges quadratically (error ~ ω·step²): after a step below 10⁻⁸
-            // of the grid cell x is exact, and the rows' values of the last evaluation,
+            // Newton converges quadratically (error ~ ω·step²): after a step below 10⁻⁶
+            // of the grid cell x is exact to ~10⁻¹² of it (h_T, stationary in the switch
+            // times, to ~10⁻²⁴), and the rows' values of the last evaluation,
             // carried over that step to first order (f + f'·δ, f' + f''·δ: error δ²),
             // serve for x, ∇h and the Hessian.
             let mut x = a + (b - a) * qa / (qa - qb);
@@ -178,7 +189,7 @@ impl Search<'_> {
                 let next = if newton { nx } else { 0.5 * (a + b) };
                 moved = next - x;
                 x = next;
-                if newton && step.abs() <= 1e-8 * dt {
+                if newton && step.abs() <= 1e-6 * dt {
                     break;
                 }
             }
@@ -186,7 +197,7 @@ impl Search<'_> {
                 *f = [f[0] + f[1] * moved, f[1] + f[2] * moved, f[2]];
             }
             roots.push((x, dq));
-            at_roots.push(scratch.clone());
+            at_roots.extend_from_slice(&scratch);
         }
         let mut tau = vec![grid.horizon];
         tau.extend(roots.iter().map(|r| r.0));
@@ -228,7 +239,7 @@ impl Search<'_> {
         }
         // the Hessian on the rows, Σ_j −a_j g(τ_j)g(τ_j)ᵀ/q'(τ_j), then Nᵀ(·)N
         let mut hess = DMatrix::zeros(m, m);
-        for (j, (&(_, dq), vals)) in roots.iter().zip(&at_roots).enumerate() {
+        for (j, (&(_, dq), vals)) in roots.iter().zip(at_roots.chunks_exact(m)).enumerate() {
             for i in 0..m {
                 x[i] += steps[j + 1] * vals[i][0];
             }
