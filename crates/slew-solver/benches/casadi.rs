@@ -29,15 +29,17 @@ use slew_solver::{solve, Problem};
 use timing::percentiles;
 
 /// The problems compared: thesis 4.1 and 4.3, the shipped problems and the scaling
-/// family at 4 and 10 modes, each where slew's answer is a pulse train (a grid of
+/// family at 4 modes, each where slew's answer is a pulse train (a grid of
 /// piecewise-constant values cannot hold the decaying tail at the zeros of the others).
+/// Not modes/10: there one IPOPT solve takes minutes (21 states, 22 RK4 substeps an
+/// interval), too long for a bench run.
 fn cases() -> Vec<(String, Problem)> {
     let mut all: Vec<(String, Problem)> = ["ex4_1_rigid_body", "ex4_3_complex_poles"]
         .into_iter()
         .chain(SHIPPED)
         .map(|n| (n.to_string(), config(n)))
         .collect();
-    all.extend([4, 10].map(|n| (format!("modes/{n}"), modes_problem(n))));
+    all.push(("modes/4".to_string(), modes_problem(4)));
     all.retain(|(name, p)| {
         let pulse_train = solve(p).expect("solves").tail.is_empty();
         if !pulse_train {
