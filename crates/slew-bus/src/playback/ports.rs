@@ -248,9 +248,11 @@ fn write_retrying<M: Clone, E>(m: M, mut write: impl FnMut(M) -> Result<(), E>) 
 }
 
 /// Starts the sender thread ([`run_sender`]) beside a loop that runs at SCHED_FIFO
-/// `loop_priority`: the sender then runs at one priority below it (at least 1), so that the
-/// loop's wake-up of it is served at once and never preempts the loop itself (the DDS write
-/// used to be made on the loop thread, at its priority).
+/// `loop_priority`: the sender then runs at one priority below it (at least 1), so that it
+/// never preempts the loop and no normal-priority work delays it (the DDS write used to be
+/// made on the loop thread, at its priority). Measured gain over a normal-priority sender in
+/// `bench-bus --duration 60` on the quiet VM: within run-to-run noise (latency p50 211 vs
+/// 218 us); it is kept for loaded machines, where the loop's own priority already matters.
 pub fn spawn_sender(
     rx: mpsc::Receiver<Outgoing>,
     out: DdsWriters,

@@ -63,10 +63,8 @@ struct Search<'a> {
 /// the horizon and costate of the one before (the new rows' costates zero), where its
 /// k* is a fair fraction of the move; the tail joins at the last stage.
 pub(crate) fn guess(eq: &Equations, limits: Limits, dy: f64) -> Option<Guess> {
-    // A tail with as many coefficients as there are rows meets them alone: null(Dᵀ) is {0},
-    // the free-tail dual has no costate and the answer is set by the tail's limits (3.38),
-    // which this search does not see. The stages before the last would be spent for nothing.
-    if eq.tail.len() >= eq.len() {
+    // checked before the stages, which would otherwise be spent for nothing
+    if tail_meets_rows(eq) {
         return None;
     }
     let mut poles: Vec<Complex64> = Vec::new();
@@ -133,6 +131,13 @@ pub(crate) fn guess(eq: &Equations, limits: Limits, dy: f64) -> Option<Guess> {
         prev = Some((rows, lambda));
     }
     None
+}
+
+/// A tail with as many coefficients as there are rows meets them alone: null(Dᵀ) is {0},
+/// the free-tail dual has no costate and the answer is set by the tail's limits (3.38),
+/// which this search does not see.
+fn tail_meets_rows(eq: &Equations) -> bool {
+    eq.tail.len() >= eq.len()
 }
 
 fn same_row(a: &Row, b: &Row) -> bool {
@@ -230,7 +235,7 @@ impl<'a> Search<'a> {
     fn new(eq: &'a Equations, limits: Limits, dy: f64) -> Option<Search<'a>> {
         let m = eq.len();
         let r = eq.tail.len();
-        if m == 0 || r >= m || dy == 0.0 {
+        if m == 0 || tail_meets_rows(eq) || dy == 0.0 {
             return None;
         }
         let b = DVector::from_fn(m, |i, _| {
