@@ -247,12 +247,24 @@ fn step(problem: &Problem, command_id: &str) -> Result<msgs::Solution, SolveFail
     })
 }
 
-/// The bus form of a solver solution.
+/// The bus form of a solver solution (a rate-limited one as its ramps: polynomial pieces and
+/// the step to the final level at t_n, see [`slew_solver::Solution::command`]).
 pub fn to_msg(command_id: &str, kind: &CommandKind, s: &slew_solver::Solution) -> msgs::Solution {
     let pmp = serde_json::to_value(s.verification.pmp)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_else(|| format!("{:?}", s.verification.pmp));
+    if !s.slopes.is_empty() {
+        let mut m = command_to_msg(command_id, &kind.to_string(), &s.command());
+        m.final_value = s.final_value;
+        m.arrival_time = s.arrival_time;
+        m.pmp = pmp;
+        m.max_residual = s.verification.max_residual;
+        m.peak_command = s.verification.peak_command;
+        m.solve_time_us = s.solve_time_us;
+        m.notes = s.notes.clone();
+        return m;
+    }
     with_tail(
         msgs::Solution {
             command_id: command_id.to_string(),
@@ -291,6 +303,21 @@ fn with_tail(mut m: msgs::Solution, tail: &[slew_command::TailTerm]) -> msgs::So
 /// "not_applicable"`, no residual).
 fn designed_to_msg(command_id: &str, d: &Designed, start: Instant) -> msgs::Solution {
     let c = &d.command;
+    msgs::Solution {
+        final_value: c.final_value(),
+        arrival_time: d.move_time,
+        pmp: "not_applicable".into(),
+        max_residual: f64::NAN,
+        peak_command: d.peak_command(),
+        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
+        notes: d.notes.clone(),
+        ..command_to_msg(command_id, &d.kind.to_string(), c)
+    }
+}
+
+/// The steps, pieces and tail of a command in the message's layout (the other fields
+/// default).
+fn command_to_msg(command_id: &str, method: &str, c: &slew_command::Command) -> msgs::Solution {
     let mut steps: Vec<(f64, f64)> = c.steps.iter().map(|s| (s.time, s.amplitude)).collect();
     if steps.first().is_none_or(|s| s.0 != 0.0) {
         steps.insert(0, (0.0, 0.0));
@@ -300,16 +327,9 @@ fn designed_to_msg(command_id: &str, d: &Designed, start: Instant) -> msgs::Solu
     }
     let m = msgs::Solution {
         command_id: command_id.to_string(),
-        method: d.kind.to_string(),
+        method: method.to_string(),
         switch_times: steps.iter().map(|s| s.0).collect(),
         amplitudes: steps.iter().map(|s| s.1).collect(),
-        final_value: c.final_value(),
-        arrival_time: d.move_time,
-        pmp: "not_applicable".into(),
-        max_residual: f64::NAN,
-        peak_command: d.peak_command(),
-        solve_time_us: start.elapsed().as_secs_f64() * 1e6,
-        notes: d.notes.clone(),
         piece_starts: c.pieces.iter().map(|p| p.start).collect(),
         piece_ends: c.pieces.iter().map(|p| p.end).collect(),
         piece_sizes: c

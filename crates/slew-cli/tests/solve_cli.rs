@@ -54,7 +54,26 @@ fn every_shipped_problem_solves_with_a_pmp_proof() {
     );
     for f in files {
         let v = slew_json([OsStr::new("solve"), f.as_os_str(), OsStr::new("--json")]);
-        assert_eq!(v["verification"]["pmp"], "optimal", "{}", f.display());
+        // a rate-limited command with amplitude holds (a state constraint) has no PMP test
+        let state_constrained = v["notes"].as_array().is_some_and(|n| {
+            n.iter()
+                .any(|n| n.as_str().is_some_and(|n| n.contains("state constraint")))
+        });
+        if state_constrained {
+            assert!(
+                !v["slopes"].as_array().unwrap().is_empty(),
+                "{}",
+                f.display()
+            );
+            assert_eq!(
+                v["verification"]["pmp"],
+                "not_applicable",
+                "{}",
+                f.display()
+            );
+        } else {
+            assert_eq!(v["verification"]["pmp"], "optimal", "{}", f.display());
+        }
         let dy = std::fs::read_to_string(&f).unwrap();
         let dy: f64 = dy
             .lines()

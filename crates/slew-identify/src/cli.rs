@@ -121,13 +121,7 @@ fn run_inner(a: &IdentifyArgs) -> Result<String, Failure> {
                     "--u-max {u} --dy {dy}: expected a finite limit > 0 and a finite nonzero move"
                 )));
             }
-            ProblemBase::Given(
-                Limits {
-                    u_min: -u,
-                    u_max: u,
-                },
-                Move { dy },
-            )
+            ProblemBase::Given(Limits::amplitude(-u, u), Move { dy })
         }
         _ => ProblemBase::FromData,
     };

@@ -322,10 +322,7 @@ fn problem(
                 du * dc
             ));
             (
-                Limits {
-                    u_min: -reach,
-                    u_max: reach,
-                },
+                Limits::amplitude(-reach, reach),
                 Move { dy: du * dc },
                 Design::default(),
             )

@@ -31,13 +31,22 @@ fn main() {
     for n in 1..=10 {
         cases.push((format!("modes/{n}"), modes_problem(n)));
     }
+    // issue 13: a rate limit (pure-rate, and with amplitude holds) and a fuel budget
+    let mut pure_rate = config("mace_3mode_rate");
+    pure_rate.limits.rate = Some(30.0);
+    cases.push(("mace_3mode_rate30".into(), pure_rate));
+    cases.push(("mace_3mode_rate60".into(), config("mace_3mode_rate")));
+    cases.push(("spacecraft_fuel".into(), config("spacecraft_fuel")));
     let (base, _) = percentiles(&cases[0].1, runs);
     println!(
         "{:<22} {:>12} {:>12} {:>10} {:>10}",
         "case", "median [us]", "p99 [us]", "median/b", "p99/b"
     );
     for (name, p) in &cases {
-        let r = if name.starts_with("modes/") && name.len() > 7 {
+        let r = if (name.starts_with("modes/") && name.len() > 7)
+            || name.ends_with("rate60")
+            || name.ends_with("fuel")
+        {
             runs / 4
         } else {
             runs
@@ -52,5 +61,5 @@ fn main() {
             p99 / base
         );
     }
-    println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10: a quarter)");
+    println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10, rate60, fuel: a quarter)");
 }

@@ -135,6 +135,8 @@ fn assemble(
         switch_times,
         amplitudes: amps,
         tail,
+        slopes: Vec::new(),
+        fuel: None,
         final_value: eq.u_final,
         verification: simulated(sim.max_residual, peak),
         notes,

@@ -41,6 +41,7 @@ mod costate;
 mod design;
 mod error;
 mod initial;
+pub mod limited;
 mod modal;
 mod newton;
 pub mod pmp;
@@ -80,12 +81,7 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     if scale == 1.0 {
         return solve_unit(problem, start);
     }
-    let mut unit = problem.clone();
-    unit.limits = Limits {
-        u_min: problem.limits.u_min / scale,
-        u_max: problem.limits.u_max / scale,
-    };
-    unit.motion.dy = problem.motion.dy / scale;
+    let unit = unit_scaled(problem);
     let mut sol = solve_unit(&unit, start).map_err(|e| match e {
         // Messages that quote the move or the limits quote the caller's units.
         SolveError::Move(_) => DesignModel::new(problem)
@@ -112,11 +108,30 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     for t in sol.tail.iter_mut() {
         t.coefficient = [t.coefficient[0] * scale, t.coefficient[1] * scale];
     }
+    for s in sol.slopes.iter_mut() {
+        *s *= scale;
+    }
+    sol.fuel = sol.fuel.map(|f| f * scale);
     sol.final_value *= scale;
     sol.verification.max_residual *= scale;
     sol.verification.peak_command *= scale;
     sol.solve_time_us = elapsed_us(start);
     Ok(sol)
+}
+
+/// The problem with its limits scaled to a largest magnitude of 1, the move, the rate limit
+/// and the fuel budget with them (all are linear in u).
+pub(crate) fn unit_scaled(problem: &Problem) -> Problem {
+    let scale = problem.limits.u_max.max(-problem.limits.u_min);
+    let mut unit = problem.clone();
+    unit.limits = Limits {
+        u_min: problem.limits.u_min / scale,
+        u_max: problem.limits.u_max / scale,
+        rate: problem.limits.rate.map(|r| r / scale),
+        fuel: problem.limits.fuel.map(|f| f / scale),
+    };
+    unit.motion.dy = problem.motion.dy / scale;
+    unit
 }
 
 /// dy/G(0) must lie strictly inside the limits for a system without rigid-body poles.
@@ -141,17 +156,30 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     }
     let dm = DesignModel::new(problem)?;
     check_reachable(&dm, problem)?;
-    let limits = problem.limits;
-    let dy = problem.motion.dy;
+    if problem.limits.rate.is_some() || problem.limits.fuel.is_some() {
+        return limited::solve(&dm, problem, start);
+    }
     if problem.design.staircase {
         return solve_staircase(&dm, problem, start);
     }
-    let eq = Equations::new(&dm, dy);
+    solve_model(&dm, problem, start)
+}
+
+/// The time-optimal command of a design model under the amplitude limits of `problem` (unit
+/// scaled), from the costate start or the LP ladder, checked by PMP and simulation.
+fn solve_model(
+    dm: &DesignModel,
+    problem: &Problem,
+    start: Instant,
+) -> Result<Solution, SolveError> {
+    let limits = problem.limits;
+    let dy = problem.motion.dy;
+    let eq = Equations::new(dm, dy);
     let settle = problem.design.tail_settle;
     let mut best: Option<(Solution, PmpReport)> = None;
     let mut hint = None;
     let mut failures = Vec::new();
-    if let Some(sol) = costate_start(&dm, &eq, problem, start) {
+    if let Some(sol) = costate_start(dm, &eq, problem, start) {
         return Ok(sol);
     }
     let first = 4 * dm.poles_only.order();
@@ -166,7 +194,7 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     let rungs = std::iter::once((ladder[0], true)).chain(ladder.iter().map(|&c| (c, false)));
     'ladder: for (cells, simplex) in rungs {
         let bracket = initial::Bracket { hint, simplex };
-        let mut guess = match initial::guess(&eq, &dm, limits, dy, cells, settle, bracket) {
+        let mut guess = match initial::guess(&eq, dm, limits, dy, cells, settle, bracket) {
             Ok(g) => g,
             Err(_) if simplex => continue,
             Err(e) => return Err(e),
@@ -200,7 +228,7 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
                 ));
                 continue 'ladder;
             };
-            let (sol, report, over) = check_candidate(&dm, &eq, &cand, problem, start);
+            let (sol, report, over) = check_candidate(dm, &eq, &cand, problem, start);
             tracing::debug!(cells, round, switches = sol.switch_times.len(), t_n = sol.arrival_time, status = ?report.status, reason = %report.reason, "candidate");
             let ok = report.status == PmpStatus::Optimal
                 && sol.verification.max_residual <= 1e-6 * dy.abs();
@@ -318,6 +346,8 @@ fn solve_staircase(
         switch_times,
         amplitudes: st.a,
         tail: Vec::new(),
+        slopes: Vec::new(),
+        fuel: None,
         final_value: dm.final_level(dy),
         verification: simulated(sim.max_residual, peak),
         notes,

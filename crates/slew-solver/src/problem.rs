@@ -5,12 +5,31 @@ use slew_model::SystemSpec;
 
 use crate::SolveError;
 
-/// Actuator limits `u_min < 0 < u_max` (asymmetric allowed).
+/// Actuator limits `u_min < 0 < u_max` (asymmetric allowed), and optionally a rate limit
+/// and a fuel budget (see [`crate::limited`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     pub u_min: f64,
     pub u_max: f64,
+    /// |du/dt| <= rate (units/s): the command becomes continuous, piecewise linear.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
+    /// ∫|u| dt <= fuel over the whole command (units·s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fuel: Option<f64>,
+}
+
+impl Limits {
+    /// Amplitude limits only (no rate limit, no fuel budget).
+    pub const fn amplitude(u_min: f64, u_max: f64) -> Limits {
+        Limits {
+            u_min,
+            u_max,
+            rate: None,
+            fuel: None,
+        }
+    }
 }
 
 /// The signed output change `dy` from rest to rest.
@@ -101,9 +120,21 @@ impl Problem {
 
     /// Checks limits and move; the model is checked when it is built.
     pub fn validate(&self) -> Result<(), SolveError> {
-        let Limits { u_min, u_max } = self.limits;
+        let Limits {
+            u_min,
+            u_max,
+            rate,
+            fuel,
+        } = self.limits;
         if !(u_min.is_finite() && u_max.is_finite() && u_min < 0.0 && u_max > 0.0) {
             return Err(SolveError::Limits { u_min, u_max });
+        }
+        for (key, v, unit) in [("rate", rate, "units/s"), ("fuel", fuel, "units·s")] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(SolveError::Design(format!(
+                    "limits.{key} must be a finite value > 0 {unit} (or absent: no limit), got {v}"
+                )));
+            }
         }
         let dy = self.motion.dy;
         if !dy.is_finite() || dy == 0.0 {

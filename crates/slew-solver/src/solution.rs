@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 /// One exponential of the tail: `coefficient · τ^power/power! · e^{zero·τ}`, τ = t − t_n
 /// (slew's one tail-term type).
 pub use slew_command::TailTerm;
-use slew_command::{Command, Step};
+use slew_command::{Command, PolyPiece, Step};
 
 use crate::PmpStatus;
 
@@ -28,6 +28,14 @@ pub struct Solution {
     pub amplitudes: Vec<f64>,
     /// The tail after t_n (empty for systems without zeros).
     pub tail: Vec<TailTerm>,
+    /// du/dt on [t_j, t_{j+1}) of a rate-limited command (`limits.rate`): the command is then
+    /// continuous and piecewise linear, u(t) = u(t_j) + slopes[j]·(t − t_j), u(0) = 0, and every
+    /// amplitude is 0. Empty for a pulse train.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub slopes: Vec<f64>,
+    /// ∫|u| dt over the whole command, reported when the problem has a fuel budget.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fuel: Option<f64>,
     /// The command level as t → ∞ (the sum of the amplitudes).
     pub final_value: f64,
     /// t_n: when the pulse train ends and the output is at rest at dy.
@@ -42,7 +50,35 @@ pub struct Solution {
 impl Solution {
     /// The command of eq. 3.1 as slew's one [`Command`] (pulse train as solved, tail from
     /// t_n = `arrival_time`): evaluate, sample or range it there.
+    /// A rate-limited command is its ramps as polynomial pieces, then a step to the final
+    /// level at t_n.
     pub fn command(&self) -> Command {
+        if !self.slopes.is_empty() {
+            let mut level = 0.0;
+            let pieces = self
+                .switch_times
+                .windows(2)
+                .zip(&self.slopes)
+                .map(|(t, &slope)| {
+                    let piece = PolyPiece {
+                        start: t[0],
+                        end: t[1],
+                        coefficients: vec![level, slope],
+                    };
+                    level += slope * (t[1] - t[0]);
+                    piece
+                })
+                .collect();
+            return Command {
+                steps: vec![Step {
+                    time: self.arrival_time,
+                    amplitude: self.final_value,
+                }],
+                pieces,
+                tail: Vec::new(),
+                tail_start: 0.0,
+            };
+        }
         Command {
             steps: self
                 .switch_times

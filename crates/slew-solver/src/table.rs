@@ -6,10 +6,15 @@ use std::fmt::Write;
 use crate::{Problem, Solution};
 
 impl Problem {
-    /// What the time-optimal solve of this problem designs: `positive-staircase`,
-    /// `tail-limited time-efficient`, `robust time-optimal` or `time-optimal`.
+    /// What the time-optimal solve of this problem designs: `rate-limited time-optimal`,
+    /// `fuel-limited time-optimal`, `positive-staircase`, `tail-limited time-efficient`,
+    /// `robust time-optimal` or `time-optimal`.
     pub fn command_label(&self) -> &'static str {
-        if self.design.staircase {
+        if self.limits.rate.is_some() {
+            "rate-limited time-optimal"
+        } else if self.limits.fuel.is_some() {
+            "fuel-limited time-optimal"
+        } else if self.design.staircase {
             "positive-staircase"
         } else if self.design.tail_settle.is_some() {
             "tail-limited time-efficient"
@@ -34,15 +39,31 @@ impl Solution {
             s.switch_times.len(),
             s.arrival_time
         );
-        let _ = writeln!(
-            out,
-            "{:>4}  {:>12}  {:>12}  {:>12}",
-            "j", "t_j [s]", "a_j", "level after"
-        );
-        let mut acc = 0.0;
-        for (j, (&t, &a)) in s.switch_times.iter().zip(&s.amplitudes).enumerate() {
-            acc += a;
-            let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}  {:>12.6}", j, t, a, acc);
+        if s.slopes.is_empty() {
+            let _ = writeln!(
+                out,
+                "{:>4}  {:>12}  {:>12}  {:>12}",
+                "j", "t_j [s]", "a_j", "level after"
+            );
+            let mut acc = 0.0;
+            for (j, (&t, &a)) in s.switch_times.iter().zip(&s.amplitudes).enumerate() {
+                acc += a;
+                let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}  {:>12.6}", j, t, a, acc);
+            }
+        } else {
+            let _ = writeln!(
+                out,
+                "{:>4}  {:>12}  {:>12}  {:>12}",
+                "j", "t_j [s]", "u(t_j)", "du/dt after"
+            );
+            let mut u = 0.0;
+            for (j, &t) in s.switch_times.iter().enumerate() {
+                let slope = s.slopes.get(j).copied().unwrap_or(0.0);
+                let _ = writeln!(out, "{:>4}  {:>12.6}  {:>12.6}  {:>12.6}", j, t, u, slope);
+                if let Some(next) = s.switch_times.get(j + 1) {
+                    u += slope * (next - t);
+                }
+            }
         }
         debug_assert_eq!(levels.len() + 1, s.amplitudes.len());
         if !s.tail.is_empty() {
@@ -64,6 +85,9 @@ impl Solution {
             }
         }
         let _ = writeln!(out, "final command level: {:.6}", s.final_value);
+        if let Some(f) = s.fuel {
+            let _ = writeln!(out, "fuel ∫|u| dt: {f:.6}");
+        }
         let v = &s.verification;
         let _ = writeln!(
             out,

@@ -30,7 +30,6 @@ use independent::{expand, Cmd, Plant};
 use num_complex::Complex64 as C;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
-use proptest::test_runner::{Config, TestRng, TestRunner};
 use slew_model::{Mode, SystemSpec};
 use slew_solver::{solve, Limits, Move, PmpStatus, Problem};
 
@@ -161,7 +160,7 @@ fn build(
     Some(Case {
         problem: Problem {
             system,
-            limits: Limits { u_min, u_max },
+            limits: Limits::amplitude(u_min, u_max),
             motion: Move { dy },
             design: Default::default(),
         },
@@ -260,17 +259,7 @@ fn check(case: &Case) -> Option<String> {
 
 #[test]
 fn random_systems_are_all_solved_and_independently_verified() {
-    let cases = std::env::var("SLEW_PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(60u32);
-    let mut runner = TestRunner::new_with_rng(
-        Config {
-            cases,
-            ..Config::default()
-        },
-        TestRng::deterministic_rng(proptest::test_runner::RngAlgorithm::ChaCha),
-    );
+    let (cases, mut runner) = independent::seeded_runner("SLEW_PROPTEST_CASES", 60);
     let strategy = case();
     let start = std::time::Instant::now();
     let strict = std::env::var("SLEW_SWEEP_STRICT").is_ok_and(|v| v == "1");

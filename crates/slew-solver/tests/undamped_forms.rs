@@ -109,10 +109,7 @@ impl System {
     fn problem(&self, system: SystemSpec) -> Problem {
         Problem {
             system,
-            limits: Limits {
-                u_min: self.limits.0,
-                u_max: self.limits.1,
-            },
+            limits: Limits::amplitude(self.limits.0, self.limits.1),
             motion: Move { dy: self.dy },
             design: Default::default(),
         }
@@ -266,10 +263,7 @@ fn a_pole_truly_right_of_the_axis_is_still_unstable() {
         for spec in forms {
             let p = Problem {
                 system: spec,
-                limits: Limits {
-                    u_min: -1.0,
-                    u_max: 1.0,
-                },
+                limits: Limits::amplitude(-1.0, 1.0),
                 motion: Move { dy: 0.5 },
                 design: Default::default(),
             };

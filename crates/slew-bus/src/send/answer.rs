@@ -18,7 +18,9 @@ pub enum Answer {
 
 /// The response as the solver's own types (peer input: `None` when it does not make a command).
 pub fn answer(r: &SolveCommandResponse, kind: CommandKind) -> Option<Answer> {
+    // a command with polynomial pieces (a rate-limited one) is shown as a designed command
     let pmp = match r.pmp.as_str() {
+        _ if !r.piece_starts.is_empty() => None,
         "optimal" => Some(PmpStatus::Optimal),
         "not_optimal" => Some(PmpStatus::NotOptimal),
         _ => None,
@@ -39,6 +41,8 @@ pub fn answer(r: &SolveCommandResponse, kind: CommandKind) -> Option<Answer> {
                 Answer::Solved(Solution {
                     switch_times: r.switch_times.clone(),
                     amplitudes: r.amplitudes.clone(),
+                    slopes: Vec::new(),
+                    fuel: None,
                     tail: (0..n)
                         .map(|i| TailTerm {
                             zero: [r.tail_zeros_re[i], r.tail_zeros_im[i]],

@@ -247,3 +247,34 @@ fn a_command_the_playback_would_refuse_is_an_error_reply_not_a_solution() {
     assert_eq!(s.switch_times.len(), 4001);
     assert!(command::from_msg(&s).is_ok());
 }
+
+#[test]
+fn a_rate_limited_command_travels_as_its_ramps_and_plays_as_solved() {
+    let text = mace_text(|p| {
+        no_zeros(p);
+        p.limits.rate = Some(60.0);
+    });
+    let problem = slew_solver::Problem::from_toml_str(&text).unwrap();
+    let sol = slew_solver::solve(&problem).unwrap();
+    assert!(!sol.slopes.is_empty());
+    let m = solve_text(&text, "", "x").unwrap();
+    assert_eq!(m.piece_starts.len(), sol.slopes.len());
+    assert_eq!(m.arrival_time, sol.arrival_time);
+    let played = crate::command::from_msg(&m).unwrap();
+    let solved = sol.command();
+    for k in 0..2000 {
+        let t = k as f64 * 0.0005;
+        assert!(
+            (played.value_at(t) - solved.value_at(t)).abs() < 1e-12,
+            "t = {t}"
+        );
+    }
+    // continuous: no jump larger than the rate allows in 0.1 ms
+    for k in 1..2000 {
+        let t = k as f64 * 1e-4;
+        assert!(
+            (played.value_at(t) - played.value_at(t - 1e-4)).abs() <= 60.0 * 1e-4 * (1.0 + 1e-9)
+        );
+    }
+    assert_eq!(played.final_value(), sol.final_value);
+}

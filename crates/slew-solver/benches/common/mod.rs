@@ -35,10 +35,7 @@ pub fn modes_problem(n: usize) -> Problem {
             dc_gain: Some(1.0),
             ..Default::default()
         },
-        limits: Limits {
-            u_min: -1.0,
-            u_max: 1.0,
-        },
+        limits: Limits::amplitude(-1.0, 1.0),
         motion: Move { dy: 1.0 },
         design: Default::default(),
     }

@@ -20,6 +20,22 @@
 mod grid_lp;
 
 use num_complex::Complex64 as C;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+
+/// The seeded runner of the sweeps: `cases` cases from `env` (a variable naming the count),
+/// else `default`, drawn from ChaCha's deterministic sequence (the same cases every run).
+pub fn seeded_runner(env: &str, default: u32) -> (u32, TestRunner) {
+    let cases = std::env::var(env)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default);
+    let config = Config {
+        cases,
+        ..Config::default()
+    };
+    let rng = TestRng::deterministic_rng(RngAlgorithm::ChaCha);
+    (cases, TestRunner::new_with_rng(config, rng))
+}
 
 /// G(s) = gain · Π (s − z)^m / Π (s − p)^m, every complex root listed with its conjugate.
 #[derive(Debug, Clone)]

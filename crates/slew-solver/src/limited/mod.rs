@@ -1,0 +1,377 @@
+//! Commands under the limits real machines have beside the amplitude (thesis 2.3.3, 5.3 and
+//! ch. 8 name them as the next step): a rate limit `|du/dt| <= rate` and a fuel budget
+//! `∫|u| dt <= fuel`.
+//!
+//! Both are one problem: a three-level input `w(t) ∈ {w_min, 0, w_max}` on a design model,
+//! switching at unknown times, with conditions linear in the segment durations `d_k`:
+//!
+//! - **fuel** (bang-off-bang): `w = u` on the design model of G; pulses at the limits
+//!   separated by coasts, and `Σ_k |L_k| d_k = fuel` while the budget binds. A budget needs a
+//!   command that ends at zero (rigid-body poles); a stable plant holds `dy/G(0)` for ever.
+//! - **rate**: `w = du/dt` on G(s)/s, whose integrator state is u (its rows are those of
+//!   eq. 3.16 for the poles of G plus one more rigid-body pole, and its boundary condition
+//!   3.36 makes u end at `dy/G(0)`); `w = ±rate` on ramps and `w = 0` on holds, which sit at
+//!   an amplitude limit: `u(start of hold) = Σ_{i<k} L_i d_i = u_max` (or `u_min`).
+//!
+//! 1. When the time-optimal command without the extra limit already meets it (the bang-bang
+//!    command spends no more than the budget; the time-optimal command of G/s at ±rate stays
+//!    inside the amplitude limits: the pure-rate case), that command is the answer, with its
+//!    PMP proof.
+//! 2. Else the problem on a grid is a linear program ([`grid`]): piecewise-constant w on N
+//!    cells (so a piecewise-linear u for a rate limit, whose extrema are at the cell edges:
+//!    the amplitude is bounded exactly), the shortest horizon by bisection. Every grid
+//!    command is an admissible command, so the grid's horizon is an upper bound on the true
+//!    optimum that shrinks as the grid is refined: the independent reference of the tests.
+//! 3. The grid optimum gives the level sequence and approximate switch times
+//!    ([`structure`]); Newton on the KKT conditions of `min t_n` subject to the rows and the
+//!    side conditions ([`kkt`]) finds the switch times exactly.
+//! 4. The answer is checked by exact simulation of the user's plant (G, or G/s driven by
+//!    du/dt), the limits at their true extrema (every level; u at every ramp's end), the fuel
+//!    by its exact integral, the multiplier of each binding side condition (the sign of an
+//!    active inequality), and for bang-off-bang commands by the PMP test with the fuel
+//!    budget's dead zone ([`deadzone`]); with amplitude holds (a state constraint on u) the
+//!    PMP test reports `not_applicable` with the reason.
+//!
+//! Not yet: systems whose zeros shape a tail (give `design.zeros = "ignore"`), a rate limit
+//! and a fuel budget together, deflection limits.
+
+mod deadzone;
+pub mod grid;
+mod kkt;
+mod structure;
+#[cfg(test)]
+mod tests;
+
+use std::time::Instant;
+
+use num_complex::Complex64;
+use slew_model::{Model, Root};
+
+use crate::candidate::simulated;
+use crate::constraints::{amplitudes, Equations};
+use crate::design::{DesignModel, Rep};
+use crate::{check, elapsed_us, solve_model, switch_times};
+use crate::{Limits, PmpStatus, Problem, Solution, SolveError};
+
+pub use grid::{grid_optimum, GridCommand};
+
+/// The extra limit of a problem, in the unit-scaled units of the solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Extra {
+    /// `∫|u| <= budget`.
+    Fuel { budget: f64 },
+    /// `|du/dt| <= rate`, with the amplitude limits `[u_min, u_max]` of u.
+    Rate { rate: f64, u_min: f64, u_max: f64 },
+}
+
+/// The problem in the input w: its design model, the limits of w and the extra limit.
+pub(crate) struct Posed {
+    pub dm: DesignModel,
+    pub w_min: f64,
+    pub w_max: f64,
+    /// The move in the units of w's problem (dy, or dy/rate for a rate limit solved with
+    /// w = (du/dt)/rate in [−1, 1]).
+    pub dy: f64,
+    /// For a rate limit, the amplitude limits of u in those units; for fuel, the budget.
+    pub extra: Extra,
+}
+
+/// Checks what the limited solver does not do (yet), then poses the problem in w.
+pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveError> {
+    let Limits {
+        u_min,
+        u_max,
+        rate,
+        fuel,
+    } = problem.limits;
+    let unsupported = |what: &str| -> Result<Posed, SolveError> {
+        Err(SolveError::Design(format!(
+            "limits.rate / limits.fuel: {what}"
+        )))
+    };
+    if !dm.zeros.is_empty() {
+        return unsupported(
+            "systems whose zeros shape a tail are not supported yet; give design.zeros = \"ignore\" (a pulse train for the same poles and DC gain)",
+        );
+    }
+    if problem.design.tail_settle.is_some() || problem.design.staircase {
+        return unsupported("design.tail_settle and design.staircase do not apply");
+    }
+    match (rate, fuel) {
+        (Some(_), Some(_)) => {
+            unsupported("a rate limit and a fuel budget together are not supported yet; give one")
+        }
+        (None, Some(budget)) => {
+            if dm.rigid == 0 {
+                return Err(SolveError::Design(format!(
+                    "limits.fuel: a fuel budget needs a command that ends at zero (a system with a rigid-body pole); this system holds u = dy/G(0) = {:.6} for ever",
+                    dm.final_level(problem.motion.dy)
+                )));
+            }
+            // One rigid-body pole: K ∫u dt = dy (eq. 3.36), so ∫|u| >= |dy|/K for any horizon.
+            let least = problem.motion.dy.abs() / dm.dc_gain.abs();
+            if dm.rigid == 1 && budget <= least * (1.0 + 1e-12) {
+                return Err(SolveError::Move(format!(
+                    "limits.fuel = {budget} is not more than the least any command spends on this move: with one rigid-body pole K∫u dt = dy, so ∫|u| dt >= |dy|/K = {least}"
+                )));
+            }
+            Ok(Posed {
+                dm: dm.clone(),
+                w_min: u_min,
+                w_max: u_max,
+                dy: problem.motion.dy,
+                extra: Extra::Fuel { budget },
+            })
+        }
+        (Some(rate), None) => Ok(Posed {
+            dm: integrated(dm)?,
+            w_min: -1.0,
+            w_max: 1.0,
+            dy: problem.motion.dy / rate,
+            extra: Extra::Rate {
+                rate,
+                u_min: u_min / rate,
+                u_max: u_max / rate,
+            },
+        }),
+        (None, None) => unreachable!("limited::pose is called with a rate or a fuel limit"),
+    }
+}
+
+/// The design model of G(s)/s: one more rigid-body pole, the user's plant times 1/s (the
+/// DC gain of the non-rigid part is unchanged).
+fn integrated(dm: &DesignModel) -> Result<DesignModel, SolveError> {
+    let origin = Complex64::new(0.0, 0.0);
+    let mut aug = dm.clone();
+    match aug.poles.iter_mut().find(|p| p.value == origin) {
+        Some(p) => p.mult += 1,
+        None => aug.poles.push(Rep {
+            value: origin,
+            mult: 1,
+        }),
+    }
+    aug.rigid += 1;
+    let mut all = Vec::new();
+    for r in &aug.poles {
+        all.push(Root::new(r.value, r.mult));
+        if r.is_complex() {
+            all.push(Root::new(r.value.conj(), r.mult));
+        }
+    }
+    aug.poles_only = Model::from_roots(all, Vec::new(), 1.0)?;
+    let mut plant_poles = dm.plant.poles.clone();
+    match plant_poles.iter_mut().find(|r| r.is_origin()) {
+        Some(r) => r.multiplicity += 1,
+        None => plant_poles.push(Root::new(origin, 1)),
+    }
+    aug.plant = Model::new(plant_poles, dm.plant.zeros.clone(), dm.plant.gain)?;
+    Ok(aug)
+}
+
+/// Solves a unit-scaled problem with a rate limit or a fuel budget.
+pub(crate) fn solve(
+    dm: &DesignModel,
+    problem: &Problem,
+    start: Instant,
+) -> Result<Solution, SolveError> {
+    let posed = pose(dm, problem)?;
+    let mut w_problem = problem.clone();
+    w_problem.limits = Limits::amplitude(posed.w_min, posed.w_max);
+    w_problem.motion.dy = posed.dy;
+    // 1. Without the extra limit.
+    let free = solve_model(&posed.dm, &w_problem, start);
+    let mut lower = 0.0;
+    if let Ok(sol) = &free {
+        let levels = sol.levels();
+        let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
+        if posed.within_extra(&levels, &durations) {
+            let mut out = finish(&posed, sol.clone(), start);
+            out.notes.push(posed.inactive_note());
+            return Ok(out);
+        }
+        lower = sol.arrival_time;
+    }
+    // 2. The grid LP: structure and start.
+    let mut failures = Vec::new();
+    if let Err(e) = &free {
+        failures.push(format!("time-optimal command without the extra limit: {e}"));
+    }
+    for cells in [128, 512] {
+        let g = grid::Grid::new(&posed);
+        let cmd = g.min_horizon(cells, lower, grid::Tolerance::Start)?;
+        let Some(segs) = structure::segments(&cmd, &posed) else {
+            failures.push(format!(
+                "{cells}-cell grid: no level sequence read from its optimum"
+            ));
+            continue;
+        };
+        match kkt::refine(&posed, segs) {
+            Ok(cand) => {
+                let sol = candidate_solution(&posed, &cand, start)?;
+                match verify(&posed, &cand, &sol, cmd.horizon) {
+                    Ok(pmp) => {
+                        let mut sol = sol;
+                        sol.verification.pmp = pmp.0;
+                        if !pmp.1.is_empty() {
+                            sol.notes.push(pmp.1);
+                        }
+                        return Ok(finish(&posed, sol, start));
+                    }
+                    Err(why) => failures.push(format!("{cells}-cell start: {why}")),
+                }
+            }
+            Err(why) => failures.push(format!("{cells}-cell start: {why}")),
+        }
+    }
+    Err(SolveError::NoSolution(failures.join("; ")))
+}
+
+impl Posed {
+    /// Whether levels L_k held for `durations` d_k meet the extra limit.
+    fn within_extra(&self, levels: &[f64], durations: &[f64]) -> bool {
+        match self.extra {
+            Extra::Fuel { budget } => fuel(levels, durations) <= budget * (1.0 + 1e-12),
+            Extra::Rate { u_min, u_max, .. } => {
+                let span = u_max - u_min;
+                ramp_ends(levels, durations)
+                    .iter()
+                    .all(|&u| u <= u_max + 1e-9 * span && u >= u_min - 1e-9 * span)
+            }
+        }
+    }
+
+    fn inactive_note(&self) -> String {
+        match self.extra {
+            Extra::Fuel { .. } => "fuel budget not binding: the time-optimal bang-bang command spends less".into(),
+            Extra::Rate { .. } => "amplitude limits not reached: the pure-rate command (time-optimal for G(s)/s at ±rate)".into(),
+        }
+    }
+}
+
+/// `Σ_k |L_k| d_k`: the fuel of a pulse train ending at zero.
+pub(crate) fn fuel(levels: &[f64], durations: &[f64]) -> f64 {
+    levels.iter().zip(durations).map(|(l, d)| l.abs() * d).sum()
+}
+
+/// u at the end of each segment for du/dt = L_k on segment k, u(0) = 0: the extrema of a
+/// piecewise-linear u.
+pub(crate) fn ramp_ends(levels: &[f64], durations: &[f64]) -> Vec<f64> {
+    let mut u = 0.0;
+    levels
+        .iter()
+        .zip(durations)
+        .map(|(l, d)| {
+            u += l * d;
+            u
+        })
+        .collect()
+}
+
+/// The Newton candidate as a [`Solution`] in w (pulse train of w), simulated on the plant
+/// of w's design model (G, or G/s).
+fn candidate_solution(
+    posed: &Posed,
+    cand: &kkt::Exact,
+    start: Instant,
+) -> Result<Solution, SolveError> {
+    let switch_times = switch_times(&cand.tau);
+    let amps = amplitudes(&cand.levels, 0.0);
+    let sim = check::simulate(&posed.dm.plant, &switch_times, &amps, &[], 0.0, posed.dy);
+    let peak = cand.levels.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+    Ok(Solution {
+        arrival_time: cand.tau[0],
+        switch_times,
+        amplitudes: amps,
+        tail: Vec::new(),
+        slopes: Vec::new(),
+        fuel: None,
+        final_value: 0.0,
+        verification: simulated(sim.max_residual, peak),
+        notes: posed.dm.notes.clone(),
+        solve_time_us: elapsed_us(start),
+    })
+}
+
+/// The checks of step 4 on an exact candidate; the PMP status and a note on success.
+fn verify(
+    posed: &Posed,
+    cand: &kkt::Exact,
+    sol: &Solution,
+    grid_horizon: f64,
+) -> Result<(PmpStatus, String), String> {
+    let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
+    if sol.verification.max_residual > 1e-6 * posed.dy.abs() {
+        return Err(format!(
+            "residual {:.3e} in simulation (> 1e-6 of |dy|)",
+            sol.verification.max_residual
+        ));
+    }
+    if !posed.within_extra(&cand.levels, &durations) {
+        return Err(match posed.extra {
+            Extra::Fuel { budget } => format!(
+                "spends {:.9} of a budget of {budget}",
+                fuel(&cand.levels, &durations)
+            ),
+            Extra::Rate { .. } => "u leaves the amplitude limits at a ramp's end".into(),
+        });
+    }
+    if let Some((k, nu)) = cand
+        .side_multipliers
+        .iter()
+        .enumerate()
+        .find(|(_, nu)| **nu < -1e-9)
+    {
+        return Err(format!(
+            "side condition {k} binds with a multiplier of the wrong sign ({nu:.3e}): relaxing it would not shorten the move"
+        ));
+    }
+    // The grid's horizon is an upper bound (its command is admissible), up to the LP's
+    // feasibility tolerance (Clarabel's 1e-8 on rows of order 1..100).
+    if cand.tau[0] > grid_horizon * (1.0 + 1e-6) {
+        return Err(format!(
+            "a grid command arrives sooner ({grid_horizon:.9} s < {:.9} s): a local optimum",
+            cand.tau[0]
+        ));
+    }
+    let pinned = !cand.side_multipliers.is_empty() && matches!(posed.extra, Extra::Rate { .. });
+    match posed.extra {
+        Extra::Rate { .. } if pinned => Ok((
+            PmpStatus::NotApplicable,
+            "PMP: not applicable (u at an amplitude limit is a state constraint); the KKT conditions of the switch times hold with active-inequality multipliers, and no command of the grid LP arrives sooner".into(),
+        )),
+        _ => {
+            let nu = match posed.extra {
+                Extra::Fuel { .. } => cand.side_multipliers.first().copied().unwrap_or(0.0),
+                Extra::Rate { .. } => 0.0,
+            };
+            match deadzone::verify(&Equations::new(&posed.dm, posed.dy), cand, nu) {
+                Ok(()) => Ok((PmpStatus::Optimal, String::new())),
+                Err(why) => Err(format!("PMP (dead zone): {why}")),
+            }
+        }
+    }
+}
+
+/// From a solution in w to the caller's command: a fuel-limited pulse train with its fuel,
+/// or a rate-limited command (ramps of slope `rate·w`, u at the limits on holds).
+fn finish(posed: &Posed, mut sol: Solution, start: Instant) -> Solution {
+    let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
+    let levels = sol.levels();
+    match posed.extra {
+        Extra::Fuel { .. } => {
+            sol.fuel = Some(fuel(&levels, &durations));
+        }
+        Extra::Rate { rate, .. } => {
+            let ends = ramp_ends(&levels, &durations);
+            let peak = ends.iter().fold(0.0f64, |m, u| m.max(u.abs())) * rate;
+            sol.slopes = levels.iter().map(|l| l * rate).collect();
+            sol.amplitudes = vec![0.0; sol.switch_times.len()];
+            // u at t_n: dy/G(0), or 0 with rigid-body poles (the boundary rows of G(s)/s)
+            sol.final_value = ends.last().copied().unwrap_or(0.0) * rate;
+            sol.verification.peak_command = peak;
+            sol.verification.max_residual *= rate;
+        }
+    }
+    sol.solve_time_us = elapsed_us(start);
+    sol
+}
