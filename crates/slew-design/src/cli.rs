@@ -63,9 +63,13 @@ pub struct CompareArgs {
     /// machine-readable output
     #[arg(long)]
     pub json: bool,
-    /// SVG file with the commands and responses
+    /// SVG file with the commands and responses (with --fuel-sweep: the time-fuel curve)
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// the shortest move time at N fuel budgets, from the bang-bang command's fuel down
+    /// (systems with a rigid-body pole) instead of the command kinds
+    #[arg(long, value_name = "N")]
+    pub fuel_sweep: Option<usize>,
 }
 
 /// `slew recommend PROBLEM.toml [--uncertainty 10%] [--max-residual 5%] [--out FILE.svg]`
@@ -266,6 +270,9 @@ const PLOTTED_BY_DEFAULT: [&str; 8] = [
 
 fn compare_cmd(a: &CompareArgs) -> Result<String, AnalysisError> {
     let problem = load(&a.problem)?;
+    if let Some(n) = a.fuel_sweep {
+        return fuel_sweep_cmd(a, &problem, n);
+    }
     let model = problem.system.to_model()?;
     let explicit = !a.kinds.is_empty();
     let mut cmp = if explicit {
@@ -309,6 +316,40 @@ fn compare_cmd(a: &CompareArgs) -> Result<String, AnalysisError> {
         return Ok(serde_json::to_string(&cmp).unwrap_or_default());
     }
     Ok(cmp.to_markdown())
+}
+
+/// `slew compare --fuel-sweep N`: the table (or JSON) of budgets, fuel spent and arrival
+/// times, and the curve as an SVG with `--out`.
+fn fuel_sweep_cmd(a: &CompareArgs, problem: &Problem, n: usize) -> Result<String, AnalysisError> {
+    let points = slew_solver::limited::fuel_sweep(problem, n)?;
+    if let Some(out) = &a.out {
+        plot::plot_fuel_sweep(
+            out,
+            &format!("{}: shortest move time against fuel", title(&a.problem)),
+            &points,
+        )?;
+    }
+    if a.json {
+        return Ok(serde_json::to_string(&points).unwrap_or_default());
+    }
+    let mut text = String::from(
+        "| fuel budget | fuel spent | move time [s] | switches |\n|---:|---:|---:|---:|\n",
+    );
+    for p in &points {
+        match (p.fuel, p.arrival_time, p.switches) {
+            (Some(f), Some(t), Some(n)) => {
+                text += &format!("| {:.6} | {f:.6} | {t:.6} | {n} |\n", p.budget)
+            }
+            _ => {
+                text += &format!(
+                    "| {:.6} | - | - | {} |\n",
+                    p.budget,
+                    p.error.as_deref().unwrap_or("unsolved")
+                )
+            }
+        }
+    }
+    Ok(text)
 }
 
 /// The problem and, for an identification's JSON, the band its standard errors leave open.

@@ -308,6 +308,7 @@ fn solve_with(
     let sol = slew_solver::solve(&p)?;
     let exact = sol.command();
     let command = Command {
+        pieces: exact.pieces,
         tail: exact.tail,
         tail_start: exact.tail_start,
         ..Command::from_steps(exact.steps)

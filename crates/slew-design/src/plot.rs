@@ -218,3 +218,44 @@ pub fn plot_curves(
     }
     root.present().map_err(err)
 }
+
+/// The time-fuel trade-off: the shortest arrival against the fuel budget, one marker per
+/// solved budget (the bang-bang command at the right end).
+pub fn plot_fuel_sweep(
+    path: &Path,
+    title: &str,
+    points: &[slew_solver::limited::FuelPoint],
+) -> Result<(), AnalysisError> {
+    let solved: Vec<(f64, f64)> = points
+        .iter()
+        .filter_map(|p| p.arrival_time.map(|t| (p.budget, t)))
+        .collect();
+    let (x0, x1) = range(solved.iter().map(|p| p.0).chain([0.0]));
+    let (y0, y1) = range(solved.iter().map(|p| p.1).chain([0.0]));
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0.max(0.0)..x1, y0.max(0.0)..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("fuel budget ∫|u| dt [actuator units · s]")
+        .y_desc("shortest move time [s]")
+        .draw()
+        .map_err(err)?;
+    draw_labelled(
+        &mut chart,
+        solved.iter().copied(),
+        0,
+        "time-optimal under the budget".into(),
+    )?;
+    chart
+        .draw_series(solved.iter().map(|&p| Circle::new(p, 4, color(0).filled())))
+        .map_err(err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    root.present().map_err(err)
+}

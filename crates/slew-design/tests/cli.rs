@@ -83,3 +83,30 @@ fn insensitivity_and_plot_write_svg() {
     assert!(svg.contains("time [s]") && svg.contains("pulse"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_fuel_sweep_writes_its_curve_and_refuses_a_stable_plant() {
+    let dir = std::env::temp_dir().join(format!("slew-fuel-sweep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = run_to_svg(
+        &[
+            "compare",
+            &config("spacecraft_fuel.toml"),
+            "--fuel-sweep",
+            "5",
+        ],
+        &dir.join("fuel.svg"),
+    );
+    assert!(svg.contains("<svg") && svg.contains("shortest move time"));
+    // the MACE gimbal has no rigid-body pole: a budget cannot bind a command that holds dy/G(0)
+    assert_eq!(
+        run(cmd(&[
+            "compare",
+            &config("mace_3mode.toml"),
+            "--fuel-sweep",
+            "5"
+        ])),
+        ExitCode::from(2)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -14,6 +14,7 @@
 //! environment under target/ with the pinned CasADi), then
 //! `cargo bench -p slew-solver --bench casadi`. `SLEW_CASADI_PYTHON` names another
 //! interpreter with casadi and numpy. Without one the bench stops with that advice.
+//! `SLEW_CASADI_ONLY=a,b` compares only the cases named.
 
 mod common;
 #[path = "common/timing.rs"]
@@ -40,6 +41,18 @@ fn cases() -> Vec<(String, Problem)> {
         .map(|n| (n.to_string(), config(n)))
         .collect();
     all.push(("modes/4".to_string(), modes_problem(4)));
+    // issue 13: a rate limit (pure-rate, and with amplitude holds) and a fuel budget
+    let mut pure_rate = config("mace_3mode_rate");
+    pure_rate.limits.rate = Some(30.0);
+    all.push(("mace_3mode_rate30".to_string(), pure_rate));
+    for name in ["mace_3mode_rate", "spacecraft_fuel"] {
+        all.push((name.to_string(), config(name)));
+    }
+    // SLEW_CASADI_ONLY=a,b: only those cases
+    if let Ok(only) = std::env::var("SLEW_CASADI_ONLY") {
+        let only: Vec<&str> = only.split(',').map(str::trim).collect();
+        all.retain(|(name, _)| only.contains(&name.as_str()));
+    }
     all.retain(|(name, p)| {
         let pulse_train = solve(p).expect("solves").tail.is_empty();
         if !pulse_train {
@@ -75,6 +88,8 @@ fn reference(name: &str, p: &Problem, intervals: usize, runs: usize) -> Value {
         "dy": p.motion.dy,
         "intervals": intervals,
         "runs": runs,
+        "rate": p.limits.rate,
+        "fuel": p.limits.fuel,
     })
 }
 

@@ -77,6 +77,16 @@ const CELL_LADDER: [usize; 6] = [32, 64, 128, 256, 512, 1024];
 pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
     let start = Instant::now();
     problem.validate()?;
+    if let Some(t) = problem.design.move_time {
+        if problem.limits.fuel.is_some() {
+            return Err(SolveError::Design(
+                "design.move_time asks for the least fuel that arrives by then; limits.fuel would be a second budget: give one".into(),
+            ));
+        }
+        let mut sol = limited::fuel_optimal(problem, t)?;
+        sol.solve_time_us = elapsed_us(start);
+        return Ok(sol);
+    }
     let scale = problem.limits.u_max.max(-problem.limits.u_min);
     if scale == 1.0 {
         return solve_unit(problem, start);

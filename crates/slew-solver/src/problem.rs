@@ -88,6 +88,10 @@ pub struct Design {
     /// the move instead of bang-bang (systems without rigid-body poles).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub staircase: bool,
+    /// The least-fuel command that arrives by this time (s): a bang-off-bang command for a
+    /// system with a rigid-body pole (see [`crate::limited::fuel_optimal`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub move_time: Option<f64>,
     /// Return the best command found even if it fails the PMP test.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub accept_not_optimal: bool,

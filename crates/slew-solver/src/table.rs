@@ -6,11 +6,14 @@ use std::fmt::Write;
 use crate::{Problem, Solution};
 
 impl Problem {
-    /// What the time-optimal solve of this problem designs: `rate-limited time-optimal`,
+    /// What the time-optimal solve of this problem designs: `fuel-optimal`,
+    /// `rate-limited time-optimal`,
     /// `fuel-limited time-optimal`, `positive-staircase`, `tail-limited time-efficient`,
     /// `robust time-optimal` or `time-optimal`.
     pub fn command_label(&self) -> &'static str {
-        if self.limits.rate.is_some() {
+        if self.design.move_time.is_some() {
+            "fuel-optimal"
+        } else if self.limits.rate.is_some() {
             "rate-limited time-optimal"
         } else if self.limits.fuel.is_some() {
             "fuel-limited time-optimal"

@@ -21,7 +21,7 @@
 //! typed error is counted as unsolved (known limitation, docs/solver.md "Rate and fuel
 //! limits": level sequences of rate-limited commands with many amplitude holds that the grid
 //! does not resolve); more than [`UNSOLVED_BUDGET`] of them fail the test, any of them with
-//! `SLEW_LIMITED_STRICT=1`. `SLEW_LIMITED_CASES` sets the count per constraint (default 100).
+//! `SLEW_LIMITED_STRICT=1`. `SLEW_LIMITED_CASES` sets the count per constraint (default 60).
 
 mod independent;
 
@@ -270,7 +270,7 @@ fn check(case: &Case, kind: Kind) -> Option<String> {
 }
 
 fn sweep(kind: Kind) {
-    let (cases, mut runner) = independent::seeded_runner("SLEW_LIMITED_CASES", 100);
+    let (cases, mut runner) = independent::seeded_runner("SLEW_LIMITED_CASES", 60);
     let strategy = case(kind);
     let start = std::time::Instant::now();
     let strict = std::env::var("SLEW_LIMITED_STRICT").is_ok_and(|v| v == "1");

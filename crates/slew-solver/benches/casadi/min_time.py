@@ -4,7 +4,7 @@ take without slew.
 
 Reads one problem per line on stdin (JSON, written by benches/casadi.rs):
   {"name", "a": [[..]], "b": [..], "c": [..], "d", "u_min", "u_max", "dy",
-   "intervals", "runs"}
+   "intervals", "runs", "rate" (or null), "fuel" (or null)}
 and writes one line per problem on stdout (JSON):
   {"name", "t_n", "status", "iterations", "median_s", "p99_s", "runs"}.
 
@@ -15,7 +15,12 @@ integrated across each interval by RK4 with M substeps (M from the fastest eigen
 so that h |lambda| <= 0.5), x(0) = 0, and the end at rest at the move: A x_N + B u_f = 0,
 C x_N + D u_f = dy, u_f in [u_min, u_max] (covers rigid-body poles, whose final
 position is free). Objective: T. Start: T = 1 s, u = 0, x = 0 (no knowledge of the
-answer). The NLP is built once; each timed run is one call of the solver from that
+answer).
+
+With a rate limit (issue 13) u becomes a state (u' = v, v in [-rate, rate] piecewise
+constant: u piecewise linear, as slew's command), u in [u_min, u_max] at every boundary
+(its extrema), and the end at rest with u_f = u_N. With a fuel budget: slacks s_k >= |u_k|
+and (T/N) sum s_k <= fuel. The NLP is built once; each timed run is one call of the solver from that
 same start (the build is not timed, which favours CasADi).
 """
 
@@ -38,6 +43,14 @@ def solver_for(p):
     # T is at most a few slow periods; the substeps keep RK4 stable up to T = 20 s
     substeps = max(1, int(np.ceil(20.0 / big_n * lam / 0.5)))
     substeps = min(substeps, 50)
+
+    rate = p.get("rate")
+    fuel = p.get("fuel")
+    if rate is not None:
+        # the augmented plant [x; u] driven by v = du/dt
+        a = np.block([[a, b.reshape(n, 1)], [np.zeros((1, n + 1))]])
+        b = np.concatenate([np.zeros(n), [1.0]])
+        n += 1
 
     x = ca.MX.sym("x", n)
     u = ca.MX.sym("u")
@@ -63,10 +76,24 @@ def solver_for(p):
     opti.subject_to(xs[:, 0] == 0)
     for k in range(big_n):
         opti.subject_to(xs[:, k + 1] == step(xs[:, k], us[k], t / big_n))
-    opti.subject_to(opti.bounded(p["u_min"], us, p["u_max"]))
-    opti.subject_to(opti.bounded(p["u_min"], uf, p["u_max"]))
-    opti.subject_to(ca.mtimes(am, xs[:, big_n]) + bm * uf == 0)
-    opti.subject_to(ca.mtimes(ca.DM(c).T, xs[:, big_n]) + d * uf == p["dy"])
+    if rate is None:
+        opti.subject_to(opti.bounded(p["u_min"], us, p["u_max"]))
+        opti.subject_to(opti.bounded(p["u_min"], uf, p["u_max"]))
+        plant_a, plant_b, x_end = ca.DM(np.array(p["a"], dtype=float)), ca.DM(np.array(p["b"], dtype=float)), xs[:, big_n]
+    else:
+        opti.subject_to(opti.bounded(-rate, us, rate))
+        opti.subject_to(opti.bounded(p["u_min"], xs[n - 1, :], p["u_max"]))
+        opti.subject_to(uf == xs[n - 1, big_n])
+        plant_a, plant_b, x_end = ca.DM(np.array(p["a"], dtype=float)), ca.DM(np.array(p["b"], dtype=float)), xs[: n - 1, big_n]
+    if fuel is not None:
+        s = opti.variable(big_n)
+        opti.subject_to(s >= us)
+        opti.subject_to(s >= -us)
+        opti.subject_to(t / big_n * ca.sum1(s) <= fuel)
+        opti.subject_to(uf == 0)
+        opti.set_initial(s, 0.0)
+    opti.subject_to(ca.mtimes(plant_a, x_end) + plant_b * uf == 0)
+    opti.subject_to(ca.mtimes(ca.DM(c).T, x_end) + d * uf == p["dy"])
     opti.subject_to(t >= 1e-3)
     opti.set_initial(t, 1.0)
     opti.set_initial(us, 0.0)

@@ -14,10 +14,11 @@
 //! ```
 //!
 //! k*(T) grows with T (a command can always wait at rest first), so the shortest horizon
-//! with k*(T) >= |dy| is found by bisection. Every grid command is admissible for the exact
+//! with k*(T) >= |dy| is found by regula falsi (Illinois) on k*(T) − |dy|. Every grid command is admissible for the exact
 //! problem: the grid's horizon is an upper bound on the exact optimum, and on grids that
 //! nest (N, 2N, …) it can only shrink as N grows.
 
+use nalgebra::DMatrix;
 use slew_lp::{Accuracy, CscMatrix, SupportedConeT};
 
 use super::{Extra, Posed};
@@ -37,6 +38,10 @@ pub struct GridCommand {
     /// the output by |dy| or, within the bisection's tolerance, slightly more.
     pub w: Vec<f64>,
 }
+
+/// The largest fuel grid solved by the dense simplex (its matrix is dense: about 10 × 1026
+/// at 512 cells); finer grids go to Clarabel.
+const SIMPLEX_CELLS: usize = 512;
 
 /// How closely the bisection brackets the grid's horizon.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,7 +93,74 @@ impl<'a> Grid<'a> {
     }
 
     /// k*(T) and the cell values of its command (None when the LP fails).
-    fn max_move(&self, horizon: f64, cells: usize) -> Option<(f64, Vec<f64>)> {
+    /// k*(T) and the cell values of its command: for a fuel budget on grids of up to
+    /// [`SIMPLEX_CELLS`] cells by the dense simplex from the previous horizon's basis (`warm`),
+    /// else (or when the simplex refuses the rows) by Clarabel. (The rate LP's N node rows
+    /// make the dense simplex slower than Clarabel: 5 ms against 2 ms at 128 cells.)
+    fn max_move(
+        &self,
+        horizon: f64,
+        cells: usize,
+        warm: &mut Option<slew_lp::Vertex>,
+    ) -> Option<(f64, Vec<f64>)> {
+        if let Extra::Fuel { budget } = self.posed.extra {
+            if cells <= SIMPLEX_CELLS {
+                if let Some(r) = self.vertex(horizon, cells, budget, warm) {
+                    return Some(r);
+                }
+            }
+        }
+        self.interior(horizon, cells)
+    }
+
+    /// The fuel LP for the dense simplex (A x = 0, bounds on x): columns p and q (w = p − q),
+    /// the fuel spent z (row h Σ (p + q) − z = 0, z in [0, budget]), then k.
+    fn vertex(
+        &self,
+        horizon: f64,
+        n: usize,
+        budget: f64,
+        warm: &mut Option<slew_lp::Vertex>,
+    ) -> Option<(f64, Vec<f64>)> {
+        let p = self.posed;
+        let h = horizon / n as f64;
+        let edges: Vec<f64> = (0..n).map(|i| horizon - i as f64 * h).collect();
+        let m = self.eq.len();
+        let sign = p.dy.signum();
+        let (zcol, kcol) = (2 * n, 2 * n + 1);
+        let mut a = DMatrix::zeros(m + 1, kcol + 1);
+        for r in 0..m {
+            let (coeff, _) = self.eq.cell_row(r, &edges);
+            for (j, v) in coeff.into_iter().enumerate() {
+                a[(r, j)] = v;
+                a[(r, n + j)] = -v;
+            }
+            a[(r, kcol)] = -sign * self.eq.rows[r].rhs / p.dy;
+        }
+        for j in 0..2 * n {
+            a[(m, j)] = h;
+        }
+        a[(m, zcol)] = -1.0;
+        let lo = vec![0.0; kcol + 1];
+        let mut hi: Vec<f64> = (0..kcol + 1)
+            .map(|j| if j < n { p.w_max } else { -p.w_min })
+            .collect();
+        hi[zcol] = budget;
+        hi[kcol] = f64::INFINITY;
+        let mut c = vec![0.0; kcol + 1];
+        c[kcol] = 1.0;
+        // a warm basis that went singular at this horizon: start again from x = 0
+        let v = slew_lp::maximize(&a, &c, &lo, &hi, warm.as_ref())
+            .or_else(|_| slew_lp::maximize(&a, &c, &lo, &hi, None))
+            .ok()?;
+        let w = (0..n).map(|j| v.x[j] - v.x[n + j]).collect();
+        let k = v.x[kcol];
+        *warm = Some(v);
+        Some((k, w))
+    }
+
+    /// The LP of [`Self::max_move`] by Clarabel.
+    fn interior(&self, horizon: f64, cells: usize) -> Option<(f64, Vec<f64>)> {
         let p = self.posed;
         let n = cells;
         let h = horizon / n as f64;
@@ -160,6 +232,9 @@ impl<'a> Grid<'a> {
             SupportedConeT::ZeroConeT(zero_rows),
             SupportedConeT::NonnegativeConeT(row - zero_rows),
         ];
+        // Clarabel's defaults (1e-8): at 1e-7 the optimum's cells are too far from the levels
+        // for the level sequence to be read (tried: 20 of 300 random rate-limited cases
+        // unsolved and 3 local optima, against 2 and 0)
         let s = slew_lp::solve(&q, &a, &b, &cones, Accuracy::Default).ok()?;
         let w = if fuel {
             (0..n).map(|j| s.x[j] - s.x[n + j]).collect()
@@ -169,28 +244,65 @@ impl<'a> Grid<'a> {
         Some((s.x[kcol], w))
     }
 
+    /// Whether a command on `cells` cells of a horizon `horizon` makes the move.
+    pub fn makes_move(&self, horizon: f64, cells: usize) -> bool {
+        let target = self.posed.dy.abs();
+        self.max_move(horizon, cells, &mut None)
+            .is_some_and(|(k, _)| k >= target)
+    }
+
     /// The shortest horizon on `cells` cells whose grid command makes the move, by bisection
-    /// above `lower` (a known lower bound, 0 if none).
+    /// within `(lower, upper)`: a known lower bound (0 if none) and, if known, a horizon at
+    /// which a grid command was found (a coarser grid's: the finer grid's optimum is below
+    /// it up to the coarser cell width, above it never by more than the finer one's).
     pub fn min_horizon(
         &self,
         cells: usize,
-        lower: f64,
+        (lower, upper): (f64, Option<f64>),
         tol: Tolerance,
     ) -> Result<GridCommand, SolveError> {
         let target = self.posed.dy.abs();
         let (slow, _) = self.posed.dm.time_scales();
         let mut lo = lower.max(0.0);
-        let mut hi = if lower > 0.0 { 1.25 * lower } else { slow };
+        let mut hi = match upper {
+            Some(u) => u * (1.0 + 1e-9),
+            None if lower > 0.0 => 1.25 * lower,
+            None => slow,
+        };
         let mut best = None;
+        let mut warm = None;
+        // k at the ends of the bracket, when known (k*(0) = 0)
+        let mut k_lo = (lo == 0.0).then_some(0.0);
+        let mut k_hi = 0.0;
         for _ in 0..40 {
-            match self.max_move(hi, cells) {
+            match self.max_move(hi, cells, &mut warm) {
                 Some((k, w)) if k >= target => {
                     best = Some(w);
+                    k_hi = k;
                     break;
                 }
-                _ => {
+                r => {
+                    k_lo = r.map(|r| r.0);
                     lo = hi;
                     hi *= 2.0;
+                }
+            }
+        }
+        if let Some(u) = upper.filter(|_| best.is_some()) {
+            // A finer grid nested in the coarser one: its optimum is within a few coarse
+            // cells below the coarser horizon; try 16 of its own cells below as the bracket.
+            let guess = u * (1.0 - 16.0 / cells as f64);
+            if guess > lo {
+                match self.max_move(guess, cells, &mut warm) {
+                    Some((k, w)) if k >= target => {
+                        hi = guess;
+                        k_hi = k;
+                        best = Some(w);
+                    }
+                    r => {
+                        lo = guess;
+                        k_lo = r.map(|r| r.0);
+                    }
                 }
             }
         }
@@ -208,14 +320,35 @@ impl<'a> Grid<'a> {
             Tolerance::Start => 1e-3 * hi / cells as f64,
             Tolerance::Reference => 1e-9 * hi,
         };
-        while hi - lo > stop {
-            let mid = 0.5 * (lo + hi);
-            match self.max_move(mid, cells) {
-                Some((k, wm)) if k >= target => {
-                    hi = mid;
-                    w = wm;
+        // Regula falsi (Illinois) on k*(T) − |dy| where both ends' k are known, else
+        // bisection; every step shrinks the bracket by at least 5 %.
+        let (mut scale_lo, mut scale_hi, mut side) = (1.0, 1.0, 0i8);
+        while hi - lo > stop && k_hi - target > 1e-12 * target {
+            let width = hi - lo;
+            let t = match k_lo {
+                Some(kl) => {
+                    let (gl, gh) = ((kl - target) * scale_lo, (k_hi - target) * scale_hi);
+                    (hi - gh * width / (gh - gl)).clamp(lo + 0.05 * width, hi - 0.05 * width)
                 }
-                _ => lo = mid,
+                None => lo + 0.5 * width,
+            };
+            match self.max_move(t, cells, &mut warm) {
+                Some((k, wm)) if k >= target => {
+                    (hi, k_hi, w) = (t, k, wm);
+                    scale_hi = 1.0;
+                    if side == 1 {
+                        scale_lo *= 0.5;
+                    }
+                    side = 1;
+                }
+                r => {
+                    (lo, k_lo) = (t, r.map(|r| r.0));
+                    scale_lo = 1.0;
+                    if side == -1 {
+                        scale_hi *= 0.5;
+                    }
+                    side = -1;
+                }
             }
         }
         Ok(GridCommand {
@@ -245,5 +378,5 @@ pub fn grid_optimum(problem: &Problem, cells: usize) -> Result<GridCommand, Solv
     let unit = crate::unit_scaled(problem);
     let dm = crate::design::DesignModel::new(&unit)?;
     let posed = super::pose(&dm, &unit)?;
-    Grid::new(&posed).min_horizon(cells, 0.0, Tolerance::Reference)
+    Grid::new(&posed).min_horizon(cells, (0.0, None), Tolerance::Reference)
 }

@@ -19,7 +19,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::structure::{with_holds, Segment};
+use super::structure::Segment;
 use super::{Extra, Posed};
 use crate::constraints::{amplitudes, Equations};
 
@@ -41,46 +41,78 @@ pub(crate) struct Exact {
 const MAX_ITER: usize = 60;
 
 /// Solves from the segments of a grid optimum; the reason when it cannot.
+///
+/// Structure changes on the way: a segment that shrinks away is removed (a hold that
+/// shrinks away leaves a touch point: the next ramp starts pinned at its limit); where u
+/// passes an amplitude limit at a turn, a short hold pinned at the limit is inserted (one
+/// more duration and one more condition: the hold shrinks away if the optimum only touches).
 pub(crate) fn refine(posed: &Posed, mut segs: Vec<Segment>) -> Result<Exact, String> {
     let eq = Equations::new(&posed.dm, posed.dy);
-    for _ in 0..12 {
+    for _ in 0..16 {
         match newton(posed, &eq, &segs) {
-            Outcome::Converged(x) => match overshoot(posed, &x) {
-                // u passes a limit where a ramp turns: pin it there and solve again
-                Some((k, limit)) if segs[k].pin.is_none() => {
-                    for (s, t) in segs.iter_mut().zip(x.tau.windows(2)) {
-                        s.duration = t[0] - t[1];
-                    }
-                    segs[k].pin = Some(limit);
+            Outcome::Converged(x) => {
+                let Some((k, limit)) = overshoot(posed, &x) else {
+                    return Ok(x);
+                };
+                for (s, t) in segs.iter_mut().zip(x.tau.windows(2)) {
+                    s.duration = t[0] - t[1];
                 }
-                _ => return Ok(x),
-            },
-            Outcome::Shrunk(k) => {
-                let mut pairs: Vec<(f64, f64)> = Vec::new();
-                for (i, s) in segs.iter().enumerate() {
-                    if i == k {
-                        continue;
-                    }
-                    match pairs.last_mut() {
-                        Some(p) if p.0 == s.level => p.1 += s.duration,
-                        _ => pairs.push((s.level, s.duration)),
-                    }
+                if segs[k].pin.is_some() {
+                    return Err(format!("u passes the limit {limit} where it is pinned"));
                 }
-                while pairs.first().is_some_and(|p| p.0 == 0.0) {
-                    pairs.remove(0);
-                }
-                while pairs.last().is_some_and(|p| p.0 == 0.0) {
-                    pairs.pop();
-                }
-                if pairs.is_empty() {
-                    return Err("every segment shrank away".into());
-                }
-                segs = with_holds(&pairs, posed);
+                let d = 1e-3 * x.tau[0];
+                let take = |s: &mut Segment| {
+                    let part = (0.5 * d).min(0.25 * s.duration);
+                    s.duration -= part;
+                    part
+                };
+                let hold = take(&mut segs[k - 1]) + take(&mut segs[k]);
+                segs.insert(
+                    k,
+                    Segment {
+                        level: 0.0,
+                        duration: hold,
+                        pin: Some(limit),
+                    },
+                );
             }
+            Outcome::Shrunk(k) => segs = without(segs, k)?,
             Outcome::Failed(why) => return Err(why),
         }
     }
-    Err("too many segments shrank away".into())
+    Err("too many structure changes".into())
+}
+
+/// `segs` without segment k: equal neighbours merged, coasts at either end dropped, and a
+/// removed hold's pin kept as a touch point on the segment after it.
+fn without(mut segs: Vec<Segment>, k: usize) -> Result<Vec<Segment>, String> {
+    let gone = segs.remove(k);
+    if let (Some(pin), Some(next)) = (gone.pin, segs.get_mut(k)) {
+        if gone.level == 0.0 && next.level != 0.0 {
+            next.pin = Some(pin);
+        }
+    }
+    let mut out: Vec<Segment> = Vec::new();
+    for s in segs {
+        match out.last_mut() {
+            Some(p) if p.level == s.level => p.duration += s.duration,
+            _ => out.push(s),
+        }
+    }
+    while out.first().is_some_and(|s| s.level == 0.0) {
+        out.remove(0);
+    }
+    while out.last().is_some_and(|s| s.level == 0.0) {
+        out.pop();
+    }
+    if out.is_empty() {
+        return Err("every segment shrank away".into());
+    }
+    if let Some(first) = out.first_mut() {
+        // u(0) = 0 is inside the limits: nothing to pin at the start
+        first.pin = None;
+    }
+    Ok(out)
 }
 
 /// The first segment k at whose start u lies beyond an amplitude limit, and that limit.

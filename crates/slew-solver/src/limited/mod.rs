@@ -32,12 +32,14 @@
 //!    budget's dead zone ([`deadzone`]); with amplitude holds (a state constraint on u) the
 //!    PMP test reports `not_applicable` with the reason.
 //!
-//! Not yet: systems whose zeros shape a tail (give `design.zeros = "ignore"`), a rate limit
-//! and a fuel budget together, deflection limits.
+//! The fuel-optimal command for a given move time and the time-fuel curve are in
+//! [`pareto`]. Not yet: systems whose zeros shape a tail (give `design.zeros = "ignore"`), a
+//! rate limit and a fuel budget together, deflection limits.
 
 mod deadzone;
 pub mod grid;
 mod kkt;
+mod pareto;
 mod structure;
 #[cfg(test)]
 mod tests;
@@ -54,6 +56,14 @@ use crate::{check, elapsed_us, solve_model, switch_times};
 use crate::{Limits, PmpStatus, Problem, Solution, SolveError};
 
 pub use grid::{grid_optimum, GridCommand};
+pub use pareto::{fuel_optimal, fuel_sweep, FuelPoint};
+
+/// A grid's horizon is an upper bound on the exact optimum (its command is admissible), up
+/// to the LP's feasibility tolerance (Clarabel's 1e-8 on rows of order 1..100): relative.
+const GRID_LP_TOLERANCE: f64 = 1e-6;
+
+/// Grids tried in turn: a finer one resolves pulses, holds and coasts a coarser one merged.
+const GRID_LADDER: [usize; 3] = [128, 512, 2048];
 
 /// The extra limit of a problem, in the unit-scaled units of the solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -196,32 +206,54 @@ pub(crate) fn solve(
     if let Err(e) = &free {
         failures.push(format!("time-optimal command without the extra limit: {e}"));
     }
-    for cells in [128, 512] {
+    // Each rung brackets the next: the exact optimum is at most the coarser grid's horizon,
+    // and a finer grid's is at least the exact one.
+    let mut bracket = (lower, None);
+    for (rung, cells) in GRID_LADDER.into_iter().enumerate() {
         let g = grid::Grid::new(&posed);
-        let cmd = g.min_horizon(cells, lower, grid::Tolerance::Start)?;
+        let cmd = g.min_horizon(cells, bracket, grid::Tolerance::Start)?;
+        bracket = (lower, Some(cmd.horizon));
         let Some(segs) = structure::segments(&cmd, &posed) else {
             failures.push(format!(
                 "{cells}-cell grid: no level sequence read from its optimum"
             ));
             continue;
         };
-        match kkt::refine(&posed, segs) {
-            Ok(cand) => {
-                let sol = candidate_solution(&posed, &cand, start)?;
-                match verify(&posed, &cand, &sol, cmd.horizon) {
-                    Ok(pmp) => {
-                        let mut sol = sol;
-                        sol.verification.pmp = pmp.0;
-                        if !pmp.1.is_empty() {
-                            sol.notes.push(pmp.1);
-                        }
-                        return Ok(finish(&posed, sol, start));
-                    }
-                    Err(why) => failures.push(format!("{cells}-cell start: {why}")),
-                }
+        let cand = match kkt::refine(&posed, segs) {
+            Ok(cand) => cand,
+            Err(why) => {
+                failures.push(format!("{cells}-cell start: {why}"));
+                continue;
             }
-            Err(why) => failures.push(format!("{cells}-cell start: {why}")),
+        };
+        let mut sol = candidate_solution(&posed, &cand, start)?;
+        let (pmp, note) = match verify(&posed, &cand, &sol, cmd.horizon) {
+            Ok(v) => v,
+            Err(why) => {
+                failures.push(format!("{cells}-cell start: {why}"));
+                continue;
+            }
+        };
+        // Without a PMP proof (amplitude holds), a command of the next finer grid that
+        // makes the move a little sooner shows a local optimum (one LP at that horizon).
+        if let Some(&finer) = GRID_LADDER
+            .get(rung + 1)
+            .filter(|_| pmp != PmpStatus::Optimal)
+        {
+            let sooner = sol.arrival_time * (1.0 - GRID_LP_TOLERANCE);
+            if g.makes_move(sooner, finer) {
+                failures.push(format!(
+                    "{cells}-cell start: a local optimum, a {finer}-cell grid command arrives before {:.9} s",
+                    sol.arrival_time
+                ));
+                continue;
+            }
         }
+        sol.verification.pmp = pmp;
+        if !note.is_empty() {
+            sol.notes.push(note);
+        }
+        return Ok(finish(&posed, sol, start));
     }
     Err(SolveError::NoSolution(failures.join("; ")))
 }
@@ -325,9 +357,7 @@ fn verify(
             "side condition {k} binds with a multiplier of the wrong sign ({nu:.3e}): relaxing it would not shorten the move"
         ));
     }
-    // The grid's horizon is an upper bound (its command is admissible), up to the LP's
-    // feasibility tolerance (Clarabel's 1e-8 on rows of order 1..100).
-    if cand.tau[0] > grid_horizon * (1.0 + 1e-6) {
+    if cand.tau[0] > grid_horizon * (1.0 + GRID_LP_TOLERANCE) {
         return Err(format!(
             "a grid command arrives sooner ({grid_horizon:.9} s < {:.9} s): a local optimum",
             cand.tau[0]
@@ -337,7 +367,7 @@ fn verify(
     match posed.extra {
         Extra::Rate { .. } if pinned => Ok((
             PmpStatus::NotApplicable,
-            "PMP: not applicable (u at an amplitude limit is a state constraint); the KKT conditions of the switch times hold with active-inequality multipliers, and no command of the grid LP arrives sooner".into(),
+            "PMP: not applicable (u at an amplitude limit is a state constraint); the KKT conditions of the switch times hold with active-inequality multipliers, and no command of the grid LP it started from (nor, below 2048 cells, of the next finer grid) arrives sooner".into(),
         )),
         _ => {
             let nu = match posed.extra {

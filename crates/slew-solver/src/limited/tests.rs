@@ -168,3 +168,47 @@ fn the_grid_reference_bounds_the_exact_answer_and_closes_in() {
     }
     let _ = Limits::amplitude(-1.0, 1.0);
 }
+
+/// y'' = u, |u| <= U, arriving by T_m with the least fuel: bang-coast-bang with
+/// T_m = t₁ + D/(U t₁), t₁ = (T_m − √(T_m² − 4D/U))/2, fuel 2U t₁.
+#[test]
+fn the_fuel_optimal_rigid_body_command_is_the_closed_form() {
+    let (u, d) = (1.5f64, 2.0);
+    let t0 = 2.0 * (d / u).sqrt();
+    for tm in [1.1 * t0, 1.5 * t0, 3.0 * t0] {
+        let mut p = rigid(u, d, None, None);
+        p.design.move_time = Some(tm);
+        let s = solve(&p).unwrap();
+        let t1 = 0.5 * (tm - (tm * tm - 4.0 * d / u).sqrt());
+        assert!(
+            (s.arrival_time - tm).abs() < 1e-8 * tm,
+            "{} vs {tm}",
+            s.arrival_time
+        );
+        assert!(
+            (s.fuel.unwrap() - 2.0 * u * t1).abs() < 1e-7,
+            "{:?} vs {}",
+            s.fuel,
+            2.0 * u * t1
+        );
+    }
+    let mut p = rigid(u, d, None, None);
+    p.design.move_time = Some(0.9 * t0);
+    assert_eq!(solve(&p).unwrap_err().kind(), "move");
+}
+
+#[test]
+fn the_fuel_sweep_follows_the_closed_form_and_slows_as_the_budget_falls() {
+    let (u, d) = (1.0f64, 1.0);
+    let pts = crate::limited::fuel_sweep(&rigid(u, d, None, None), 8).unwrap();
+    assert_eq!(pts.len(), 8);
+    assert!((pts[0].budget - 2.0 * (d * u).sqrt()).abs() < 1e-9);
+    let mut last = 0.0;
+    for p in &pts {
+        let t = p.arrival_time.unwrap();
+        let t1 = p.budget / (2.0 * u);
+        assert!((t - (t1 + d / (u * t1))).abs() < 1e-8 * t, "{p:?}");
+        assert!(t > last);
+        last = t;
+    }
+}
