@@ -29,8 +29,8 @@ pub struct Solution {
     /// The tail after t_n (empty for systems without zeros).
     pub tail: Vec<TailTerm>,
     /// du/dt on [t_j, t_{j+1}) of a rate-limited command (`limits.rate`): the command is then
-    /// continuous and piecewise linear, u(t) = u(t_j) + slopes[j]·(t − t_j), u(0) = 0, and every
-    /// amplitude is 0. Empty for a pulse train.
+    /// continuous and piecewise linear, u(t) = u(t_j) + slopes[j]·(t − t_j), u(0) = 0, every
+    /// amplitude is 0, and after t_n u = final_value + the tail. Empty for a pulse train.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub slopes: Vec<f64>,
     /// ∫|u| dt over the whole command, reported when the problem has a fuel budget.
@@ -51,7 +51,7 @@ impl Solution {
     /// The command of eq. 3.1 as slew's one [`Command`] (pulse train as solved, tail from
     /// t_n = `arrival_time`): evaluate, sample or range it there.
     /// A rate-limited command is its ramps as polynomial pieces, then a step to the final
-    /// level at t_n.
+    /// level at t_n and its tail from there (u's tail: the integral of du/dt's at the zeros).
     pub fn command(&self) -> Command {
         if !self.slopes.is_empty() {
             let mut level = 0.0;
@@ -75,8 +75,12 @@ impl Solution {
                     amplitude: self.final_value,
                 }],
                 pieces,
-                tail: Vec::new(),
-                tail_start: 0.0,
+                tail: self.tail.clone(),
+                tail_start: if self.tail.is_empty() {
+                    0.0
+                } else {
+                    self.arrival_time
+                },
             };
         }
         Command {

@@ -326,3 +326,86 @@ fn random_rate_limited_commands_are_solved_and_verified() {
 fn random_fuel_limited_commands_are_solved_and_verified() {
     sweep(Kind::Fuel);
 }
+
+/// A rigid body with a flexible mode and a pair of zeros (the spring-mass of thesis 4.5 in
+/// shape), rate-limited so that the amplitude limit is not reached: the pure-rate command
+/// with a tail at the zeros. Checked by residues on the exact roots (the slopes' steps and
+/// du/dt's tail into G(s)/s), u inside the limits and du/dt within the rate on the tail too.
+#[test]
+fn a_rate_limit_with_zeros_gives_the_pure_rate_command_and_its_tail() {
+    let mode = C::new(-0.2, 1.96);
+    let zero = C::new(-0.2, 0.98);
+    let zeros = vec![(zero, 1), (zero.conj(), 1)];
+    let rate = 0.5;
+    let problem = Problem {
+        system: SystemSpec {
+            poles: Some(vec![
+                [0.0, 0.0],
+                [0.0, 0.0],
+                [mode.re, mode.im],
+                [mode.re, -mode.im],
+            ]),
+            zeros: Some(vec![[zero.re, zero.im], [zero.re, -zero.im]]),
+            dc_gain: Some(1.0),
+            ..Default::default()
+        },
+        limits: Limits {
+            rate: Some(rate),
+            ..Limits::amplitude(-1.0, 1.0)
+        },
+        motion: Move { dy: 0.5 },
+        design: Default::default(),
+    };
+    let s = solve(&problem).unwrap();
+    assert!(!s.tail.is_empty() && !s.slopes.is_empty());
+    assert!(
+        s.notes.iter().any(|n| n.contains("pure-rate")),
+        "{:?}",
+        s.notes
+    );
+    let (lo, hi) = s.command().range();
+    assert!(hi <= 1.0 && lo >= -1.0);
+    // du/dt: the slopes' steps, then the derivative of u's tail, d/dτ (c τ^j/j! e^{zτ})
+    let mut prev = 0.0;
+    let mut amplitudes: Vec<f64> = s
+        .slopes
+        .iter()
+        .map(|v| {
+            let a = v - prev;
+            prev = *v;
+            a
+        })
+        .collect();
+    amplitudes.push(-prev);
+    let mut tail = Vec::new();
+    for t in &s.tail {
+        let (z, c, j) = (
+            C::new(t.zero[0], t.zero[1]),
+            C::new(t.coefficient[0], t.coefficient[1]),
+            t.power as usize,
+        );
+        tail.push((z, c * z, j));
+        if j > 0 {
+            tail.push((z, c, j - 1));
+        }
+    }
+    let cmd = Cmd {
+        switch_times: s.switch_times.clone(),
+        amplitudes,
+        tail,
+    };
+    let integrated = Plant::new(
+        vec![(C::new(0.0, 0.0), 3), (mode, 1), (mode.conj(), 1)],
+        zeros,
+        1.0,
+    );
+    let residual = integrated.residual(&cmd, 0.5);
+    assert!(residual < 1e-9, "independent residual {residual:e}");
+    let peak_rate = (0..4000)
+        .map(|i| cmd.at(s.arrival_time + 0.005 * i as f64).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        peak_rate <= rate * (1.0 + 1e-9),
+        "du/dt on the tail reaches {peak_rate}"
+    );
+}

@@ -32,9 +32,12 @@
 //!    budget's dead zone ([`deadzone`]); with amplitude holds (a state constraint on u) the
 //!    PMP test reports `not_applicable` with the reason.
 //!
-//! The fuel-optimal command for a given move time and the time-fuel curve are in
-//! [`pareto`]. Not yet: systems whose zeros shape a tail (give `design.zeros = "ignore"`), a
-//! rate limit and a fuel budget together, deflection limits.
+//! With zeros that shape a tail, a rate limit gives the pure-rate command (step 1: the tail
+//! of du/dt at the zeros within ±rate by eq. 3.38, u's tail its integral, u inside the
+//! amplitude limits at its true extremes). The fuel-optimal command for a given move time and
+//! the time-fuel curve are in [`pareto`]. Not yet: a fuel budget with a tail, a rate limit
+//! with a tail where the amplitude limit binds, a rate limit and a fuel budget together,
+//! deflection limits.
 
 mod deadzone;
 pub mod grid;
@@ -53,7 +56,7 @@ use crate::candidate::simulated;
 use crate::constraints::{amplitudes, Equations};
 use crate::design::{DesignModel, Rep};
 use crate::{check, elapsed_us, solve_model, switch_times};
-use crate::{Limits, PmpStatus, Problem, Solution, SolveError};
+use crate::{Limits, PmpStatus, Problem, Solution, SolveError, TailTerm};
 
 pub use grid::{grid_optimum, GridCommand};
 pub use pareto::{fuel_optimal, fuel_sweep, FuelPoint};
@@ -99,9 +102,9 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
             "limits.rate / limits.fuel: {what}"
         )))
     };
-    if !dm.zeros.is_empty() {
+    if !dm.zeros.is_empty() && rate.is_none() {
         return unsupported(
-            "systems whose zeros shape a tail are not supported yet; give design.zeros = \"ignore\" (a pulse train for the same poles and DC gain)",
+            "a fuel budget for a system whose zeros shape a tail is not supported yet; give design.zeros = \"ignore\" (a pulse train for the same poles and DC gain)",
         );
     }
     if problem.design.tail_settle.is_some() || problem.design.staircase {
@@ -192,14 +195,18 @@ pub(crate) fn solve(
     let free = solve_model(&posed.dm, &w_problem, start);
     let mut lower = 0.0;
     if let Ok(sol) = &free {
-        let levels = sol.levels();
-        let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
-        if posed.within_extra(&levels, &durations) {
-            let mut out = finish(&posed, sol.clone(), start);
+        let out = finish(&posed, sol.clone(), start);
+        if posed.within(&out) {
+            let mut out = out;
             out.notes.push(posed.inactive_note());
             return Ok(out);
         }
         lower = sol.arrival_time;
+    }
+    if !posed.dm.zeros.is_empty() {
+        return Err(SolveError::Design(
+            "limits.rate: with zeros that shape a tail only the pure-rate command is supported yet (the time-optimal command of G(s)/s at ±rate, here outside the amplitude limits); give design.zeros = \"ignore\" for a pulse train with amplitude holds".into(),
+        ));
     }
     // 2. The grid LP: structure and start.
     let mut failures = Vec::new();
@@ -258,7 +265,56 @@ pub(crate) fn solve(
     Err(SolveError::NoSolution(failures.join("; ")))
 }
 
+/// The tail of u = ∫ du/dt after t_n, from the tail of w = (du/dt)/rate: each term
+/// c·τ^k/k!·e^{zτ} of w integrates to
+///
+/// `∫_0^τ s^k/k! e^{zs} ds = Σ_{j<=k} (−1)^{k−j} τ^j/j! e^{zτ}/z^{k−j+1} + (−1)^{k+1}/z^{k+1}`
+///
+/// (by parts, I_k = τ^k/k! e^{zτ}/z − I_{k−1}/z, I_0 = (e^{zτ} − 1)/z): the terms of u's tail
+/// (merged by zero and power, times the rate) and the constant they add to u as τ → ∞ (the
+/// zeros are stable, so the exponentials decay).
+fn integrated_tail(tail: &[TailTerm], rate: f64) -> (Vec<TailTerm>, f64) {
+    let mut out: Vec<TailTerm> = Vec::new();
+    let mut settle = Complex64::new(0.0, 0.0);
+    for t in tail {
+        let (z, c, k) = (t.z(), t.c() * rate, t.power as i32);
+        for j in 0..=k {
+            let coef = c * (-1.0f64).powi(k - j) / z.powi(k - j + 1);
+            match out
+                .iter_mut()
+                .find(|o| o.zero == t.zero && o.power == j as u32)
+            {
+                Some(o) => {
+                    o.coefficient[0] += coef.re;
+                    o.coefficient[1] += coef.im;
+                }
+                None => out.push(TailTerm {
+                    zero: t.zero,
+                    coefficient: [coef.re, coef.im],
+                    power: j as u32,
+                }),
+            }
+        }
+        settle += c * (-1.0f64).powi(k + 1) / z.powi(k + 1);
+    }
+    (out, settle.re)
+}
+
 impl Posed {
+    /// Whether a finished command meets the extra limit: its fuel within the budget, or u
+    /// within the amplitude limits at its true extremes ([`slew_command::Command::range`]:
+    /// exact on the ramps, refined on the tail).
+    fn within(&self, sol: &Solution) -> bool {
+        match self.extra {
+            Extra::Fuel { budget } => sol.fuel.is_some_and(|f| f <= budget * (1.0 + 1e-12)),
+            Extra::Rate { rate, u_min, u_max } => {
+                let (lo, hi) = sol.command().range();
+                let tol = 1e-9 * (u_max - u_min) * rate;
+                hi <= u_max * rate + tol && lo >= u_min * rate - tol
+            }
+        }
+    }
+
     /// Whether levels L_k held for `durations` d_k meet the extra limit.
     fn within_extra(&self, levels: &[f64], durations: &[f64]) -> bool {
         match self.extra {
@@ -393,12 +449,14 @@ fn finish(posed: &Posed, mut sol: Solution, start: Instant) -> Solution {
         }
         Extra::Rate { rate, .. } => {
             let ends = ramp_ends(&levels, &durations);
-            let peak = ends.iter().fold(0.0f64, |m, u| m.max(u.abs())) * rate;
+            let (tail, settle) = integrated_tail(&sol.tail, rate);
             sol.slopes = levels.iter().map(|l| l * rate).collect();
             sol.amplitudes = vec![0.0; sol.switch_times.len()];
-            // u at t_n: dy/G(0), or 0 with rigid-body poles (the boundary rows of G(s)/s)
-            sol.final_value = ends.last().copied().unwrap_or(0.0) * rate;
-            sol.verification.peak_command = peak;
+            sol.tail = tail;
+            // u as t → ∞: dy/G(0), or 0 with rigid-body poles (the boundary rows of G(s)/s)
+            sol.final_value = ends.last().copied().unwrap_or(0.0) * rate + settle;
+            let (lo, hi) = sol.command().range();
+            sol.verification.peak_command = hi.max(-lo);
             sol.verification.max_residual *= rate;
         }
     }
