@@ -1,7 +1,7 @@
 //! `slew send` against `slew serve|play|plant|record` processes (issue 10): the answer is the
 //! one the service computes offline, every kind played through the bus (the excitations of
-//! issue 11 too) streams exactly the area-averaged samples of its command, and a bad kind is
-//! refused with a clear error and nothing streamed.
+//! issue 11 too, and a rate-limited command of issue 13) streams exactly the area-averaged
+//! samples of its command, and a bad kind is refused with a clear error and nothing streamed.
 //!
 //! It needs a private network namespace: `tests/bus/run.sh` runs it with `--ignored`.
 
@@ -90,9 +90,26 @@ fn send_solves_plays_and_refuses_like_the_service_offline() {
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
         ids.push((*k, j["command_id"].as_str().unwrap().to_string()));
     }
+    // a rate-limited command (issue 13: ramps at ±2 rad/s and holds at the limits) travels as
+    // polynomial pieces and streams their area samples
+    let rated = one_mode.replace("u_max = 0.05\n", "u_max = 0.05\nrate = 2.0\n");
+    let pfile = dir.join("one-mode-rate.toml");
+    std::fs::write(&pfile, &rated).unwrap();
+    let o = send(&[&pfile.display().to_string(), "--play", "--wait", "--json"]);
+    let err = text(&o.stderr);
+    assert!(
+        o.status.success() && err.contains("done:"),
+        "rate-limited: {err}"
+    );
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let rated_ids = [(
+        "time-optimal",
+        j["command_id"].as_str().unwrap().to_string(),
+    )];
     common::recorder_caught_up(&c);
     common::assert_clean_exit(&nodes.stop());
     check_recorded_setpoints(&out, &c, one_mode, &ids);
+    check_recorded_setpoints(&out, &c, &rated, &rated_ids);
 }
 
 /// The recorded final status of move `id` (it must be done).

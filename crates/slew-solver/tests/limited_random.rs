@@ -127,6 +127,22 @@ fn case(kind: Kind) -> impl Strategy<Value = Case> {
         })
 }
 
+/// du/dt of a rate-limited command as steps: the change of slope at each switch time, back
+/// to 0 at t_n.
+fn slope_steps(slopes: &[f64]) -> Vec<f64> {
+    let mut prev = 0.0;
+    let mut steps: Vec<f64> = slopes
+        .iter()
+        .map(|v| {
+            let a = v - prev;
+            prev = *v;
+            a
+        })
+        .collect();
+    steps.push(-prev);
+    steps
+}
+
 /// Durations of the solution's segments.
 fn durations(s: &Solution) -> Vec<f64> {
     s.switch_times.windows(2).map(|t| t[1] - t[0]).collect()
@@ -209,20 +225,9 @@ fn check(case: &Case, kind: Kind) -> Option<String> {
                 poles,
                 ..case.plant.clone()
             };
-            let mut prev = 0.0;
-            let mut amplitudes: Vec<f64> = s
-                .slopes
-                .iter()
-                .map(|v| {
-                    let a = v - prev;
-                    prev = *v;
-                    a
-                })
-                .collect();
-            amplitudes.push(-prev);
             let cmd = Cmd {
                 switch_times: s.switch_times.clone(),
-                amplitudes,
+                amplitudes: slope_steps(&s.slopes),
                 tail: Vec::new(),
             };
             integrated.residual(&cmd, dy)
@@ -366,17 +371,7 @@ fn a_rate_limit_with_zeros_gives_the_pure_rate_command_and_its_tail() {
     let (lo, hi) = s.command().range();
     assert!(hi <= 1.0 && lo >= -1.0);
     // du/dt: the slopes' steps, then the derivative of u's tail, d/dτ (c τ^j/j! e^{zτ})
-    let mut prev = 0.0;
-    let mut amplitudes: Vec<f64> = s
-        .slopes
-        .iter()
-        .map(|v| {
-            let a = v - prev;
-            prev = *v;
-            a
-        })
-        .collect();
-    amplitudes.push(-prev);
+    let amplitudes = slope_steps(&s.slopes);
     let mut tail = Vec::new();
     for t in &s.tail {
         let (z, c, j) = (

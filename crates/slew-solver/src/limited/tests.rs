@@ -212,3 +212,28 @@ fn the_fuel_sweep_follows_the_closed_form_and_slows_as_the_budget_falls() {
         last = t;
     }
 }
+
+/// The worked examples against their grid references: every grid arrives no sooner, and on
+/// nested grids the gap shrinks (printed for docs/solver.md with --nocapture).
+#[test]
+fn the_worked_examples_close_in_on_their_grid_references() {
+    for name in ["mace_3mode_rate", "spacecraft_fuel"] {
+        let path = format!("{}/../../config/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        let p = Problem::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let exact = solve(&p).unwrap().arrival_time;
+        let mut last = f64::INFINITY;
+        for cells in [64, 128, 256, 512] {
+            let g = crate::limited::grid_optimum(&p, cells).unwrap();
+            let gap = g.horizon - exact;
+            eprintln!(
+                "{name}: {cells} cells, grid {:.6} s, exact {exact:.6} s, gap {gap:.2e} s",
+                g.horizon
+            );
+            assert!(
+                gap >= -1e-6 * exact && gap < last,
+                "{name} {cells}: gap {gap}"
+            );
+            last = gap.max(0.0);
+        }
+    }
+}
