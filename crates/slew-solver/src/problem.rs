@@ -110,6 +110,17 @@ pub struct Problem {
 }
 
 impl Problem {
+    /// The problem of moving `system`'s output by `dy` under `limits`, with the default
+    /// `[design]`.
+    pub fn new(system: SystemSpec, limits: Limits, dy: f64) -> Problem {
+        Problem {
+            system,
+            limits,
+            motion: Move { dy },
+            design: Design::default(),
+        }
+    }
+
     /// Parses a TOML problem file.
     pub fn from_toml_str(s: &str) -> Result<Problem, SolveError> {
         toml::from_str(s).map_err(|e| {

@@ -97,12 +97,7 @@ fn build(
         ..Default::default()
     };
     Some(Case {
-        problem: Problem {
-            system,
-            limits: Limits::amplitude(u_min, u_max),
-            motion: Move { dy },
-            design: Default::default(),
-        },
+        problem: Problem::new(system, Limits::amplitude(u_min, u_max), dy),
         plant,
         frac,
     })

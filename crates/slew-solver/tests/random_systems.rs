@@ -31,7 +31,7 @@ use num_complex::Complex64 as C;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use slew_model::{Mode, SystemSpec};
-use slew_solver::{solve, Limits, Move, PmpStatus, Problem};
+use slew_solver::{solve, Limits, PmpStatus, Problem};
 
 /// How the system is written in the problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,12 +158,7 @@ fn build(
         zeros.iter().map(|z| z.1).sum::<usize>()
     );
     Some(Case {
-        problem: Problem {
-            system,
-            limits: Limits::amplitude(u_min, u_max),
-            motion: Move { dy },
-            design: Default::default(),
-        },
+        problem: Problem::new(system, Limits::amplitude(u_min, u_max), dy),
         plant,
         class,
     })

@@ -10,7 +10,7 @@ mod independent;
 use independent::{expand, Cmd, Plant, Roots};
 use num_complex::Complex64 as C;
 use slew_model::{Mode, SystemSpec};
-use slew_solver::{solve, Limits, Move, Problem, Solution};
+use slew_solver::{solve, Limits, Problem, Solution};
 
 const W: f64 = 3.7;
 
@@ -107,12 +107,11 @@ impl System {
     }
 
     fn problem(&self, system: SystemSpec) -> Problem {
-        Problem {
+        Problem::new(
             system,
-            limits: Limits::amplitude(self.limits.0, self.limits.1),
-            motion: Move { dy: self.dy },
-            design: Default::default(),
-        }
+            Limits::amplitude(self.limits.0, self.limits.1),
+            self.dy,
+        )
     }
 }
 
@@ -261,12 +260,7 @@ fn a_pole_truly_right_of_the_axis_is_still_unstable() {
             },
         ];
         for spec in forms {
-            let p = Problem {
-                system: spec,
-                limits: Limits::amplitude(-1.0, 1.0),
-                motion: Move { dy: 0.5 },
-                design: Default::default(),
-            };
+            let p = Problem::new(spec, Limits::amplitude(-1.0, 1.0), 0.5);
             let e = solve(&p).expect_err("unstable");
             assert_eq!(e.kind(), "unstable", "{sigma}: {e}");
         }

@@ -121,9 +121,8 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
                     dm.final_level(problem.motion.dy)
                 )));
             }
-            // One rigid-body pole: K ∫u dt = dy (eq. 3.36), so ∫|u| >= |dy|/K for any horizon.
-            let least = problem.motion.dy.abs() / dm.dc_gain.abs();
-            if dm.rigid == 1 && budget <= least * (1.0 + 1e-12) {
+            let least = least_fuel(dm, problem.motion.dy);
+            if least > 0.0 && budget <= least * (1.0 + 1e-12) {
                 return Err(SolveError::Move(format!(
                     "limits.fuel = {budget} is not more than the least any command spends on this move: with one rigid-body pole K∫u dt = dy, so ∫|u| dt >= |dy|/K = {least}"
                 )));
@@ -315,24 +314,21 @@ impl Posed {
         }
     }
 
-    /// Whether levels L_k held for `durations` d_k meet the extra limit.
-    fn within_extra(&self, levels: &[f64], durations: &[f64]) -> bool {
-        match self.extra {
-            Extra::Fuel { budget } => fuel(levels, durations) <= budget * (1.0 + 1e-12),
-            Extra::Rate { u_min, u_max, .. } => {
-                let span = u_max - u_min;
-                ramp_ends(levels, durations)
-                    .iter()
-                    .all(|&u| u <= u_max + 1e-9 * span && u >= u_min - 1e-9 * span)
-            }
-        }
-    }
-
     fn inactive_note(&self) -> String {
         match self.extra {
             Extra::Fuel { .. } => "fuel budget not binding: the time-optimal bang-bang command spends less".into(),
             Extra::Rate { .. } => "amplitude limits not reached: the pure-rate command (time-optimal for G(s)/s at ±rate)".into(),
         }
+    }
+}
+
+/// The least fuel any command spends on the move, as the horizon grows: with one rigid-body
+/// pole K ∫u dt = dy (eq. 3.36), so ∫|u| dt >= |dy|/K; with more, 0 (a slower move needs less).
+pub(crate) fn least_fuel(dm: &DesignModel, dy: f64) -> f64 {
+    if dm.rigid == 1 {
+        dy.abs() / dm.dc_gain.abs()
+    } else {
+        0.0
     }
 }
 
@@ -387,20 +383,19 @@ fn verify(
     sol: &Solution,
     grid_horizon: f64,
 ) -> Result<(PmpStatus, String), String> {
-    let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
     if sol.verification.max_residual > 1e-6 * posed.dy.abs() {
         return Err(format!(
             "residual {:.3e} in simulation (> 1e-6 of |dy|)",
             sol.verification.max_residual
         ));
     }
-    if !posed.within_extra(&cand.levels, &durations) {
-        return Err(match posed.extra {
-            Extra::Fuel { budget } => format!(
-                "spends {:.9} of a budget of {budget}",
-                fuel(&cand.levels, &durations)
-            ),
-            Extra::Rate { .. } => "u leaves the amplitude limits at a ramp's end".into(),
+    let finished = finish(posed, sol.clone(), Instant::now());
+    if !posed.within(&finished) {
+        return Err(match (posed.extra, finished.fuel) {
+            (Extra::Fuel { budget }, Some(spent)) => {
+                format!("spends {spent:.9} of a budget of {budget}")
+            }
+            _ => "u leaves the amplitude limits".into(),
         });
     }
     if let Some((k, nu)) = cand

@@ -42,18 +42,9 @@ fn unbudgeted(problem: &Problem) -> Result<(Solution, f64, f64), SolveError> {
             dm.final_level(free.motion.dy)
         )));
     }
-    let spent = sol
-        .levels()
-        .iter()
-        .zip(sol.switch_times.windows(2))
-        .map(|(l, t)| l.abs() * (t[1] - t[0]))
-        .sum();
-    let least = if dm.rigid == 1 {
-        free.motion.dy.abs() / dm.dc_gain.abs()
-    } else {
-        0.0
-    };
-    Ok((sol, spent, least))
+    let durations: Vec<f64> = sol.switch_times.windows(2).map(|t| t[1] - t[0]).collect();
+    let spent = super::fuel(&sol.levels(), &durations);
+    Ok((sol, spent, super::least_fuel(&dm, free.motion.dy)))
 }
 
 fn with_budget(problem: &Problem, budget: f64) -> Problem {

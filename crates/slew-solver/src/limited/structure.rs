@@ -113,7 +113,7 @@ pub(crate) fn segments(cmd: &GridCommand, posed: &Posed) -> Option<Vec<Segment>>
 }
 
 /// Marks the zero segments of a rate-limited command as holds at the limit u is nearest.
-pub(crate) fn with_holds(segs: &[(f64, f64)], posed: &Posed) -> Vec<Segment> {
+fn with_holds(segs: &[(f64, f64)], posed: &Posed) -> Vec<Segment> {
     let mut u = 0.0;
     segs.iter()
         .map(|&(level, duration)| {
