@@ -28,8 +28,13 @@
 #      (crates/slew-bus/tests/replay_roundtrip.rs, likewise --ignored);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening, and
 #      short ones with every joint driven (--all-joints) and with live shaping (--shape);
-#    - `slew demo`;
-#    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's;
+#    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's (the
+#      load test's quiet run);
+#    - many hosts (issue 15): tests/net/links.py's emulated links checked (loss and delay as
+#      asked), then tests/net/multihost.sh: the nodes on one host, on three hosts (network
+#      namespaces inside this one), and on three hosts with 1 % loss and 5 ms delay per link and
+#      the plant and the playback each killed and restarted on its host; every setpoint
+#      delivered and answered, the playback's timing at its one-host figure;
 #    - plant reproduction: a demo of the perturbed, noisy scenario; its /gimbal/commands replayed
 #      by `slew replay --keep-stamps` (each setpoint keeps the time of its tick, so the fresh
 #      plant sees the same grid, skipped ticks included) into a fresh `slew plant` process, the /joint_states recorded by
@@ -129,17 +134,25 @@ grep -q "sequence numbers missing 0," "$OUT/bench-shape.txt"
 echo "== interop: MCAP readers (multi-process test and bench recordings)"
 .venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap" "$OUT/bench-joints.mcap" "$OUT/bench-shape.mcap"
 
-echo "== slew demo"
-"$SLEW_BIN" demo --out "$OUT/demo.mcap"
-.venv/bin/python tests/bus/check_mcap.py "$OUT/demo.mcap"
-
-echo "== info, analyze, plot on the fresh demo recording"
-"$SLEW_BIN" info "$OUT/demo.mcap"
-"$SLEW_BIN" analyze "$OUT/demo.mcap" --json > "$OUT/demo-analyze.json"
+echo "== the demo's recording (the load test's quiet \`slew demo\`): MCAP readers, info, analyze, plot"
+DEMO="$OUT/demo-quiet.mcap"
+.venv/bin/python tests/bus/check_mcap.py "$DEMO"
+"$SLEW_BIN" info "$DEMO"
+"$SLEW_BIN" analyze "$DEMO" --json > "$OUT/demo-analyze.json"
 .venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
     "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
-"$SLEW_BIN" plot "$OUT/demo.mcap" --out "$OUT/demo-plot.svg"
+"$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
 test -s "$OUT/demo-plot.svg"
+
+echo "== many hosts (issue 15): the emulated links, then the nodes on 1 and on 3 hosts, clean and with 1 % loss + 5 ms delay per link, a node killed and restarted on its host"
+python3 tests/net/links.py selftest
+NETOUT="$OUT/net"
+bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
+bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
+bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
+    --name three-hosts-lossy
+python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
+    "$NETOUT/three-hosts-lossy.json"
 
 echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
 PERT=config/mace-perturbed.toml

@@ -1,0 +1,180 @@
+#!/usr/bin/env bash
+# The slew nodes on simulated hosts joined by emulated links (issue 15):
+#
+#   bash tests/net/multihost.sh --hosts 1|3 [--loss PCT] [--delay-ms MS] [--moves N]
+#                               [--faults] [--out DIR] [--name NAME]
+#
+# With --hosts 3: the solver service and the client (`slew send`) on host 1 (the workstation),
+# the playback on host 2 (next to the servo's drive), the plant and the recorder on host 3 (the
+# logging box), each node a separate process given its host's address in `dds.interfaces`; the
+# hosts are network namespaces joined by tests/net/links.py (LOSS % of the frames on every link
+# dropped, each delayed MS ms). With --hosts 1 every node runs on the one host: the baseline.
+# N moves (time-optimal and shaped commands of config/mace.toml's design problem) are sent
+# with `slew send --play --wait`, everything is recorded on host 3 and analysed with
+# `slew analyze`; tests/net/figures.py prints the figures and checks them (every setpoint
+# delivered to the plant and answered, none lost, every move done). With --faults, afterwards:
+# the plant on its host is killed (SIGKILL) during a move and restarted while the others run,
+# then the playback likewise between moves; the next move must play on the grid it kept.
+#
+# Writes DIR/NAME.json (figures) and DIR/NAME/* (configs, logs, recording). Runs as root in a
+# private network namespace: re-executes itself in one (`unshare --net`) unless SLEW_IN_NETNS=1
+# (tests/bus/run.sh's namespace). SLEW_BIN names the binary (default target/debug/slew).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+NET="$ROOT/tests/net"
+if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
+    if [[ "$(id -u)" == 0 ]]; then
+        exec unshare --net env SLEW_IN_NETNS=1 bash "$0" "$@"
+    else
+        exec unshare --user --map-root-user --net env SLEW_IN_NETNS=1 bash "$0" "$@"
+    fi
+fi
+
+HOSTS=3 LOSS=0 DELAY=0 MOVES=3 FAULTS=0 OUT="" NAME=""
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --hosts) HOSTS="$2"; shift 2 ;;
+        --loss) LOSS="$2"; shift 2 ;;
+        --delay-ms) DELAY="$2"; shift 2 ;;
+        --moves) MOVES="$2"; shift 2 ;;
+        --faults) FAULTS=1; shift ;;
+        --out) OUT="$2"; shift 2 ;;
+        --name) NAME="$2"; shift 2 ;;
+        *) echo "multihost.sh: unknown option $1 (see the header of $0)" >&2; exit 2 ;;
+    esac
+done
+if [[ "$HOSTS" != 1 && "$HOSTS" != 3 ]]; then
+    echo "multihost.sh: --hosts must be 1 or 3, not $HOSTS" >&2
+    exit 2
+fi
+NAME="${NAME:-hosts$HOSTS-loss$LOSS-delay$DELAY}"
+OUT="${OUT:-$(mktemp -d /tmp/slew-multihost.XXXXXX)}"
+RUN="$OUT/$NAME"
+rm -rf "$RUN"
+mkdir -p "$RUN"
+SLEW_BIN="${SLEW_BIN:-$ROOT/target/debug/slew}"
+PY="${PYTHON:-python3}"
+ip link set lo up
+
+pids=()
+hub=""
+cleanup() {
+    for p in "${pids[@]:-}"; do
+        [[ -n "$p" ]] && kill -INT "$p" 2>/dev/null || true
+    done
+    for p in "${pids[@]:-}"; do
+        [[ -n "$p" ]] && wait "$p" 2>/dev/null || true
+    done
+    if [[ -n "$hub" ]]; then
+        kill -TERM "$hub" 2>/dev/null || true
+        wait "$hub" 2>/dev/null || true
+    fi
+}
+trap cleanup EXIT INT TERM
+
+"$PY" "$NET/links.py" hub --hosts "$HOSTS" --loss "$LOSS" --delay-ms "$DELAY" --dir "$RUN/links" &
+hub=$!
+for _ in $(seq 200); do
+    [[ -f "$RUN/links/ready" ]] && break
+    sleep 0.05
+done
+[[ -f "$RUN/links/ready" ]] || { echo "multihost.sh: the hosts did not come up" >&2; exit 1; }
+
+# role -> host: service and client on A, playback on B, plant and recorder on C
+if [[ "$HOSTS" == 3 ]]; then A=1 B=2 C=3; else A=1 B=1 C=1; fi
+# each host's config: config/mace.toml with DDS on that host's address only
+for h in $(seq "$HOSTS"); do
+    sed "s/^interfaces = \[\"127.0.0.1\"\].*/interfaces = [\"10.77.0.$h\"]/" \
+        "$ROOT/config/mace.toml" > "$RUN/host$h.toml"
+    grep -q "^interfaces = \[\"10.77.0.$h\"\]" "$RUN/host$h.toml"
+done
+on() { # on HOST CMD...: run CMD in that host's network namespace (nsenter execs CMD)
+    local h="$1"
+    shift
+    nsenter -t "$(cat "$RUN/links/host$h.pid")" -n "$@"
+}
+export RUST_LOG="info,rustdds=off,ros2_client=error"
+node() { # node HOST NAME SUBCOMMAND [ARGS]: start a node, its log in RUN/NAME.log
+    local h="$1" name="$2" sub="$3"
+    shift 3
+    # nsenter itself in the background (not the function `on`, a subshell): $! is the node
+    nsenter -t "$(cat "$RUN/links/host$h.pid")" -n \
+        "$SLEW_BIN" "$sub" --config "$RUN/host$h.toml" "$@" > "$RUN/$name.log" 2>&1 &
+    pids+=($!)
+    eval "pid_$name=$!"
+}
+
+# the moves: config/mace.toml's design problem (radians) with its zeros ignored (no 10 s tail),
+# played time-optimal and shaped (the zvd-conv reply, 81 impulses, is larger than a datagram)
+sed -n '/^\[design.system\]/,/^\[demo\]/p' "$ROOT/config/mace.toml" | grep -v '^\[demo\]' \
+    | sed 's/^\[design\./[/' > "$RUN/problem.toml"
+printf '\n[design]\nzeros = "ignore"\n' >> "$RUN/problem.toml"
+KINDS=(time-optimal zvd-conv ei smooth)
+
+t0=$(date +%s.%N)
+node "$C" record record --out "$RUN/rec.mcap"
+node "$C" plant plant
+node "$A" serve serve
+node "$B" play play
+# discovery: the playback streams once the plant and the recorder on host C are matched
+for _ in $(seq 600); do
+    grep -q "subscribers: streaming" "$RUN/play.log" 2>/dev/null && break
+    if grep -q "streaming anyway" "$RUN/play.log" 2>/dev/null; then
+        echo "multihost.sh: the playback did not discover the plant and the recorder" >&2
+        cat "$RUN/play.log" >&2
+        exit 1
+    fi
+    sleep 0.05
+done
+t1=$(date +%s.%N)
+discovery=$(awk "BEGIN { printf \"%.2f\", $t1 - $t0 }")
+echo "playback matched the plant and the recorder $discovery s after the nodes started"
+
+send() { # send KIND [ARGS]: solve on host A's service, play, wait until done
+    local kind="$1"
+    shift
+    on "$A" "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/host$A.toml" --kind "$kind" \
+        --play --wait --hold 1.5 --timeout 60 "$@" >> "$RUN/send.log" 2>&1
+}
+for i in $(seq 0 $((MOVES - 1))); do
+    kind="${KINDS[$((i % ${#KINDS[@]}))]}"
+    s=$(date +%s.%N)
+    send "$kind" || { echo "multihost.sh: move $i ($kind) failed" >&2; cat "$RUN/send.log" >&2; exit 1; }
+    echo "move $i ($kind) done, $(awk "BEGIN { printf \"%.1f\", $(date +%s.%N) - $s }") s with the client's discovery"
+done
+
+if [[ "$FAULTS" == 1 ]]; then
+    echo "-- faults: the plant on host $C killed (SIGKILL) during a move and restarted"
+    on "$A" "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/host$A.toml" \
+        --play --wait --hold 4 --timeout 60 >> "$RUN/send.log" 2>&1 &
+    sender=$!
+    # kill once the move streams (its first progress line), whatever the client's discovery took
+    before=$(grep -c "playing" "$RUN/send.log" || true)
+    for _ in $(seq 600); do
+        [[ "$(grep -c "playing" "$RUN/send.log" || true)" -gt "$before" ]] && break
+        sleep 0.05
+    done
+    kill -KILL "$pid_plant"
+    wait "$pid_plant" 2>/dev/null || true
+    sleep 0.5
+    node "$C" plant_restarted plant
+    wait "$sender" || { echo "multihost.sh: the move during the plant's restart failed" >&2; exit 1; }
+    echo "-- faults: the playback on host $B killed (SIGKILL) between moves and restarted"
+    kill -KILL "$pid_play"
+    wait "$pid_play" 2>/dev/null || true
+    node "$B" play_restarted play
+    send time-optimal || { echo "multihost.sh: the move after the playback's restart failed" >&2; exit 1; }
+fi
+
+sleep 1
+cleanup
+pids=()
+hub=""
+"$SLEW_BIN" analyze "$RUN/rec.mcap" --json > "$RUN/analyze.json"
+# the playback's own timing (its exit summary; a killed playback has none, its successor does)
+grep -h "loop wake lateness" "$RUN"/play*.log > "$RUN/playback-timing.txt" || true
+"$PY" "$NET/figures.py" check "$RUN/analyze.json" --links "$RUN/links/stats.json" \
+    --playback-timing "$RUN/playback-timing.txt" \
+    --moves "$MOVES" --faults "$FAULTS" --hosts "$HOSTS" --loss "$LOSS" --delay-ms "$DELAY" \
+    --discovery-s "$discovery" --out "$OUT/$NAME.json"
