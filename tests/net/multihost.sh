@@ -14,7 +14,8 @@
 # `slew analyze`; tests/net/figures.py prints the figures and checks them (every setpoint
 # delivered to the plant and answered, none lost, every move done). With --faults, afterwards:
 # the plant on its host is killed (SIGKILL) during a move and restarted while the others run,
-# then the playback likewise between moves; the next move must play on the grid it kept.
+# then the playback and the solver service likewise between moves; the next move (solved by the
+# new service, played by the new playback) must be whole.
 #
 # Writes DIR/NAME.json (figures) and DIR/NAME/* (configs, logs, recording). Runs as root in a
 # private network namespace: re-executes itself in one (`unshare --net`) unless SLEW_IN_NETNS=1
@@ -164,7 +165,11 @@ if [[ "$FAULTS" == 1 ]]; then
     kill -KILL "$pid_play"
     wait "$pid_play" 2>/dev/null || true
     node "$B" play_restarted play
-    send time-optimal || { echo "multihost.sh: the move after the playback's restart failed" >&2; exit 1; }
+    echo "-- faults: the solver service on host $A killed (SIGKILL) and restarted"
+    kill -KILL "$pid_serve"
+    wait "$pid_serve" 2>/dev/null || true
+    node "$A" serve_restarted serve
+    send time-optimal || { echo "multihost.sh: the move after the restarts failed" >&2; exit 1; }
 fi
 
 sleep 1
