@@ -33,8 +33,10 @@
 #    - many hosts (issue 15): tests/net/links.py's emulated links checked (loss and delay as
 #      asked), then tests/net/multihost.sh: the nodes on one host, on three hosts (network
 #      namespaces inside this one), and on three hosts with 1 % loss and 5 ms delay per link and
-#      the plant and the playback each killed and restarted on its host; every setpoint
-#      delivered and answered, the playback's timing at its one-host figure;
+#      the plant, the playback and the service each killed and restarted on its host, and on
+#      three hosts with DDS Security (tests/net/make_enclaves.sh) and an unauthenticated peer
+#      that must see nothing and move nothing; every setpoint delivered and answered, the
+#      playback's timing at its one-host figure;
 #    - plant reproduction: a demo of the perturbed, noisy scenario; its /gimbal/commands replayed
 #      by `slew replay --keep-stamps` (each setpoint keeps the time of its tick, so the fresh
 #      plant sees the same grid, skipped ticks included) into a fresh `slew plant` process, the /joint_states recorded by
@@ -151,8 +153,10 @@ bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
 bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
 bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
     --name three-hosts-lossy
+echo "== DDS Security on three hosts (issue 15): a test CA, every node authenticated; an unauthenticated peer sees nothing, moves nothing, calls nothing"
+bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
 python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
-    "$NETOUT/three-hosts-lossy.json"
+    "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
 
 echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
 PERT=config/mace-perturbed.toml

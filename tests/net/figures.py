@@ -4,8 +4,10 @@
     figures.py check ANALYZE.json --links STATS.json --moves N --faults 0|1 --hosts H
                      --loss PCT --delay-ms MS --discovery-s S --out RUN.json
         prints the run's figures, checks them and writes them to RUN.json:
-        every move done; every move's setpoints recorded as the playback sent them
-        (none lost), answered by the plant (no state missing) and in sequence; with loss, the
+        every move done and its Play recorded; every move's setpoints recorded as the playback sent them
+        (none lost), answered by the plant (no state missing) and in sequence; the plant took
+        no setpoint the playback did not send (its exit summary); with --secure, the
+        unauthenticated peer's recorder recorded nothing but its own replay; with loss, the
         links did drop frames (the loss was there and reliable QoS repaired it); with --faults,
         the move during the plant's restart shows the plant's gap and no setpoint lost, and the
         move after the playback's restart is whole.
@@ -65,11 +67,36 @@ def check(a):
                            "missing: the gap is not marked")
         elif m["states_missing"] != 0:
             bad.append(f"move {i}: the plant did not answer {m['states_missing']} setpoints")
+    plays = topic(d, "/slew/play")
+    if (plays["messages"] if plays else 0) != len(moves):
+        bad.append(f"{plays['messages'] if plays else 0} Plays in the recording, {len(moves)} "
+                   "moves played")
     sp = d["setpoints"]
     cmd = topic(d, "/gimbal/commands")
     js = topic(d, "/joint_states")
     sent = sum(h["frames_sent"] for h in links["hosts"])
     dropped = sum(h["frames_dropped"] for h in links["hosts"])
+    plant_took = sum(int(m.group(1)) for m in
+                     (re.match(r"plant: (\d+) setpoints", ln) for ln in open(a.plant_summary))
+                     if m)
+    cpu = {ln.split()[0]: float(ln.split()[1]) for ln in open(a.cpu) if ln.strip()}
+    recorded = topic(d, "/gimbal/commands")
+    recorded = recorded["messages"] if recorded else 0
+    # the plant takes the setpoints the recorder records (it starts a little later, and a
+    # restarted plant misses its gap): more would be setpoints from someone else
+    if plant_took > recorded:
+        bad.append(f"the plant took {plant_took} setpoints, the playback sent {recorded}: "
+                   f"{plant_took - recorded} came from elsewhere")
+    intruder = None
+    if a.secure:
+        # its recorder's summary: `  TOPIC: N` per topic; it may hold only its own replay
+        text = open(a.intruder_record).read()
+        intruder = {t: int(n) for t, n in re.findall(r"^\s+(/\S+): (\d+)$", text, re.M)}
+        seen = {t: n for t, n in intruder.items() if n and t != "/gimbal/commands"}
+        own = intruder.get("/gimbal/commands")
+        if not intruder or seen or own != a.intruder_sent:
+            bad.append(f"the unauthenticated peer recorded {intruder} (expected nothing but "
+                       f"its own {a.intruder_sent} setpoints)")
     playback = playback_timing(a.playback_timing)
     if playback is None:
         bad.append("no timing summary from the playback")
@@ -80,6 +107,12 @@ def check(a):
         "loss_pct": a.loss,
         "delay_ms": a.delay_ms,
         "faults": bool(a.faults),
+        "secure": bool(a.secure),
+        "plant_setpoints": plant_took,
+        "intruder_recorded": intruder,
+        "cpu_s": cpu,
+        # cores the nodes kept busy on average over the recording
+        "cpu_cores": round(sum(cpu.values()) / d["duration_s"], 3) if d["duration_s"] else None,
         "discovery_s": a.discovery_s,
         "moves": len(moves),
         "moves_done": sum(m["state"] == "done" for m in moves),
@@ -103,7 +136,10 @@ def check(a):
         print("FAIL:\n  " + "\n  ".join(bad))
         sys.exit(1)
     print(f"ok: {fig['moves_done']} moves done, {fig['setpoints']} setpoints, none lost, every "
-          f"one answered by the plant{' (but the killed plant gap)' if a.faults else ''}")
+          f"one answered by the plant{' (but the killed plant gap)' if a.faults else ''}; the "
+          f"plant took {plant_took} setpoints, none from elsewhere"
+          + ("; the unauthenticated peer recorded nothing but its own setpoints"
+             if a.secure else ""))
 
 
 def q(x, k):
@@ -112,21 +148,22 @@ def q(x, k):
 
 
 def row_header():
-    return ("| hosts | loss % | delay ms | faults | discovery s | moves | setpoints | lost | "
+    return ("| hosts | loss % | delay ms | faults | secure | discovery s | moves | setpoints | lost | "
             "unanswered | playback wake late p50/p99 us | period err p99 us | arrival p99 us | "
-            "latency p50/p99 us | frames dropped |\n|" + "---|" * 14)
+            "latency p50/p99 us | CPU cores (all nodes) | frames dropped |\n|" + "---|" * 16)
 
 
 def row(f):
     pb = f["playback"] or {}
     return (f"| {f['hosts']} | {f['loss_pct']:g} | {f['delay_ms']:g} | "
-            f"{'yes' if f['faults'] else 'no'} | {f['discovery_s']:.2f} | {f['moves_done']}/"
+            f"{'yes' if f['faults'] else 'no'} | {'yes' if f['secure'] else 'no'} | "
+            f"{f['discovery_s']:.2f} | {f['moves_done']}/"
             f"{f['moves']} | {f['setpoints']} | {f['setpoints_lost']} | {f['states_missing']} | "
             f"{q(pb.get('wake_lateness_us'), 'p50')}/{q(pb.get('wake_lateness_us'), 'p99')} | "
             f"{q(pb.get('wake_period_error_us'), 'p99')} | "
             f"{q(f['arrival_period_error_us'], 'p99')} | "
             f"{q(f['setpoint_latency_us'], 'p50')}/{q(f['setpoint_latency_us'], 'p99')} | "
-            f"{f['link_frames_dropped']}/{f['link_frames']} |")
+            f"{f['cpu_cores']:.2f} | {f['link_frames_dropped']}/{f['link_frames']} |")
 
 
 def compare(a):
@@ -159,6 +196,14 @@ def main():
     c.add_argument("--links", required=True)
     c.add_argument("--playback-timing", required=True,
                    help="the playback's exit summary lines (`loop wake lateness ...`)")
+    c.add_argument("--plant-summary", required=True,
+                   help="the plant's exit summary lines (`plant: N setpoints ...`)")
+    c.add_argument("--cpu", required=True, help="lines `NODE SECONDS` (user + system CPU)")
+    c.add_argument("--secure", type=int, default=0)
+    c.add_argument("--intruder-record",
+                   help="with --secure: the unauthenticated peer's recorder log")
+    c.add_argument("--intruder-sent", type=int, default=0,
+                   help="with --secure: the setpoints the unauthenticated peer replayed")
     c.add_argument("--moves", type=int, required=True)
     c.add_argument("--faults", type=int, default=0)
     c.add_argument("--hosts", type=int, required=True)

@@ -2,7 +2,7 @@
 # The slew nodes on simulated hosts joined by emulated links (issue 15):
 #
 #   bash tests/net/multihost.sh --hosts 1|3 [--loss PCT] [--delay-ms MS] [--moves N]
-#                               [--faults] [--out DIR] [--name NAME]
+#                               [--faults] [--secure] [--out DIR] [--name NAME]
 #
 # With --hosts 3: the solver service and the client (`slew send`) on host 1 (the workstation),
 # the playback on host 2 (next to the servo's drive), the plant and the recorder on host 3 (the
@@ -15,7 +15,12 @@
 # delivered to the plant and answered, none lost, every move done). With --faults, afterwards:
 # the plant on its host is killed (SIGKILL) during a move and restarted while the others run,
 # then the playback and the solver service likewise between moves; the next move (solved by the
-# new service, played by the new playback) must be whole.
+# new service, played by the new playback) must be whole. With --secure, DDS Security: each
+# host's nodes authenticate with that host's enclave (tests/net/make_enclaves.sh: a test CA,
+# `[dds.security]`), and an unauthenticated peer on host 1 records all along, replays the
+# setpoints of recordings/mace-demo.mcap onto /gimbal/commands before the moves and calls
+# /slew/solve: it must record nothing but its own setpoints, the plant must take none of them,
+# and its call must go unanswered.
 #
 # Writes DIR/NAME.json (figures) and DIR/NAME/* (configs, logs, recording). Runs as root in a
 # private network namespace: re-executes itself in one (`unshare --net`) unless SLEW_IN_NETNS=1
@@ -32,7 +37,7 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     fi
 fi
 
-HOSTS=3 LOSS=0 DELAY=0 MOVES=3 FAULTS=0 OUT="" NAME=""
+HOSTS=3 LOSS=0 DELAY=0 MOVES=3 FAULTS=0 SECURE=0 OUT="" NAME=""
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --hosts) HOSTS="$2"; shift 2 ;;
@@ -40,6 +45,7 @@ while [[ $# -gt 0 ]]; do
         --delay-ms) DELAY="$2"; shift 2 ;;
         --moves) MOVES="$2"; shift 2 ;;
         --faults) FAULTS=1; shift ;;
+        --secure) SECURE=1; shift ;;
         --out) OUT="$2"; shift 2 ;;
         --name) NAME="$2"; shift 2 ;;
         *) echo "multihost.sh: unknown option $1 (see the header of $0)" >&2; exit 2 ;;
@@ -90,6 +96,18 @@ for h in $(seq "$HOSTS"); do
         "$ROOT/config/mace.toml" > "$RUN/host$h.toml"
     grep -q "^interfaces = \[\"10.77.0.$h\"\]" "$RUN/host$h.toml"
 done
+# the unauthenticated peer: host 1's config without [dds.security]
+cp "$RUN/host1.toml" "$RUN/intruder.toml"
+if [[ "$SECURE" == 1 ]]; then
+    bash "$NET/make_enclaves.sh" "$RUN/keys" workstation drive logger
+    names=(workstation drive logger)
+    for h in $(seq "$HOSTS"); do
+        role=$h
+        [[ "$HOSTS" == 1 ]] && role=1
+        printf '\n[dds.security]\nenclave = "keys/%s"\n' "${names[$((role - 1))]}" >> "$RUN/host$h.toml"
+    done
+    # with one host every node is the workstation; with three, each host its own identity
+fi
 on() { # on HOST CMD...: run CMD in that host's network namespace (nsenter execs CMD)
     local h="$1"
     shift
@@ -114,6 +132,11 @@ printf '\n[design]\nzeros = "ignore"\n' >> "$RUN/problem.toml"
 KINDS=(time-optimal zvd-conv ei smooth)
 
 t0=$(date +%s.%N)
+if [[ "$SECURE" == 1 ]]; then
+    nsenter -t "$(cat "$RUN/links/host1.pid")" -n "$SLEW_BIN" record --config "$RUN/intruder.toml" \
+        --out "$RUN/intruder.mcap" > "$RUN/intruder-record.log" 2>&1 &
+    pids+=($!)
+fi
 node "$C" record record --out "$RUN/rec.mcap"
 node "$C" plant plant
 node "$A" serve serve
@@ -131,6 +154,21 @@ done
 t1=$(date +%s.%N)
 discovery=$(awk "BEGIN { printf \"%.2f\", $t1 - $t0 }")
 echo "playback matched the plant and the recorder $discovery s after the nodes started"
+
+if [[ "$SECURE" == 1 ]]; then
+    intruder_sent=$("$SLEW_BIN" info "$ROOT/recordings/mace-demo.mcap" \
+        | sed -n 's|.*Topic: /gimbal/commands .*Count: \([0-9]*\).*|\1|p')
+    echo "-- the unauthenticated peer on host 1 replays $intruder_sent setpoints onto /gimbal/commands"
+    on 1 "$SLEW_BIN" replay "$ROOT/recordings/mace-demo.mcap" --config "$RUN/intruder.toml" \
+        --topics /gimbal/commands --rate 4 --wait 3 > "$RUN/intruder-replay.log" 2>&1
+    echo "-- the unauthenticated peer calls /slew/solve"
+    if on 1 "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/intruder.toml" --timeout 5 \
+        > "$RUN/intruder-send.log" 2>&1; then
+        echo "multihost.sh: FAIL: the unauthenticated peer's /slew/solve call was answered" >&2
+        exit 1
+    fi
+    echo "ok: its call went unanswered ($(grep -m1 "slew send:" "$RUN/intruder-send.log"))"
+fi
 
 send() { # send KIND [ARGS]: solve on host A's service, play, wait until done
     local kind="$1"
@@ -173,13 +211,27 @@ if [[ "$FAULTS" == 1 ]]; then
 fi
 
 sleep 1
+# CPU seconds (user + system) of each node still running, from /proc before it is stopped
+tick=$(getconf CLK_TCK)
+for n in record plant serve play plant_restarted play_restarted serve_restarted; do
+    p="$(eval echo "\${pid_$n:-}")"
+    [[ -n "$p" && -r "/proc/$p/stat" ]] || continue
+    awk -v n="$n" -v t="$tick" '{ printf "%s %.3f\n", n, ($14 + $15) / t }' "/proc/$p/stat"
+done > "$RUN/cpu.txt"
 cleanup
 pids=()
 hub=""
 "$SLEW_BIN" analyze "$RUN/rec.mcap" --json > "$RUN/analyze.json"
 # the playback's own timing (its exit summary; a killed playback has none, its successor does)
 grep -h "loop wake lateness" "$RUN"/play*.log > "$RUN/playback-timing.txt" || true
+# what the plant took (its exit summary) and, with --secure, what the unauthenticated peer recorded
+grep -h "^plant: .* setpoints" "$RUN"/plant*.log > "$RUN/plant-summary.txt" || true
+extra=()
+if [[ "$SECURE" == 1 ]]; then
+    extra=(--intruder-record "$RUN/intruder-record.log" --intruder-sent "$intruder_sent")
+fi
 "$PY" "$NET/figures.py" check "$RUN/analyze.json" --links "$RUN/links/stats.json" \
-    --playback-timing "$RUN/playback-timing.txt" \
+    --playback-timing "$RUN/playback-timing.txt" --plant-summary "$RUN/plant-summary.txt" \
+    --cpu "$RUN/cpu.txt" --secure "$SECURE" "${extra[@]}" \
     --moves "$MOVES" --faults "$FAULTS" --hosts "$HOSTS" --loss "$LOSS" --delay-ms "$DELAY" \
     --discovery-s "$discovery" --out "$OUT/$NAME.json"

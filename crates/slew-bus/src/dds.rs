@@ -86,13 +86,21 @@ pub fn ros_name(full: &str) -> Result<Name, DdsError> {
 /// A DDS participant restricted to the configured interfaces, as a ros2-client context.
 pub fn context(cfg: &BusConfig) -> Result<Context, DdsError> {
     let domain = cfg.domain_id()?;
-    let dp = DomainParticipantBuilder::new(domain)
-        .with_only_networks(cfg.dds.interfaces.iter().copied())
-        .build()
-        .map_err(|e| DdsError::Participant {
-            domain,
-            reason: format!("{e:?}"),
-        })?;
+    let mut builder = DomainParticipantBuilder::new(domain)
+        .with_only_networks(cfg.dds.interfaces.iter().copied());
+    if let Some(sec) = &cfg.dds.security {
+        // (the key is unencrypted PKCS#8: RustDDS 0.15.1 reads no password)
+        builder = builder.builtin_security(
+            rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                &sec.enclave,
+                String::new(),
+            ),
+        );
+    }
+    let dp = builder.build().map_err(|e| DdsError::Participant {
+        domain,
+        reason: format!("{e:?}"),
+    })?;
     Context::from_domain_participant(dp).map_err(|e| DdsError::Participant {
         domain,
         reason: format!("{e:?}"),
@@ -105,7 +113,12 @@ pub fn node(ctx: &Context, name: &str) -> Result<Node, DdsError> {
         name: name.to_string(),
         reason: format!("{e:?}"),
     })?;
-    ctx.new_node(nn, NodeOptions::new().enable_rosout(false))
+    // (the parameter services would be six more endpoints per node for a secure domain's
+    // permissions to grant, and nothing of slew uses them)
+    let options = NodeOptions::new()
+        .enable_rosout(false)
+        .start_parameter_services(false);
+    ctx.new_node(nn, options)
         .map_err(create_failed(format!("node {name}")))
 }
 

@@ -1,6 +1,7 @@
 //! `[dds]`, `[topics]` and `[qos.*]`: where the nodes meet.
 
 use std::net::IpAddr;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
@@ -25,7 +26,34 @@ pub struct DdsConfig {
     /// `basic` is refused: it is broken in ros2-client 0.12.1.
     #[serde(default)]
     pub service_mapping: ServiceMappingSetting,
+    /// DDS Security (`[dds.security]`); absent = none (anyone on the domain is let in).
+    #[serde(default)]
+    pub security: Option<SecurityConfig>,
 }
+
+/// `[dds.security]`: the participant authenticates with the identity in `enclave` and is let in
+/// only where the signed governance and permissions documents there allow (DDS Security 1.1,
+/// RustDDS's builtin plugins; docs/hosts.md).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecurityConfig {
+    /// A directory with the six files of a ROS 2 (SROS2) enclave, [`ENCLAVE_FILES`]; relative
+    /// to the configuration file's directory.
+    pub enclave: PathBuf,
+}
+
+/// The files of an enclave, as `DomainParticipantSecurityConfigFiles::with_ros_default_names`
+/// reads them: identity CA, this participant's certificate and (unencrypted PKCS#8) key,
+/// permissions CA, and the governance and permissions documents (S/MIME, signed by the
+/// permissions CA).
+pub const ENCLAVE_FILES: [&str; 6] = [
+    "identity_ca.cert.pem",
+    "cert.pem",
+    "key.pem",
+    "permissions_ca.cert.pem",
+    "governance.p7s",
+    "permissions.p7s",
+];
 
 impl Default for DdsConfig {
     fn default() -> Self {
@@ -33,6 +61,7 @@ impl Default for DdsConfig {
             domain_id: 0,
             interfaces: default_interfaces(),
             service_mapping: ServiceMappingSetting::Enhanced,
+            security: None,
         }
     }
 }
@@ -54,7 +83,33 @@ impl DdsConfig {
             "dds.interfaces",
             &self.interfaces,
             "at least one interface address (\"127.0.0.1\" for loopback)",
-        )
+        )?;
+        if let Some(sec) = &self.security {
+            let missing: Vec<&str> = ENCLAVE_FILES
+                .into_iter()
+                .filter(|f| !sec.enclave.join(f).is_file())
+                .collect();
+            ensure(
+                missing.is_empty(),
+                "dds.security.enclave",
+                &sec.enclave,
+                &format!(
+                    "a directory holding {} (missing: {})",
+                    ENCLAVE_FILES.join(", "),
+                    missing.join(", ")
+                ),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// A relative enclave is taken relative to `dir` (the configuration file's directory).
+    pub(crate) fn resolve_paths(&mut self, dir: &Path) {
+        if let Some(sec) = &mut self.security {
+            if sec.enclave.is_relative() {
+                sec.enclave = dir.join(&sec.enclave);
+            }
+        }
     }
 }
 

@@ -164,16 +164,19 @@ impl BusConfig {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::parse(&text).map_err(|e| e.in_file(&path.display().to_string()))
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::parse(&text, dir).map_err(|e| e.in_file(&path.display().to_string()))
     }
 
-    /// Parse and check configuration text (errors name the file `<text>`).
+    /// Parse and check configuration text (errors name the file `<text>`; relative paths are
+    /// taken relative to the current directory).
     pub fn from_toml_str(text: &str) -> Result<BusConfig, ConfigError> {
-        Self::parse(text).map_err(|e| e.in_file("<text>"))
+        Self::parse(text, Path::new(".")).map_err(|e| e.in_file("<text>"))
     }
 
-    fn parse(text: &str) -> Result<BusConfig, ConfigError> {
-        let c: BusConfig = toml::from_str(text).map_err(|e| error::from_toml(text, &e))?;
+    fn parse(text: &str, dir: &Path) -> Result<BusConfig, ConfigError> {
+        let mut c: BusConfig = toml::from_str(text).map_err(|e| error::from_toml(text, &e))?;
+        c.dds.resolve_paths(dir);
         c.check()?;
         Ok(c)
     }

@@ -123,6 +123,10 @@ fn a_wrong_value_in_any_table_is_named() {
         (format!("{MIN}[dds]\ninterfaces = []\n"), "dds.interfaces"),
         (format!("{MIN}[dds]\ninterfaces = [\"localhost\"]\n"), "dds.interfaces[0]"),
         (format!("{MIN}[dds]\nservice_mapping = \"basic\"\n"), "dds.service_mapping"),
+        (
+            format!("{MIN}[dds.security]\nenclave = \"/nonexistent/enclave\"\n"),
+            "dds.security.enclave",
+        ),
         (format!("{MIN}[topics]\nplay = \"/slew//play\"\n"), "topics.play"),
         (format!("{MIN}[topics]\nstatus = \"/slew/play\"\n"), "topics.status"),
         (
@@ -389,4 +393,29 @@ fn a_live_shaped_demo_segment_is_checked() {
     }
     let t = format!("{MIN}[shape]\nrate_hz = 250.0\n[[demo.commands]]\nname = \"stick\"\nlive_shaping_s = 3.0\n");
     assert_eq!(refused(&t).0, "shape.rate_hz");
+}
+
+/// `[dds.security]`: an enclave with every file is taken, relative to the configuration
+/// file's directory; one with a file missing is refused, naming the files it lacks.
+#[test]
+fn security_enclave_is_resolved_and_checked() {
+    let dir = std::env::temp_dir().join(format!("slew-enclave-test-{}", std::process::id()));
+    let enclave = dir.join("keys/drive");
+    std::fs::create_dir_all(&enclave).unwrap();
+    for f in &super::dds::ENCLAVE_FILES[..5] {
+        std::fs::write(enclave.join(f), "x").unwrap();
+    }
+    let path = dir.join("drive.toml");
+    std::fs::write(
+        &path,
+        format!("{MIN}[dds.security]\nenclave = \"keys/drive\"\n"),
+    )
+    .unwrap();
+    let e = BusConfig::load(&path).unwrap_err();
+    assert_eq!(e.key(), Some("dds.security.enclave"), "{e}");
+    assert!(e.to_string().contains("missing: permissions.p7s"), "{e}");
+    std::fs::write(enclave.join("permissions.p7s"), "x").unwrap();
+    let c = BusConfig::load(&path).unwrap();
+    assert_eq!(c.dds.security.unwrap().enclave, enclave);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
