@@ -6,8 +6,8 @@
         prints the run's figures, checks them and writes them to RUN.json:
         every move done and its Play recorded; every move's setpoints recorded as the playback sent them
         (none lost), answered by the plant (no state missing) and in sequence; the plant took
-        no setpoint the playback did not send (its exit summary); with --secure, the
-        unauthenticated peer's recorder recorded nothing but its own replay; with loss, the
+        no setpoint the playback did not send (its exit summary); with --secure, each
+        outsider's recorder recorded nothing but its own replay; with loss, the
         links did drop frames (the loss was there and reliable QoS repaired it); with --faults,
         the move during the plant's restart shows the plant's gap and no setpoint lost, and the
         move after the playback's restart is whole.
@@ -87,16 +87,18 @@ def check(a):
     if plant_took > recorded:
         bad.append(f"the plant took {plant_took} setpoints, the playback sent {recorded}: "
                    f"{plant_took - recorded} came from elsewhere")
-    intruder = None
-    if a.secure:
+    outsiders = {}
+    if a.secure and not a.outsider_record:
+        bad.append("--secure without the outsiders' recorder logs")
+    for log in a.outsider_record:
         # its recorder's summary: `  TOPIC: N` per topic; it may hold only its own replay
-        text = open(a.intruder_record).read()
-        intruder = {t: int(n) for t, n in re.findall(r"^\s+(/\S+): (\d+)$", text, re.M)}
-        seen = {t: n for t, n in intruder.items() if n and t != "/gimbal/commands"}
-        own = intruder.get("/gimbal/commands")
-        if not intruder or seen or own != a.intruder_sent:
-            bad.append(f"the unauthenticated peer recorded {intruder} (expected nothing but "
-                       f"its own {a.intruder_sent} setpoints)")
+        text = open(log).read()
+        got = {t: int(n) for t, n in re.findall(r"^\s+(/\S+): (\d+)$", text, re.M)}
+        outsiders[log] = got
+        seen = {t: n for t, n in got.items() if n and t != "/gimbal/commands"}
+        if not got or seen or got.get("/gimbal/commands") != a.outsider_sent:
+            bad.append(f"{log}: the outsider recorded {got} (expected nothing but its own "
+                       f"{a.outsider_sent} setpoints)")
     playback = playback_timing(a.playback_timing)
     if playback is None:
         bad.append("no timing summary from the playback")
@@ -109,7 +111,7 @@ def check(a):
         "faults": bool(a.faults),
         "secure": bool(a.secure),
         "plant_setpoints": plant_took,
-        "intruder_recorded": intruder,
+        "outsiders_recorded": outsiders,
         "cpu_s": cpu,
         # cores the nodes kept busy on average over the recording
         "cpu_cores": round(sum(cpu.values()) / d["duration_s"], 3) if d["duration_s"] else None,
@@ -138,7 +140,7 @@ def check(a):
     print(f"ok: {fig['moves_done']} moves done, {fig['setpoints']} setpoints, none lost, every "
           f"one answered by the plant{' (but the killed plant gap)' if a.faults else ''}; the "
           f"plant took {plant_took} setpoints, none from elsewhere"
-          + ("; the unauthenticated peer recorded nothing but its own setpoints"
+          + (f"; the {len(outsiders)} outsiders recorded nothing but their own setpoints"
              if a.secure else ""))
 
 
@@ -200,10 +202,10 @@ def main():
                    help="the plant's exit summary lines (`plant: N setpoints ...`)")
     c.add_argument("--cpu", required=True, help="lines `NODE SECONDS` (user + system CPU)")
     c.add_argument("--secure", type=int, default=0)
-    c.add_argument("--intruder-record",
-                   help="with --secure: the unauthenticated peer's recorder log")
-    c.add_argument("--intruder-sent", type=int, default=0,
-                   help="with --secure: the setpoints the unauthenticated peer replayed")
+    c.add_argument("--outsider-record", action="append", default=[],
+                   help="with --secure: an outsider's recorder log (repeat for each)")
+    c.add_argument("--outsider-sent", type=int, default=0,
+                   help="with --secure: the setpoints each outsider replayed")
     c.add_argument("--moves", type=int, required=True)
     c.add_argument("--faults", type=int, default=0)
     c.add_argument("--hosts", type=int, required=True)

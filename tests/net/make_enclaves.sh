@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A test CA and DDS Security enclaves for slew's nodes (issue 15):
 #
-#   bash tests/net/make_enclaves.sh OUT NAME...
+#   bash tests/net/make_enclaves.sh OUT NAME... [--stranger NAME]
 #
 # writes OUT/ca/ (the CA keys and the signed documents' sources) and, for each NAME, the enclave
 # OUT/NAME/ that `[dds.security] enclave` names: identity_ca.cert.pem, cert.pem (CN=NAME),
@@ -15,8 +15,11 @@
 # the submessages of every topic encrypted (metadata_protection_kind ENCRYPT). The payload is
 # not encrypted a second time (data_protection_kind NONE): with it, a RustDDS 0.15.1 reader
 # sometimes never decrypts a writer's samples (docs/hosts.md). Permissions: every NAME may use
-# every topic of domains 0..230. A test CA: its keys are not protected; never use it for a
-# real installation.
+# every topic of domains 0..230. The --stranger's enclave is authenticated by the same CA but
+# granted only ros2-client's own topics and rt/stranger/*, and given a lax governance (no
+# topic access-controlled), so that its own stack creates any endpoint and what keeps it out
+# are the others' checks of its permissions. A test CA: its keys are not protected; never use
+# it for a real installation.
 set -euo pipefail
 if [[ $# -lt 2 ]]; then
     echo "usage: make_enclaves.sh OUT NAME..." >&2
@@ -24,6 +27,14 @@ if [[ $# -lt 2 ]]; then
 fi
 OUT="$1"
 shift
+names=()
+stranger=""
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --stranger) stranger="$2"; shift 2 ;;
+        *) names+=("$1"); shift ;;
+    esac
+done
 CA="$OUT/ca"
 rm -rf "$OUT"
 mkdir -p "$CA"
@@ -41,20 +52,20 @@ sign() { # sign IN.xml OUT.p7s: clear-signed S/MIME by the permissions CA
         -signer "$CA/permissions_ca.cert.pem" -inkey "$CA/permissions_ca.key.pem"
 }
 
-rule() { # rule TOPIC-EXPRESSION
+rule() { # rule TOPIC-EXPRESSION ACCESS-CONTROLLED
     cat <<RULE
         <topic_rule>
           <topic_expression>$1</topic_expression>
           <enable_discovery_protection>true</enable_discovery_protection>
           <enable_liveliness_protection>true</enable_liveliness_protection>
-          <enable_read_access_control>true</enable_read_access_control>
-          <enable_write_access_control>true</enable_write_access_control>
+          <enable_read_access_control>$2</enable_read_access_control>
+          <enable_write_access_control>$2</enable_write_access_control>
           <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
           <data_protection_kind>NONE</data_protection_kind>
         </topic_rule>
 RULE
 }
-{
+governance() { # governance ACCESS-CONTROLLED
     cat <<GOV
 <?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
@@ -70,17 +81,20 @@ RULE
       <topic_access_rules>
 GOV
     # (RustDDS refuses an endpoint whose topic matches no rule: the catch-all comes last)
-    rule rt/gimbal/commands
-    rule 'r[qr]/slew/solve*'
-    rule '*'
+    rule rt/gimbal/commands "$1"
+    rule 'r[qr]/slew/solve*' "$1"
+    rule '*' "$1"
     cat <<GOV
       </topic_access_rules>
     </domain_rule>
   </domain_access_rules>
 </dds>
 GOV
-} > "$CA/governance.xml"
+}
+governance true > "$CA/governance.xml"
+governance false > "$CA/governance_lax.xml"
 sign "$CA/governance.xml" "$CA/governance.p7s"
+sign "$CA/governance_lax.xml" "$CA/governance_lax.p7s"
 
 {
     cat <<PERM
@@ -89,26 +103,32 @@ sign "$CA/governance.xml" "$CA/governance.p7s"
   xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-Security/20170901/omg_shared_ca_permissions.xsd">
   <permissions>
 PERM
-    for n in "$@"; do
+    grant() { # grant NAME TOPICS
         cat <<PERM
-    <grant name="$n">
-      <subject_name>CN=$n,O=slew test</subject_name>
+    <grant name="$1">
+      <subject_name>CN=$1,O=slew test</subject_name>
       <validity><not_before>2024-01-01T00:00:00</not_before><not_after>2035-01-01T00:00:00</not_after></validity>
       <allow_rule>
         <domains><id_range><min>0</min><max>230</max></id_range></domains>
-        <publish><topics><topic>*</topic></topics></publish>
-        <subscribe><topics><topic>*</topic></topics></subscribe>
+        <publish><topics>$2</topics></publish>
+        <subscribe><topics>$2</topics></subscribe>
       </allow_rule>
       <default>DENY</default>
     </grant>
 PERM
+    }
+    for n in "${names[@]}"; do
+        grant "$n" "<topic>*</topic>"
     done
+    if [[ -n "$stranger" ]]; then
+        grant "$stranger" "<topic>ros_discovery_info</topic><topic>rt/rosout</topic><topic>rt/parameter_events</topic><topic>rt/clock</topic><topic>rt/stranger/*</topic>"
+    fi
     echo "  </permissions>"
     echo "</dds>"
 } > "$CA/permissions.xml"
 sign "$CA/permissions.xml" "$CA/permissions.p7s"
 
-for n in "$@"; do
+for n in "${names[@]}" $stranger; do
     d="$OUT/$n"
     mkdir -p "$d"
     q openssl req -newkey param:"$CA/ec.pem" -nodes -sha256 -keyout "$d/key.pem" \
@@ -120,6 +140,10 @@ for n in "$@"; do
         "$CA/permissions.p7s" "$d/"
     q openssl verify -CAfile "$CA/identity_ca.cert.pem" "$d/cert.pem"
 done
-q openssl smime -verify -in "$CA/permissions.p7s" -CAfile "$CA/permissions_ca.cert.pem" -out /dev/null
-q openssl smime -verify -in "$CA/governance.p7s" -CAfile "$CA/permissions_ca.cert.pem" -out /dev/null
-echo "enclaves in $OUT: $*"
+if [[ -n "$stranger" ]]; then
+    cp "$CA/governance_lax.p7s" "$OUT/$stranger/governance.p7s"
+fi
+for doc in permissions governance governance_lax; do
+    q openssl smime -verify -in "$CA/$doc.p7s" -CAfile "$CA/permissions_ca.cert.pem" -out /dev/null
+done
+echo "enclaves in $OUT: ${names[*]}${stranger:+ (stranger: $stranger)}"

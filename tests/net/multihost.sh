@@ -17,10 +17,11 @@
 # then the playback and the solver service likewise between moves; the next move (solved by the
 # new service, played by the new playback) must be whole. With --secure, DDS Security: each
 # host's nodes authenticate with that host's enclave (tests/net/make_enclaves.sh: a test CA,
-# `[dds.security]`), and an unauthenticated peer on host 1 records all along, replays the
-# setpoints of recordings/mace-demo.mcap onto /gimbal/commands before the moves and calls
-# /slew/solve: it must record nothing but its own setpoints, the plant must take none of them,
-# and its call must go unanswered.
+# `[dds.security]`), and two outsiders on host 1, an unauthenticated peer and a "stranger"
+# authenticated by the same CA but permitted none of slew's topics, each record all along,
+# replay the setpoints of recordings/mace-demo.mcap onto /gimbal/commands before the moves and
+# call /slew/solve: each must record nothing but its own setpoints, the plant must take none of
+# them, and their calls must go unanswered.
 #
 # Writes DIR/NAME.json (figures) and DIR/NAME/* (configs, logs, recording). Runs as root in a
 # private network namespace: re-executes itself in one (`unshare --net`) unless SLEW_IN_NETNS=1
@@ -96,17 +97,22 @@ for h in $(seq "$HOSTS"); do
         "$ROOT/config/mace.toml" > "$RUN/host$h.toml"
     grep -q "^interfaces = \[\"10.77.0.$h\"\]" "$RUN/host$h.toml"
 done
-# the unauthenticated peer: host 1's config without [dds.security]
+# the outsiders (with --secure), both on host 1: "intruder", host 1's config without
+# [dds.security] (unauthenticated), and "stranger", authenticated by the CA but permitted none of
+# slew's topics (its own lax governance lets its stack create the endpoints: the others' checks
+# must keep it out)
 cp "$RUN/host1.toml" "$RUN/intruder.toml"
 if [[ "$SECURE" == 1 ]]; then
-    bash "$NET/make_enclaves.sh" "$RUN/keys" workstation drive logger
+    bash "$NET/make_enclaves.sh" "$RUN/keys" workstation drive logger --stranger stranger
     names=(workstation drive logger)
     for h in $(seq "$HOSTS"); do
+        # with one host every node is the workstation; with three, each host its own identity
         role=$h
         [[ "$HOSTS" == 1 ]] && role=1
         printf '\n[dds.security]\nenclave = "keys/%s"\n' "${names[$((role - 1))]}" >> "$RUN/host$h.toml"
     done
-    # with one host every node is the workstation; with three, each host its own identity
+    cp "$RUN/intruder.toml" "$RUN/stranger.toml"
+    printf '\n[dds.security]\nenclave = "keys/stranger"\n' >> "$RUN/stranger.toml"
 fi
 on() { # on HOST CMD...: run CMD in that host's network namespace (nsenter execs CMD)
     local h="$1"
@@ -132,11 +138,15 @@ printf '\n[design]\nzeros = "ignore"\n' >> "$RUN/problem.toml"
 KINDS=(time-optimal zvd-conv ei smooth)
 
 t0=$(date +%s.%N)
+OUTSIDERS=()
 if [[ "$SECURE" == 1 ]]; then
-    nsenter -t "$(cat "$RUN/links/host1.pid")" -n "$SLEW_BIN" record --config "$RUN/intruder.toml" \
-        --out "$RUN/intruder.mcap" > "$RUN/intruder-record.log" 2>&1 &
-    pids+=($!)
+    OUTSIDERS=(intruder stranger)
 fi
+for o in "${OUTSIDERS[@]}"; do # each records every slew topic all along
+    nsenter -t "$(cat "$RUN/links/host1.pid")" -n "$SLEW_BIN" record --config "$RUN/$o.toml" \
+        --out "$RUN/$o.mcap" > "$RUN/$o-record.log" 2>&1 &
+    pids+=($!)
+done
 node "$C" record record --out "$RUN/rec.mcap"
 node "$C" plant plant
 node "$A" serve serve
@@ -156,19 +166,21 @@ discovery=$(awk "BEGIN { printf \"%.2f\", $t1 - $t0 }")
 echo "playback matched the plant and the recorder $discovery s after the nodes started"
 
 if [[ "$SECURE" == 1 ]]; then
-    intruder_sent=$("$SLEW_BIN" info "$ROOT/recordings/mace-demo.mcap" \
+    outsider_sent=$("$SLEW_BIN" info "$ROOT/recordings/mace-demo.mcap" \
         | sed -n 's|.*Topic: /gimbal/commands .*Count: \([0-9]*\).*|\1|p')
-    echo "-- the unauthenticated peer on host 1 replays $intruder_sent setpoints onto /gimbal/commands"
-    on 1 "$SLEW_BIN" replay "$ROOT/recordings/mace-demo.mcap" --config "$RUN/intruder.toml" \
-        --topics /gimbal/commands --rate 4 --wait 3 > "$RUN/intruder-replay.log" 2>&1
-    echo "-- the unauthenticated peer calls /slew/solve"
-    if on 1 "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/intruder.toml" --timeout 5 \
-        > "$RUN/intruder-send.log" 2>&1; then
-        echo "multihost.sh: FAIL: the unauthenticated peer's /slew/solve call was answered" >&2
+fi
+for o in "${OUTSIDERS[@]}"; do
+    echo "-- the $o on host 1 replays $outsider_sent setpoints onto /gimbal/commands"
+    on 1 "$SLEW_BIN" replay "$ROOT/recordings/mace-demo.mcap" --config "$RUN/$o.toml" \
+        --topics /gimbal/commands --rate 4 --wait 3 > "$RUN/$o-replay.log" 2>&1
+    echo "-- the $o calls /slew/solve"
+    if on 1 "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/$o.toml" --timeout 5 \
+        > "$RUN/$o-send.log" 2>&1; then
+        echo "multihost.sh: FAIL: the $o's /slew/solve call was answered" >&2
         exit 1
     fi
-    echo "ok: its call went unanswered ($(grep -m1 "slew send:" "$RUN/intruder-send.log"))"
-fi
+    echo "ok: its call went unanswered ($(grep -m1 "slew send:" "$RUN/$o-send.log"))"
+done
 
 send() { # send KIND [ARGS]: solve on host A's service, play, wait until done
     local kind="$1"
@@ -227,9 +239,9 @@ grep -h "loop wake lateness" "$RUN"/play*.log > "$RUN/playback-timing.txt" || tr
 # what the plant took (its exit summary) and, with --secure, what the unauthenticated peer recorded
 grep -h "^plant: .* setpoints" "$RUN"/plant*.log > "$RUN/plant-summary.txt" || true
 extra=()
-if [[ "$SECURE" == 1 ]]; then
-    extra=(--intruder-record "$RUN/intruder-record.log" --intruder-sent "$intruder_sent")
-fi
+for o in "${OUTSIDERS[@]}"; do
+    extra+=(--outsider-record "$RUN/$o-record.log" --outsider-sent "$outsider_sent")
+done
 "$PY" "$NET/figures.py" check "$RUN/analyze.json" --links "$RUN/links/stats.json" \
     --playback-timing "$RUN/playback-timing.txt" --plant-summary "$RUN/plant-summary.txt" \
     --cpu "$RUN/cpu.txt" --secure "$SECURE" "${extra[@]}" \

@@ -213,8 +213,10 @@ impl Queue {
         }
     }
 
-    /// Take a message: a Play is queued unless a command is `playing` under
-    /// `busy = "reject"` or the queue is full; what is not queued is returned, with the reason.
+    /// Take a message: a Play is queued unless, under `busy = "reject"`, a command is
+    /// `playing` or waiting to start (two Plays that arrive in one tick: the second is refused,
+    /// as if the first had started), or the queue is full; what is not queued is returned,
+    /// with the reason.
     pub(super) fn offer(&mut self, m: LoopMsg, playing: bool) -> Option<Rejection> {
         match m {
             LoopMsg::Reject { command_id, reason } => Some(Rejection {
@@ -222,7 +224,8 @@ impl Queue {
                 reason: Reason::Unresolved(reason),
             }),
             LoopMsg::Play(job) => {
-                let reason = if playing && self.busy == BusyPolicy::Reject {
+                let busy = playing || !self.jobs.is_empty();
+                let reason = if busy && self.busy == BusyPolicy::Reject {
                     Reason::Busy
                 } else if self.jobs.len() >= self.depth {
                     Reason::QueueFull

@@ -119,6 +119,35 @@ fn busy_queue_rejects_when_the_queue_is_full() {
 }
 
 #[test]
+fn busy_reject_refuses_a_second_play_that_arrives_in_the_same_idle_tick() {
+    let mut s = settings(IdleMode::Stream);
+    s.busy = BusyPolicy::Reject;
+    let mut w = World::new(s);
+    let a = w.bang_job("a");
+    let b = w.bang_job("b");
+    // both taken in one idle tick, before a has started: b waits for nothing, it is refused
+    w.play_at(T + DT + 1, a);
+    w.play_at(T + DT + 2, b);
+    assert_eq!(w.step(), Step::Idle);
+    assert_eq!(w.step(), Step::Idle);
+    assert_eq!(w.step(), Step::Started);
+    assert_eq!(w.play_out(20), ticks(0..9), "a is not disturbed");
+    let summary = w.status_summary();
+    let busy = Reason::Busy.text();
+    assert!(
+        summary.iter().any(|e| e.0 == Event::Rejected
+            && e.1 == "b"
+            && e.2 == PlaybackStatus::STATE_ABORTED
+            && e.4 == busy),
+        "{summary:?}"
+    );
+    assert!(
+        !summary.iter().any(|e| e.0 == Event::Started && e.1 == "b"),
+        "b must not play: {summary:?}"
+    );
+}
+
+#[test]
 fn busy_reject_aborts_the_new_play_with_the_reason_and_plays_on() {
     let mut s = settings(IdleMode::Stream);
     s.busy = BusyPolicy::Reject;
