@@ -72,7 +72,6 @@ def check(a):
         bad.append(f"{plays['messages'] if plays else 0} Plays in the recording, {len(moves)} "
                    "moves played")
     sp = d["setpoints"]
-    cmd = topic(d, "/gimbal/commands")
     js = topic(d, "/joint_states")
     sent = sum(h["frames_sent"] for h in links["hosts"])
     dropped = sum(h["frames_dropped"] for h in links["hosts"])
@@ -80,8 +79,8 @@ def check(a):
                      (re.match(r"plant: (\d+) setpoints", ln) for ln in open(a.plant_summary))
                      if m)
     cpu = {ln.split()[0]: float(ln.split()[1]) for ln in open(a.cpu) if ln.strip()}
-    recorded = topic(d, "/gimbal/commands")
-    recorded = recorded["messages"] if recorded else 0
+    cmd = topic(d, "/gimbal/commands")
+    recorded = cmd["messages"] if cmd else 0
     # the plant takes the setpoints the recorder records (it starts a little later, and a
     # restarted plant misses its gap): more would be setpoints from someone else
     if plant_took > recorded:
@@ -118,7 +117,7 @@ def check(a):
         "discovery_s": a.discovery_s,
         "moves": len(moves),
         "moves_done": sum(m["state"] == "done" for m in moves),
-        "setpoints": cmd["messages"] if cmd else 0,
+        "setpoints": recorded,
         "setpoints_lost": sum(m["setpoints_lost"] or 0 for m in moves),
         "states_missing": sum(m["states_missing"] for m in moves),
         "playback": playback,

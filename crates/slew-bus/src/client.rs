@@ -87,18 +87,10 @@ pub const SETTLED: Duration = Duration::from_millis(500);
 /// client more than 0.5 s after the playback did, and missed its Play).
 pub const SETTLED_SECURE: Duration = Duration::from_secs(2);
 
-/// [`SETTLED`], or [`SETTLED_SECURE`] when `cfg` configures DDS Security.
-pub fn settle_time(cfg: &BusConfig) -> Duration {
-    if cfg.dds.security.is_some() {
-        SETTLED_SECURE
-    } else {
-        SETTLED
-    }
-}
-
 /// Wait at most `limit` until a playback is there to take a Play: `play` is matched with a
 /// subscription, `status` with a publisher (the playback's status writer), and the number of
-/// `play`'s subscriptions has not changed for `settled` ([`settle_time`]). A Play topic has more readers than
+/// `play`'s subscriptions has not changed for [`SETTLED`] ([`SETTLED_SECURE`] when `cfg`
+/// configures DDS Security). A Play topic has more readers than
 /// the playback (the recorder), and on a volatile topic a sample published before the
 /// playback's reader matched is never delivered to it: publishing at the first match lost a
 /// Play once, when the recorder had matched first. `true` if settled in time.
@@ -107,8 +99,13 @@ pub async fn wait_for_playback<M: serde::Serialize, S: 'static>(
     status: &ros2_client::Subscription<S>,
     node: &Node,
     limit: Duration,
-    settled: Duration,
+    cfg: &BusConfig,
 ) -> bool {
+    let settled = if cfg.dds.security.is_some() {
+        SETTLED_SECURE
+    } else {
+        SETTLED
+    };
     let until = Instant::now() + limit;
     if !wait_for_subscription(play, node, limit).await
         || !rearmed(until.saturating_duration_since(Instant::now()), || {

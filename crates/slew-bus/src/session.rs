@@ -206,10 +206,8 @@ impl Session {
         let mut n = dds::node(&ctx, "resumed_client")?;
         let (play, status) = dds::player_endpoints(&mut n, &self.cfg)?;
         dds::spawn_spinner(&mut n)?;
-        let settled = crate::client::settle_time(&self.cfg);
-        if !crate::client::wait_for_playback(&play, &status, &n, Duration::from_secs(30), settled)
-            .await
-        {
+        let limit = Duration::from_secs(30);
+        if !crate::client::wait_for_playback(&play, &status, &n, limit, &self.cfg).await {
             return Err(DemoError::NoPlayback(30));
         }
         self.player = Player {

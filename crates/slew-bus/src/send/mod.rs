@@ -316,8 +316,7 @@ async fn play_and_follow(
     arrival: f64,
 ) -> Result<(), SendError> {
     let (publisher, status) = &c.extra;
-    let settled = crate::client::settle_time(cfg);
-    if !crate::client::wait_for_playback(publisher, status, &c.node, args.timeout, settled).await {
+    if !crate::client::wait_for_playback(publisher, status, &c.node, args.timeout, cfg).await {
         return Err(SendError::Publish(format!(
             "no playback on {} and {} within {:?}",
             cfg.topics.play, cfg.topics.status, args.timeout

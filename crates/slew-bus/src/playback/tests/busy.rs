@@ -118,13 +118,18 @@ fn busy_queue_rejects_when_the_queue_is_full() {
     assert_eq!(st[2].3, 1, "b waits");
 }
 
-#[test]
-fn busy_reject_refuses_a_second_play_that_arrives_in_the_same_idle_tick() {
+/// A streaming playback under `busy = "reject"` and two bang-bang jobs "a" and "b" for it.
+fn reject_world() -> (World, Job, Job) {
     let mut s = settings(IdleMode::Stream);
     s.busy = BusyPolicy::Reject;
-    let mut w = World::new(s);
-    let a = w.bang_job("a");
-    let b = w.bang_job("b");
+    let w = World::new(s);
+    let (a, b) = (w.bang_job("a"), w.bang_job("b"));
+    (w, a, b)
+}
+
+#[test]
+fn busy_reject_refuses_a_second_play_that_arrives_in_the_same_idle_tick() {
+    let (mut w, a, b) = reject_world();
     // both taken in one idle tick, before a has started: b waits for nothing, it is refused
     w.play_at(T + DT + 1, a);
     w.play_at(T + DT + 2, b);
@@ -149,11 +154,7 @@ fn busy_reject_refuses_a_second_play_that_arrives_in_the_same_idle_tick() {
 
 #[test]
 fn busy_reject_aborts_the_new_play_with_the_reason_and_plays_on() {
-    let mut s = settings(IdleMode::Stream);
-    s.busy = BusyPolicy::Reject;
-    let mut w = World::new(s);
-    let a = w.bang_job("a");
-    let b = w.bang_job("b");
+    let (mut w, a, b) = reject_world();
     let late = w.bang_job("late");
     let t0 = stream_then(&mut w, a);
     w.play_at(t0 + 2 * DT, b);
