@@ -54,17 +54,16 @@ fn every_shipped_problem_solves_with_a_pmp_proof() {
     );
     for f in files {
         let v = slew_json([OsStr::new("solve"), f.as_os_str(), OsStr::new("--json")]);
-        // a rate-limited command with amplitude holds (a state constraint) has no PMP test
+        // a rate-limited command with amplitude holds, or a deflection-limited one (state
+        // constraints), has no PMP test
         let state_constrained = v["notes"].as_array().is_some_and(|n| {
             n.iter()
                 .any(|n| n.as_str().is_some_and(|n| n.contains("state constraint")))
         });
         if state_constrained {
-            assert!(
-                !v["slopes"].as_array().unwrap().is_empty(),
-                "{}",
-                f.display()
-            );
+            let ramps = v["slopes"].as_array().is_some_and(|s| !s.is_empty());
+            let deflection = v["deflection"].as_array().is_some_and(|d| !d.is_empty());
+            assert!(ramps || deflection, "{}", f.display());
             assert_eq!(
                 v["verification"]["pmp"],
                 "not_applicable",

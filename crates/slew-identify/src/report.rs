@@ -310,8 +310,8 @@ fn problem(
         ..Default::default()
     };
     let (limits, motion, design) = match base {
-        ProblemBase::Template(p) => (p.limits, p.motion, p.design.clone()),
-        ProblemBase::Given(l, m) => (*l, *m, Design::default()),
+        ProblemBase::Template(p) => (p.limits.clone(), p.motion, p.design.clone()),
+        ProblemBase::Given(l, m) => (l.clone(), *m, Design::default()),
         ProblemBase::FromData => {
             let u0 = s.u[0];
             let reach = s.u.iter().map(|u| (u - u0).abs()).fold(0.0, f64::max);

@@ -37,6 +37,10 @@ fn main() {
     cases.push(("mace_3mode_rate30".into(), pure_rate));
     cases.push(("mace_3mode_rate60".into(), config("mace_3mode_rate")));
     cases.push(("spacecraft_fuel".into(), config("spacecraft_fuel")));
+    cases.push((
+        "mace_3mode_deflection".into(),
+        config("mace_3mode_deflection"),
+    ));
     let (base, _) = percentiles(&cases[0].1, runs);
     println!(
         "{:<22} {:>12} {:>12} {:>10} {:>10}",
@@ -46,6 +50,7 @@ fn main() {
         let r = if (name.starts_with("modes/") && name.len() > 7)
             || name.ends_with("rate60")
             || name.ends_with("fuel")
+            || name.ends_with("deflection")
         {
             runs / 4
         } else {
@@ -61,5 +66,5 @@ fn main() {
             p99 / base
         );
     }
-    println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10, rate60, fuel: a quarter)");
+    println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10, rate60, fuel, deflection: a quarter)");
 }

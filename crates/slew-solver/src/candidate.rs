@@ -21,7 +21,7 @@ pub(crate) fn check_candidate(
     start: Instant,
 ) -> (Solution, PmpReport, f64) {
     let (sol, tail_extrema) = assemble(dm, eq, cand, problem, start);
-    let over = limit_violation(&cand.levels, tail_extrema, problem.limits);
+    let over = limit_violation(&cand.levels, tail_extrema, &problem.limits);
     // With a tail-length bound (5.7) the tail is not free inside the limits: its
     // transversality condition would need the bound's subgradient, so the test
     // applies to the pulse train and the final state the tail needs only.
@@ -36,7 +36,7 @@ pub(crate) fn check_candidate(
         &sol.switch_times,
         tail,
         eq.u_final,
-        problem.limits,
+        &problem.limits,
     );
     (sol, report, over)
 }
@@ -48,7 +48,7 @@ pub(crate) const LIMIT_TOLERANCE: f64 = 1e-6;
 /// How far a command leaves `[u_min, u_max]`: the largest excess of a pulse-train
 /// level or of the tail's true extrema `(hi, lo)` (3.38, found by [`tail::Tail::extrema`])
 /// over the limits; 0 when inside.
-fn limit_violation(levels: &[f64], (hi, lo): (f64, f64), limits: Limits) -> f64 {
+fn limit_violation(levels: &[f64], (hi, lo): (f64, f64), limits: &Limits) -> f64 {
     levels
         .iter()
         .chain([hi, lo].iter())
@@ -137,6 +137,7 @@ fn assemble(
         tail,
         slopes: Vec::new(),
         fuel: None,
+        deflection: Vec::new(),
         final_value: eq.u_final,
         verification: simulated(sim.max_residual, peak),
         notes,

@@ -56,8 +56,8 @@ use std::time::Instant;
 
 pub use error::SolveError;
 pub use pmp::{PmpReport, PmpStatus};
-pub use problem::{Design, Limits, Move, Problem, Robust, TailSettle, Zeros};
-pub use solution::{Solution, TailTerm, Verification};
+pub use problem::{Deflection, Design, Limits, Move, Problem, Robust, TailSettle, Zeros};
+pub use solution::{DeflectionPeak, Solution, TailTerm, Verification};
 
 use candidate::{check_candidate, simulated, LIMIT_TOLERANCE};
 use constraints::Equations;
@@ -122,6 +122,10 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
         *s *= scale;
     }
     sol.fuel = sol.fuel.map(|f| f * scale);
+    for d in sol.deflection.iter_mut() {
+        d.value *= scale;
+        d.max *= scale;
+    }
     sol.final_value *= scale;
     sol.verification.max_residual *= scale;
     sol.verification.peak_command *= scale;
@@ -139,6 +143,15 @@ pub(crate) fn unit_scaled(problem: &Problem) -> Problem {
         u_max: problem.limits.u_max / scale,
         rate: problem.limits.rate.map(|r| r / scale),
         fuel: problem.limits.fuel.map(|f| f / scale),
+        deflection: problem
+            .limits
+            .deflection
+            .iter()
+            .map(|d| Deflection {
+                system: d.system.clone(),
+                max: d.max / scale,
+            })
+            .collect(),
     };
     unit.motion.dy = problem.motion.dy / scale;
     unit
@@ -146,7 +159,7 @@ pub(crate) fn unit_scaled(problem: &Problem) -> Problem {
 
 /// dy/G(0) must lie strictly inside the limits for a system without rigid-body poles.
 fn check_reachable(dm: &DesignModel, problem: &Problem) -> Result<(), SolveError> {
-    let (limits, dy) = (problem.limits, problem.motion.dy);
+    let (limits, dy) = (problem.limits.clone(), problem.motion.dy);
     let u_final = dm.final_level(dy);
     if !(u_final > limits.u_min && u_final < limits.u_max) {
         return Err(SolveError::Move(format!(
@@ -166,7 +179,10 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     }
     let dm = DesignModel::new(problem)?;
     check_reachable(&dm, problem)?;
-    if problem.limits.rate.is_some() || problem.limits.fuel.is_some() {
+    if problem.limits.rate.is_some()
+        || problem.limits.fuel.is_some()
+        || !problem.limits.deflection.is_empty()
+    {
         return limited::solve(&dm, problem, start);
     }
     if problem.design.staircase {
@@ -182,7 +198,7 @@ fn solve_model(
     problem: &Problem,
     start: Instant,
 ) -> Result<Solution, SolveError> {
-    let limits = problem.limits;
+    let limits = &problem.limits;
     let dy = problem.motion.dy;
     let eq = Equations::new(dm, dy);
     let settle = problem.design.tail_settle;
@@ -302,15 +318,15 @@ fn costate_start(
     if problem.design.tail_settle.is_some() {
         return None;
     }
-    let (limits, dy) = (problem.limits, problem.motion.dy);
-    let guess = costate::guess(eq, limits, dy)?;
+    let (limits, dy) = (problem.limits.clone(), problem.motion.dy);
+    let guess = costate::guess(eq, &limits, dy)?;
     tracing::debug!(
         elapsed_us = elapsed_us(start),
         switches = guess.levels.len() + 1,
         t_n = guess.tau[0],
         "costate start"
     );
-    let cand = newton::refine(eq, limits, None, &guess)?;
+    let cand = newton::refine(eq, &limits, None, &guess)?;
     let (mut sol, report, over) = check_candidate(dm, eq, &cand, problem, start);
     tracing::debug!(t_n = sol.arrival_time, over, status = ?report.status, reason = %report.reason, "costate candidate");
     if over > LIMIT_TOLERANCE
@@ -358,6 +374,7 @@ fn solve_staircase(
         tail: Vec::new(),
         slopes: Vec::new(),
         fuel: None,
+        deflection: Vec::new(),
         final_value: dm.final_level(dy),
         verification: simulated(sim.max_residual, peak),
         notes,
@@ -370,7 +387,11 @@ const MAX_INSERTIONS: usize = 3;
 
 /// A new start from a candidate with a pulse of the other level inserted on each
 /// interval where the switching function had the wrong sign.
-fn insert_pulses(cand: &newton::Candidate, wrong: &[(f64, f64)], limits: Limits) -> initial::Guess {
+fn insert_pulses(
+    cand: &newton::Candidate,
+    wrong: &[(f64, f64)],
+    limits: &Limits,
+) -> initial::Guess {
     let tn = cand.tau[0];
     // Segments (level, start, end) in time.
     let mut segs: Vec<(f64, f64, f64)> = Vec::new();

@@ -72,7 +72,7 @@ pub fn verify(
     t: &[f64],
     tail: &[TailTerm],
     u_final: f64,
-    limits: Limits,
+    limits: &Limits,
 ) -> PmpReport {
     let modal = Modal::new(poles_only);
     let (a, b) = (&modal.ss.a, &modal.ss.b);

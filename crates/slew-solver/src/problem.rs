@@ -5,9 +5,9 @@ use slew_model::SystemSpec;
 
 use crate::SolveError;
 
-/// Actuator limits `u_min < 0 < u_max` (asymmetric allowed), and optionally a rate limit
-/// and a fuel budget (see [`crate::limited`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Actuator limits `u_min < 0 < u_max` (asymmetric allowed), and optionally a rate limit,
+/// a fuel budget and deflection limits (see [`crate::limited`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     pub u_min: f64,
@@ -18,6 +18,19 @@ pub struct Limits {
     /// ∫|u| dt <= fuel over the whole command (units·s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fuel: Option<f64>,
+    /// Internal outputs `y_j = G_j(s) u` that must stay within `±max` at all times, during
+    /// the move and after it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub deflection: Vec<Deflection>,
+}
+
+/// A deflection limit: the output of `system` (any `[system]` form; driven by the same
+/// command u, in its units) stays within `±max` for all t >= 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Deflection {
+    pub system: SystemSpec,
+    pub max: f64,
 }
 
 impl Limits {
@@ -28,6 +41,7 @@ impl Limits {
             u_max,
             rate: None,
             fuel: None,
+            deflection: Vec::new(),
         }
     }
 }
@@ -140,6 +154,7 @@ impl Problem {
             u_max,
             rate,
             fuel,
+            ref deflection,
         } = self.limits;
         if !(u_min.is_finite() && u_max.is_finite() && u_min < 0.0 && u_max > 0.0) {
             return Err(SolveError::Limits { u_min, u_max });
@@ -148,6 +163,14 @@ impl Problem {
             if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(SolveError::Design(format!(
                     "limits.{key} must be a finite value > 0 {unit} (or absent: no limit), got {v}"
+                )));
+            }
+        }
+        for (j, d) in deflection.iter().enumerate() {
+            if !(d.max.is_finite() && d.max > 0.0) {
+                return Err(SolveError::Design(format!(
+                    "limits.deflection[{j}].max must be a finite bound > 0 (in the output's units), got {}",
+                    d.max
                 )));
             }
         }

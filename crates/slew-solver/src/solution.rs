@@ -19,6 +19,15 @@ pub struct Verification {
     pub peak_command: f64,
 }
 
+/// The extreme of one deflection output `y = G_d(s) u` under the command: y(`time`) = `value`
+/// is the largest |y(t)| over t >= 0 (found at the roots of y', not on a grid), `max` its bound.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeflectionPeak {
+    pub time: f64,
+    pub value: f64,
+    pub max: f64,
+}
+
 /// A rest-to-rest command of the form of eq. 3.1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Solution {
@@ -36,6 +45,10 @@ pub struct Solution {
     /// ∫|u| dt over the whole command, reported when the problem has a fuel budget.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fuel: Option<f64>,
+    /// The extreme of each `limits.deflection` output over t >= 0, in its order (empty without
+    /// deflection limits).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub deflection: Vec<DeflectionPeak>,
     /// The command level as t → ∞ (the sum of the amplitudes).
     pub final_value: f64,
     /// t_n: when the pulse train ends and the output is at rest at dy.

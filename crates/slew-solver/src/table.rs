@@ -8,7 +8,8 @@ use crate::{Problem, Solution};
 impl Problem {
     /// What the time-optimal solve of this problem designs: `fuel-optimal`,
     /// `rate-limited time-optimal`,
-    /// `fuel-limited time-optimal`, `positive-staircase`, `tail-limited time-efficient`,
+    /// `fuel-limited time-optimal`, `deflection-limited time-optimal`, `positive-staircase`,
+    /// `tail-limited time-efficient`,
     /// `robust time-optimal` or `time-optimal`.
     pub fn command_label(&self) -> &'static str {
         if self.design.move_time.is_some() {
@@ -17,6 +18,8 @@ impl Problem {
             "rate-limited time-optimal"
         } else if self.limits.fuel.is_some() {
             "fuel-limited time-optimal"
+        } else if !self.limits.deflection.is_empty() {
+            "deflection-limited time-optimal"
         } else if self.design.staircase {
             "positive-staircase"
         } else if self.design.tail_settle.is_some() {
@@ -90,6 +93,13 @@ impl Solution {
         let _ = writeln!(out, "final command level: {:.6}", s.final_value);
         if let Some(f) = s.fuel {
             let _ = writeln!(out, "fuel ∫|u| dt: {f:.6}");
+        }
+        for (j, d) in s.deflection.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "deflection {j}: peak {:.6} at t = {:.6} s (bound ±{})",
+                d.value, d.time, d.max
+            );
         }
         let v = &s.verification;
         let _ = writeln!(

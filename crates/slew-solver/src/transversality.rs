@@ -125,7 +125,7 @@ fn refine(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
 /// Where the tail touches a limit (within `tol`): local maxima at u_max, minima at
 /// u_min, and τ = 0, scanned on a grid of 1/64 of the fastest period and 1/16 of the
 /// fastest time constant until the envelope cannot reach a limit any more.
-fn contacts(tail: &[TailTerm], u_final: f64, limits: Limits, tol: f64) -> Vec<(f64, f64)> {
+fn contacts(tail: &[TailTerm], u_final: f64, limits: &Limits, tol: f64) -> Vec<(f64, f64)> {
     let mut step = f64::INFINITY;
     let mut hump: f64 = 0.0;
     for t in tail {
@@ -179,7 +179,7 @@ impl Transversality {
         b: &DVector<f64>,
         tail: &[TailTerm],
         u_final: f64,
-        limits: Limits,
+        limits: &Limits,
     ) -> Option<Transversality> {
         let ps = params(tail);
         if ps.is_empty() {

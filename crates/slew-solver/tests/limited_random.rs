@@ -289,22 +289,7 @@ fn sweep(kind: Kind) {
             }
         }
     }
-    eprintln!(
-        "{kind:?}: {}/{cases} solved and verified in {:.1} s; {} unsolved (typed error), {} wrong",
-        cases as usize - wrong.len() - unsolved.len(),
-        start.elapsed().as_secs_f64(),
-        unsolved.len(),
-        wrong.len()
-    );
-    for u in &unsolved {
-        eprintln!("unsolved {u}");
-    }
-    assert!(
-        wrong.is_empty(),
-        "{} wrong answers:\n{}",
-        wrong.len(),
-        wrong.join("\n")
-    );
+    independent::report_sweep(&format!("{kind:?}"), cases, start, &wrong, &unsolved);
     let allowed = if strict {
         0
     } else {

@@ -72,7 +72,7 @@ impl Command {
             &self.t,
             &self.tail,
             u_final,
-            p.limits,
+            &p.limits,
         )
         .status
     }

@@ -68,7 +68,7 @@ fn check_mode(key: &str, m: &Mode) -> Result<(), ConfigError> {
 /// [`Problem::validate`].
 pub(crate) fn check_problem(key: &str, design_key: &str, p: &Problem) -> Result<(), ConfigError> {
     check_system(&format!("{key}.system"), &p.system)?;
-    let l = p.limits;
+    let l = &p.limits;
     ensure(
         l.u_min.is_finite() && l.u_min < 0.0,
         format!("{key}.limits.u_min"),

@@ -43,6 +43,7 @@ pub fn answer(r: &SolveCommandResponse, kind: CommandKind) -> Option<Answer> {
                     amplitudes: r.amplitudes.clone(),
                     slopes: Vec::new(),
                     fuel: None,
+                    deflection: Vec::new(),
                     tail: (0..n)
                         .map(|i| TailTerm {
                             zero: [r.tail_zeros_re[i], r.tail_zeros_im[i]],

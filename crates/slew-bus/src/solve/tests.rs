@@ -278,3 +278,20 @@ fn a_rate_limited_command_travels_as_its_ramps_and_plays_as_solved() {
     }
     assert_eq!(played.final_value(), sol.final_value);
 }
+
+/// A deflection-limited problem over the service path: the command the solver designs, as a
+/// pulse train message whose profile keeps the 1.55 Hz mode inside its bound.
+#[test]
+fn a_deflection_limited_problem_is_served_as_its_pulse_train() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/mace_3mode_deflection.toml"
+    ))
+    .unwrap();
+    let m = solve_text(&text, "time-optimal", "x").unwrap();
+    let direct = slew_solver::solve(&Problem::from_toml_str(&text).unwrap()).unwrap();
+    assert_eq!(m.switch_times, direct.switch_times);
+    assert_eq!(m.pmp, "not_applicable");
+    assert!(direct.deflection[0].value <= 1.005 * (1.0 + 1e-9));
+    command::from_msg(&m).unwrap();
+}

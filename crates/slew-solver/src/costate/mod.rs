@@ -62,7 +62,7 @@ struct Search<'a> {
 /// zero), so the poles are added one at a time, slowest first: each stage starts from
 /// the horizon and costate of the one before (the new rows' costates zero), where its
 /// k* is a fair fraction of the move; the tail joins at the last stage.
-pub(crate) fn guess(eq: &Equations, limits: Limits, dy: f64) -> Option<Guess> {
+pub(crate) fn guess(eq: &Equations, limits: &Limits, dy: f64) -> Option<Guess> {
     // checked before the stages, which would otherwise be spent for nothing
     if tail_meets_rows(eq) {
         return None;
@@ -148,7 +148,7 @@ fn same_row(a: &Row, b: &Row) -> bool {
 /// within `tol` of the move (relative): the horizon, the costate λ and the start.
 fn search(
     eq: &Equations,
-    limits: Limits,
+    limits: &Limits,
     dy: f64,
     t0: f64,
     lambda0: Option<DVector<f64>>,
@@ -232,7 +232,7 @@ fn search(
 }
 
 impl<'a> Search<'a> {
-    fn new(eq: &'a Equations, limits: Limits, dy: f64) -> Option<Search<'a>> {
+    fn new(eq: &'a Equations, limits: &Limits, dy: f64) -> Option<Search<'a>> {
         let m = eq.len();
         let r = eq.tail.len();
         if m == 0 || tail_meets_rows(eq) || dy == 0.0 {
@@ -270,7 +270,7 @@ impl<'a> Search<'a> {
             .fold(0.0, f64::max);
         Some(Search {
             eq,
-            limits,
+            limits: limits.clone(),
             n,
             b,
             beta,

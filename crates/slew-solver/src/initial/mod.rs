@@ -213,7 +213,7 @@ pub(crate) struct Bracket {
 pub(crate) fn guess(
     eq: &Equations,
     dm: &DesignModel,
-    limits: Limits,
+    limits: &Limits,
     dy: f64,
     cells: usize,
     settle: Option<TailSettle>,
@@ -225,7 +225,7 @@ pub(crate) fn guess(
     let lp = Lp {
         eq,
         dm,
-        limits,
+        limits: limits.clone(),
         sign: dy.signum(),
         dy,
         cells,
@@ -374,7 +374,7 @@ fn tail_samples(dm: &DesignModel, settle: Option<TailSettle>) -> Vec<f64> {
 
 /// Bang-bang projection of the LP's cell levels: runs at a limit are pulses;
 /// a run of fractional cells becomes the switch (or short pulse) that keeps its area.
-fn extract(sol: &LpResult, horizon: f64, limits: Limits, cells: usize) -> Guess {
+fn extract(sol: &LpResult, horizon: f64, limits: &Limits, cells: usize) -> Guess {
     let h = horizon / cells as f64;
     let span = limits.u_max - limits.u_min;
     let tol = 1e-4 * span;

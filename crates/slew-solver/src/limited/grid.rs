@@ -21,7 +21,7 @@
 use nalgebra::DMatrix;
 use slew_lp::{Accuracy, CscMatrix, SupportedConeT};
 
-use super::{Extra, Posed};
+use super::{deflection, Extra, Posed};
 use crate::constraints::Equations;
 use crate::{Problem, SolveError};
 
@@ -168,25 +168,41 @@ impl<'a> Grid<'a> {
         let m = self.eq.len();
         let fuel = matches!(p.extra, Extra::Fuel { .. });
         let rate = matches!(p.extra, Extra::Rate { .. });
-        // Columns: w (or p then q for fuel), the nodes u_1..u_n for rate, then k.
+        // Columns: w (or p then q for fuel), the nodes u_1..u_n for rate, the states of each
+        // deflection output at the edges (and after the horizon), then k.
         let nw = if fuel { 2 * n } else { n };
         let nu = if rate { n } else { 0 };
-        let kcol = nw + nu;
+        let states = deflection::States::new(&p.outputs, horizon, n, nw + nu);
+        let kcol = nw + nu + states.columns();
         let nv = kcol + 1;
         let mut t = Triplets::default();
-        let sign = p.dy.signum();
+        // k scales the whole command, its final level u_final too
+        let per_k = 1.0 / p.dy.abs();
         for r in 0..m {
-            let (coeff, _) = self.eq.cell_row(r, &edges);
+            let (coeff, f_end) = self.eq.cell_row(r, &edges);
             for (j, v) in coeff.into_iter().enumerate() {
                 t.push(r, j, v);
                 if fuel {
                     t.push(r, n + j, -v);
                 }
             }
-            t.push(r, kcol, -sign * self.eq.rows[r].rhs / p.dy);
+            t.push(
+                r,
+                kcol,
+                (f_end * self.eq.u_final - self.eq.rows[r].rhs) * per_k,
+            );
             t.b.push(0.0);
         }
         let mut row = m;
+        states.dynamics(
+            &mut |r, c, v| t.push(row + r, c, v),
+            kcol,
+            self.eq.u_final * per_k,
+        );
+        for _ in 0..states.rows() {
+            t.b.push(0.0);
+            row += 1;
+        }
         if rate {
             for i in 0..n {
                 // u_{i+1} − u_i − h w_i = 0 (u_0 = 0)
@@ -220,6 +236,18 @@ impl<'a> Grid<'a> {
                     t.bound(&mut row, j, -1.0, -p.w_min);
                     t.bound(&mut row, nw + j, 1.0, u_max);
                     t.bound(&mut row, nw + j, -1.0, -u_min);
+                }
+            }
+            Extra::Deflection { margin } => {
+                for j in 0..n {
+                    t.bound(&mut row, j, 1.0, p.w_max);
+                    t.bound(&mut row, j, -1.0, -p.w_min);
+                }
+                let first = row;
+                states.bounds(&mut |r, c, v| t.push(first + r, c, v));
+                for b in states.bound_rhs(margin) {
+                    t.b.push(b);
+                    row += 1;
                 }
             }
         }
@@ -312,7 +340,7 @@ impl<'a> Grid<'a> {
                 self.posed.dy,
                 match self.posed.extra {
                     Extra::Fuel { budget } => format!(" (fuel budget {budget} in the solver's unit-scaled units: too small for this move)"),
-                    Extra::Rate { .. } => String::new(),
+                    Extra::Rate { .. } | Extra::Deflection { .. } => String::new(),
                 }
             )));
         };
@@ -359,15 +387,18 @@ impl<'a> Grid<'a> {
     }
 }
 
-/// The best command of a problem with `limits.rate` or `limits.fuel` on a grid of `cells`
-/// cells (the reference the exact solve is tested against: its horizon is an upper bound on
-/// the exact arrival time, within a few cells of it). Limits are scaled as in
-/// [`crate::solve`]; `w` is in those units.
+/// The best command of a problem with `limits.rate`, `limits.fuel` or `limits.deflection` on a
+/// grid of `cells` cells (the reference the exact solve is tested against: its horizon is an
+/// upper bound on the exact arrival time, within a few cells of it). For deflection limits the
+/// LP bounds the outputs at the cell edges; the command is then checked at its true extrema
+/// and the edge bounds tightened by what a cell bulged past them, until it is admissible.
+/// Limits are scaled as in [`crate::solve`]; `w` is in those units.
 pub fn grid_optimum(problem: &Problem, cells: usize) -> Result<GridCommand, SolveError> {
     problem.validate()?;
-    if problem.limits.rate.is_none() && problem.limits.fuel.is_none() {
+    let limits = &problem.limits;
+    if limits.rate.is_none() && limits.fuel.is_none() && limits.deflection.is_empty() {
         return Err(SolveError::Design(
-            "grid_optimum needs limits.rate or limits.fuel".into(),
+            "grid_optimum needs limits.rate, limits.fuel or limits.deflection".into(),
         ));
     }
     if cells < 4 {
@@ -378,5 +409,8 @@ pub fn grid_optimum(problem: &Problem, cells: usize) -> Result<GridCommand, Solv
     let unit = crate::unit_scaled(problem);
     let dm = crate::design::DesignModel::new(&unit)?;
     let posed = super::pose(&dm, &unit)?;
+    if let Extra::Deflection { .. } = posed.extra {
+        return deflection::admissible_grid(posed, cells);
+    }
     Grid::new(&posed).min_horizon(cells, (0.0, None), Tolerance::Reference)
 }

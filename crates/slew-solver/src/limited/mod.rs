@@ -1,6 +1,7 @@
 //! Commands under the limits real machines have beside the amplitude (thesis 2.3.3, 5.3 and
-//! ch. 8 name them as the next step): a rate limit `|du/dt| <= rate` and a fuel budget
-//! `∫|u| dt <= fuel`.
+//! ch. 8 name them as the next step): a rate limit `|du/dt| <= rate`, a fuel budget
+//! `∫|u| dt <= fuel`, and deflection limits `|G_j(s) u| <= max_j` (a state constraint, in
+//! [`deflection`], which shares the grid LP below and has its own exact refinement).
 //!
 //! Both are one problem: a three-level input `w(t) ∈ {w_min, 0, w_max}` on a design model,
 //! switching at unknown times, with conditions linear in the segment durations `d_k`:
@@ -36,10 +37,10 @@
 //! of du/dt at the zeros within ±rate by eq. 3.38, u's tail its integral, u inside the
 //! amplitude limits at its true extremes). The fuel-optimal command for a given move time and
 //! the time-fuel curve are in [`pareto`]. Not yet: a fuel budget with a tail, a rate limit
-//! with a tail where the amplitude limit binds, a rate limit and a fuel budget together,
-//! deflection limits.
+//! with a tail where the amplitude limit binds, a rate limit and a fuel budget together.
 
 mod deadzone;
+mod deflection;
 pub mod grid;
 mod kkt;
 mod pareto;
@@ -75,6 +76,9 @@ pub(crate) enum Extra {
     Fuel { budget: f64 },
     /// `|du/dt| <= rate`, with the amplitude limits `[u_min, u_max]` of u.
     Rate { rate: f64, u_min: f64, u_max: f64 },
+    /// `|y_j(t)| <= max_j` for the outputs of [`Posed::outputs`] (w = u); the grid LP bounds
+    /// the edges by `max_j (1 − margin)`.
+    Deflection { margin: f64 },
 }
 
 /// The problem in the input w: its design model, the limits of w and the extra limit.
@@ -87,6 +91,8 @@ pub(crate) struct Posed {
     pub dy: f64,
     /// For a rate limit, the amplitude limits of u in those units; for fuel, the budget.
     pub extra: Extra,
+    /// The deflection outputs (empty unless `extra` is [`Extra::Deflection`]).
+    pub outputs: Vec<deflection::Output>,
 }
 
 /// Checks what the limited solver does not do (yet), then poses the problem in w.
@@ -96,7 +102,11 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
         u_max,
         rate,
         fuel,
+        ref deflection,
     } = problem.limits;
+    if !deflection.is_empty() {
+        return deflection::pose(dm, problem);
+    }
     let unsupported = |what: &str| -> Result<Posed, SolveError> {
         Err(SolveError::Design(format!(
             "limits.rate / limits.fuel: {what}"
@@ -133,6 +143,7 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
                 w_max: u_max,
                 dy: problem.motion.dy,
                 extra: Extra::Fuel { budget },
+                outputs: Vec::new(),
             })
         }
         (Some(rate), None) => Ok(Posed {
@@ -145,6 +156,7 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
                 u_min: u_min / rate,
                 u_max: u_max / rate,
             },
+            outputs: Vec::new(),
         }),
         (None, None) => unreachable!("limited::pose is called with a rate or a fuel limit"),
     }
@@ -201,6 +213,9 @@ pub(crate) fn solve(
             return Ok(out);
         }
         lower = sol.arrival_time;
+    }
+    if let Extra::Deflection { .. } = posed.extra {
+        return deflection::solve(&posed, free, start);
     }
     if !posed.dm.zeros.is_empty() {
         return Err(SolveError::Design(
@@ -311,6 +326,7 @@ impl Posed {
                 let tol = 1e-9 * (u_max - u_min) * rate;
                 hi <= u_max * rate + tol && lo >= u_min * rate - tol
             }
+            Extra::Deflection { .. } => deflection::within(&self.outputs, sol),
         }
     }
 
@@ -318,6 +334,7 @@ impl Posed {
         match self.extra {
             Extra::Fuel { .. } => "fuel budget not binding: the time-optimal bang-bang command spends less".into(),
             Extra::Rate { .. } => "amplitude limits not reached: the pure-rate command (time-optimal for G(s)/s at ±rate)".into(),
+            Extra::Deflection { .. } => "deflection limits not reached: the time-optimal command keeps every output inside its bound".into(),
         }
     }
 }
@@ -369,6 +386,7 @@ fn candidate_solution(
         tail: Vec::new(),
         slopes: Vec::new(),
         fuel: None,
+        deflection: Vec::new(),
         final_value: 0.0,
         verification: simulated(sim.max_residual, peak),
         notes: posed.dm.notes.clone(),
@@ -423,7 +441,7 @@ fn verify(
         _ => {
             let nu = match posed.extra {
                 Extra::Fuel { .. } => cand.side_multipliers.first().copied().unwrap_or(0.0),
-                Extra::Rate { .. } => 0.0,
+                Extra::Rate { .. } | Extra::Deflection { .. } => 0.0,
             };
             match deadzone::verify(&Equations::new(&posed.dm, posed.dy), cand, nu) {
                 Ok(()) => Ok((PmpStatus::Optimal, String::new())),
@@ -441,6 +459,9 @@ fn finish(posed: &Posed, mut sol: Solution, start: Instant) -> Solution {
     match posed.extra {
         Extra::Fuel { .. } => {
             sol.fuel = Some(fuel(&levels, &durations));
+        }
+        Extra::Deflection { .. } => {
+            sol.deflection = deflection::peaks(&posed.outputs, &sol);
         }
         Extra::Rate { rate, .. } => {
             let ends = ramp_ends(&levels, &durations);

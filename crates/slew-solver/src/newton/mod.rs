@@ -30,12 +30,12 @@ pub(crate) struct Candidate {
 }
 
 /// The actuator-limit inequalities on the tail: (sign, bound, from).
-fn tail_inequalities(limits: Limits) -> Vec<(f64, f64, f64)> {
+fn tail_inequalities(limits: &Limits) -> Vec<(f64, f64, f64)> {
     vec![(1.0, limits.u_max, 0.0), (-1.0, limits.u_min, 0.0)]
 }
 
 /// The eq. 5.7 constraint of a tail-length bound, if any.
-fn envelope_constraint(limits: Limits, settle: Option<crate::TailSettle>) -> Option<Active> {
+fn envelope_constraint(limits: &Limits, settle: Option<crate::TailSettle>) -> Option<Active> {
     settle.map(|s| Active {
         sign: 1.0,
         bound: s.fraction * limits.u_max.min(-limits.u_min),
@@ -51,7 +51,7 @@ fn envelope_constraint(limits: Limits, settle: Option<crate::TailSettle>) -> Opt
 /// inequalities; returns `None` if no active set converges to a feasible point.
 pub(crate) fn refine(
     eq: &Equations,
-    limits: Limits,
+    limits: &Limits,
     settle: Option<crate::TailSettle>,
     guess: &Guess,
 ) -> Option<Candidate> {

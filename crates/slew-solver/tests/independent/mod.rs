@@ -37,6 +37,32 @@ pub fn seeded_runner(env: &str, default: u32) -> (u32, TestRunner) {
     (cases, TestRunner::new_with_rng(config, rng))
 }
 
+/// Prints a sweep's summary and its unsolved cases, and fails on any wrong answer.
+pub fn report_sweep(
+    name: &str,
+    cases: u32,
+    start: std::time::Instant,
+    wrong: &[String],
+    unsolved: &[String],
+) {
+    eprintln!(
+        "{name}: {}/{cases} solved and verified in {:.1} s; {} unsolved (typed error), {} wrong",
+        cases as usize - wrong.len() - unsolved.len(),
+        start.elapsed().as_secs_f64(),
+        unsolved.len(),
+        wrong.len()
+    );
+    for u in unsolved {
+        eprintln!("unsolved {u}");
+    }
+    assert!(
+        wrong.is_empty(),
+        "{} wrong answers:\n{}",
+        wrong.len(),
+        wrong.join("\n")
+    );
+}
+
 /// G(s) = gain · Π (s − z)^m / Π (s − p)^m, every complex root listed with its conjugate.
 #[derive(Debug, Clone)]
 pub struct Plant {
