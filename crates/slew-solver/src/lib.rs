@@ -87,6 +87,9 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
         sol.solve_time_us = elapsed_us(start);
         return Ok(sol);
     }
+    if !problem.limits.deflection.is_empty() {
+        limited::check_settled(problem)?;
+    }
     let scale = problem.limits.u_max.max(-problem.limits.u_min);
     if scale == 1.0 {
         return solve_unit(problem, start);

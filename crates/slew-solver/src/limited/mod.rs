@@ -41,6 +41,7 @@
 
 mod deadzone;
 mod deflection;
+pub(crate) use deflection::check_settled;
 pub mod grid;
 mod kkt;
 mod pareto;

@@ -74,23 +74,8 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
                 .system
                 .to_model()
                 .map_err(|e| SolveError::Design(format!("{key}: {e}")))?;
-            let out = Output::new(j, &model, d.max, &cancelled, (limits.u_min, limits.u_max))
-                .map_err(|why| SolveError::Design(format!("{key} {why}")))?;
-            // where the move leaves y_j: lim s→0 s G_j(s) U(s) with U(s) ~ s^{r−1} (r the
-            // plant's rigid-body poles): dy K_j/K when G_j has as many, else 0
-            let settled = if model.rigid_body_poles() == dm.rigid {
-                problem.motion.dy * model.dc_gain() / dm.dc_gain
-            } else {
-                0.0
-            };
-            if settled.abs() >= d.max {
-                return Err(SolveError::Move(format!(
-                    "limits.deflection[{j}]: the move leaves this output at {settled:.6} (dy times its gain over the plant's), not inside ±{}; accepted bounds are larger than {:.6}",
-                    d.max,
-                    settled.abs()
-                )));
-            }
-            Ok(out)
+            Output::new(j, &model, d.max, &cancelled, (limits.u_min, limits.u_max))
+                .map_err(|why| SolveError::Design(format!("{key} {why}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Posed {
@@ -107,6 +92,31 @@ pub(crate) fn pose(dm: &DesignModel, problem: &Problem) -> Result<Posed, SolveEr
 pub(crate) fn edges(cmd: &GridCommand) -> Vec<f64> {
     let h = cmd.horizon / cmd.cells as f64;
     (0..=cmd.cells).map(|i| i as f64 * h).collect()
+}
+
+/// Every output must be left inside its bound by the move (checked in the caller's units,
+/// before the solve scales them): y_j(∞) = lim s→0 s G_j(s) U(s) with U(s) ~ s^{r−1} near 0
+/// (r the plant's rigid-body poles), so dy·K_j/K when G_j has as many rigid-body poles, else 0.
+pub(crate) fn check_settled(problem: &Problem) -> Result<(), SolveError> {
+    let dm = DesignModel::new(problem)?;
+    for (j, d) in problem.limits.deflection.iter().enumerate() {
+        let Ok(model) = d.system.to_model() else {
+            continue; // named by `pose`
+        };
+        let settled = if model.rigid_body_poles() == dm.rigid {
+            problem.motion.dy * model.dc_gain() / dm.dc_gain
+        } else {
+            0.0
+        };
+        if settled.abs() >= d.max {
+            return Err(SolveError::Move(format!(
+                "limits.deflection[{j}]: the move leaves this output at {settled:.6} (dy times its gain over the plant's), not inside ±{}; accepted bounds are larger than {:.6}",
+                d.max,
+                settled.abs()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn train(sol: &Solution) -> (Vec<f64>, f64) {
