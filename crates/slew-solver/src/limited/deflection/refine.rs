@@ -96,20 +96,9 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
     let mut segs = structure(posed, cmd)?;
     let eq = Equations::new(&posed.dm, posed.dy);
     let mut extra: Vec<Touch> = Vec::new();
+    let mut dropped: Vec<Touch> = Vec::new();
     for _ in 0..16 {
-        let touches = match touches(posed, &eq, &segs, cmd, &extra) {
-            Ok(t) => t,
-            // fewer extrema at a bound than the durations leave room for: the grid's reading
-            // has a segment too many (a pulse or a switch the LP smeared); drop the shortest
-            Err(Shortfall::Extrema(why)) if segs.len() > 1 => {
-                let k = (0..segs.len())
-                    .min_by(|&a, &b| segs[a].duration.total_cmp(&segs[b].duration))
-                    .unwrap_or(0);
-                segs = without(segs, k).map_err(|e| format!("{why}; {e}"))?;
-                continue;
-            }
-            Err(Shortfall::Extrema(why) | Shortfall::Segments(why)) => return Err(why),
-        };
+        let (touches, missing) = touches(posed, &eq, &segs, cmd, &extra, &dropped)?;
         let mut sys = System {
             posed,
             eq: &eq,
@@ -172,7 +161,17 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     }
                     continue;
                 }
-                sys.check_signs(&d)?;
+                match sys.check_signs(&d) {
+                    Ok(()) => {}
+                    // a touch point that holds the move back: not active; solve without it
+                    Err((c, _)) if c < sys.touches.len() && dropped.len() < 8 => {
+                        let t = sys.touches[c];
+                        dropped.push(t);
+                        extra.retain(|x| *x != t);
+                        continue;
+                    }
+                    Err((_, why)) => return Err(why),
+                }
                 return Ok(Exact {
                     times,
                     levels: sys.levels.clone(),
@@ -184,6 +183,15 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     s.duration = *x;
                 }
                 segs = without(segs, k)?;
+            }
+            // fewer extrema at a bound than the durations leave room for, and no stationary
+            // point with that many: the grid's reading has a segment too many (a pulse or a
+            // switch the LP smeared); drop the shortest
+            Newton::Failed(why) if missing > 0 && segs.len() > 1 => {
+                let k = (0..segs.len())
+                    .min_by(|&a, &b| segs[a].duration.total_cmp(&segs[b].duration))
+                    .unwrap_or(0);
+                segs = without(segs, k).map_err(|e| format!("{why}; {e}"))?;
             }
             Newton::Failed(why) => return Err(why),
         }
@@ -315,23 +323,17 @@ fn structure(posed: &Posed, cmd: &GridCommand) -> Result<Vec<Segment>, String> {
     Ok(segs)
 }
 
-/// Why a structure has no touch points to match its durations.
-enum Shortfall {
-    /// Fewer durations than conditions.
-    Segments(String),
-    /// Fewer extrema of the grid command at a bound than the durations leave room for.
-    Extrema(String),
-}
-
-/// The touch points a structure leaves room for: the grid command's local extrema nearest
-/// their bounds, away from its arcs.
+/// The touch points a structure leaves room for: the grid command's local extrema within 1 %
+/// of their bounds, nearest first, away from its arcs (two, one on either side, for an
+/// extremum at a counter-pulse), and how many more the durations would leave room for.
 fn touches(
     posed: &Posed,
     eq: &Equations,
     segs: &[Segment],
     cmd: &GridCommand,
     extra: &[Touch],
-) -> Result<Vec<Touch>, Shortfall> {
+    dropped: &[Touch],
+) -> Result<(Vec<Touch>, usize), String> {
     let arcs: usize = segs
         .iter()
         .map(|s| match s.kind {
@@ -341,11 +343,12 @@ fn touches(
         .sum();
     let free = segs.len() as isize - eq.len() as isize - arcs as isize - extra.len() as isize;
     if free < 0 {
-        return Err(Shortfall::Segments(format!(
-            "{} segments cannot meet {} rows and {arcs} arc conditions",
+        return Err(format!(
+            "{} segments cannot meet {} rows, {arcs} arc conditions and {} touch points at inserted pulses",
             segs.len(),
-            eq.len()
-        )));
+            eq.len(),
+            extra.len()
+        ));
     }
     let h = cmd.horizon / cmd.cells as f64;
     let edges = super::edges(cmd);
@@ -372,7 +375,10 @@ fn touches(
                 || arc_spans
                     .iter()
                     .any(|&(a, b)| e.time >= a - 2.0 * h && e.time <= b + 2.0 * h)
-                || extra.iter().any(|x| x.output == j && near(x.time))
+                || extra
+                    .iter()
+                    .chain(dropped)
+                    .any(|x| x.output == j && near(x.time))
             {
                 continue;
             }
@@ -388,21 +394,48 @@ fn touches(
         }
     }
     cands.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let free = free as usize;
-    if cands.len() < free
-        || cands
-            .get(free.saturating_sub(1))
-            .is_some_and(|c| free > 0 && c.0 > 1e-2)
-    {
-        return Err(Shortfall::Extrema(format!(
-            "{free} touch point(s) needed, {} extrema of the grid command within 1 % of a bound",
-            cands.iter().filter(|c| c.0 <= 1e-2).count()
-        )));
+    // counter-pulses: a short bang segment between two of the other level, where a grid
+    // shows one extremum at the bound for the two touch points on either side of the pulse
+    let mut starts = vec![0.0];
+    for sg in segs {
+        starts.push(starts.last().unwrap_or(&0.0) + sg.duration);
     }
-    let mut out: Vec<Touch> = cands.into_iter().take(free).map(|c| c.1).collect();
+    let t_n = starts[segs.len()];
+    let mut pulses: Vec<(f64, f64)> = (1..segs.len().saturating_sub(1))
+        .filter(|&k| {
+            let (a, b, c) = (segs[k - 1], segs[k], segs[k + 1]);
+            [a.kind, b.kind, c.kind].iter().all(|k| *k == Kind::Bang)
+                && a.level == c.level
+                && b.duration < 0.1 * t_n
+        })
+        .map(|k| (starts[k], starts[k + 1]))
+        .collect();
+    let mut need = free as usize;
+    let mut out: Vec<Touch> = Vec::new();
+    for (gap, t) in cands {
+        if need == 0 || gap > 1e-2 {
+            break;
+        }
+        let near = pulses
+            .iter()
+            .position(|&(a, b)| t.time >= a - 2.0 * h && t.time <= b + 2.0 * h);
+        match near {
+            Some(i) if need >= 2 => {
+                let (a, b) = pulses.swap_remove(i);
+                let d = 0.25 * (b - a);
+                out.push(Touch { time: a - d, ..t });
+                out.push(Touch { time: b + d, ..t });
+                need -= 2;
+            }
+            _ => {
+                out.push(t);
+                need -= 1;
+            }
+        }
+    }
     out.extend_from_slice(extra);
     out.sort_by(|a, b| a.time.total_cmp(&b.time));
-    Ok(out)
+    Ok((out, need))
 }
 
 /// The worst extremum of a pulse train past its output's bound, if any.
@@ -536,7 +569,17 @@ impl System<'_> {
         for c in 0..self.touches.len() {
             let t = self.touches[c];
             let o = &self.posed.outputs[t.output];
-            let e = o.local_max(&train, &states[t.output], t.time, 4.0 * o.spacing, t.sign);
+            // the window: a quarter of the output's fastest period, less than halfway to the
+            // next touch point of the same output (two touches must not find one maximum)
+            let gap = self
+                .touches
+                .iter()
+                .enumerate()
+                .filter(|&(i, u)| i != c && u.output == t.output)
+                .map(|(_, u)| (u.time - t.time).abs())
+                .fold(f64::INFINITY, f64::min);
+            let half = (8.0 * o.spacing).min(0.45 * gap);
+            let e = o.local_max(&train, &states[t.output], t.time, half, t.sign);
             if track {
                 self.touches[c].time = e.time;
             }
@@ -581,8 +624,11 @@ impl System<'_> {
         let n = d.len();
         let m = self.eq.len();
         let want = m + self.touches.len() + self.arc_conditions();
-        if want != n {
+        if want > n {
             return Newton::Failed(format!("{n} durations for {want} conditions"));
+        }
+        if want < n {
+            return self.stationary(d);
         }
         let row_scale = 1.0 + self.eq.rows.iter().map(|r| r.rhs.abs()).fold(0.0, f64::max);
         let mut f = self.residual(&d, true);
@@ -653,6 +699,107 @@ impl System<'_> {
         ))
     }
 
+    /// With more durations than conditions: Newton on the KKT conditions of
+    /// `min Σ d_k s.t. F(d) = 0`, `1 + Jᵀλ = 0` and `F = 0`, the Hessian of λᵀF by central
+    /// differences of Jᵀλ, a merit of both residuals.
+    fn stationary(&mut self, mut d: Vec<f64>) -> Newton {
+        let n = d.len();
+        let m = self.eq.len();
+        let row_scale = 1.0 + self.eq.rows.iter().map(|r| r.rhs.abs()).fold(0.0, f64::max);
+        let ones = DVector::from_element(n, 1.0);
+        let mut f = self.residual(&d, true);
+        let c = f.len();
+        let mut j = self.jacobian(&d);
+        let Ok(mut lam) = j.transpose().svd(true, true).solve(&(-&ones), 1e-14) else {
+            return Newton::Failed("no multipliers at the start".into());
+        };
+        let merit = |f: &DVector<f64>, g: &DVector<f64>, lam: &DVector<f64>| {
+            (g.norm() / (1.0 + lam.amax())).powi(2) + f.norm_squared()
+        };
+        for _ in 0..MAX_ITER {
+            let g = &ones + j.transpose() * &lam;
+            let bounds = if c > m { f.rows(m, c - m).amax() } else { 0.0 };
+            if f.rows(0, m).amax() <= 1e-12 * row_scale
+                && bounds <= 1e-11
+                && g.amax() <= 1e-8 * (1.0 + lam.amax())
+            {
+                return Newton::Converged(d);
+            }
+            let t_n: f64 = d.iter().sum();
+            let mut h = DMatrix::zeros(n, n);
+            for k in 0..n {
+                let dh = (1e-5 * t_n).min(0.5 * d[k]);
+                let (mut plus, mut minus) = (d.clone(), d.clone());
+                plus[k] += dh;
+                minus[k] -= dh;
+                let gp = self.jacobian(&plus).transpose() * &lam;
+                let gm = self.jacobian(&minus).transpose() * &lam;
+                h.set_column(k, &((gp - gm) / (2.0 * dh)));
+            }
+            let h = 0.5 * (&h + h.transpose());
+            let mut kkt = DMatrix::zeros(n + c, n + c);
+            kkt.view_mut((0, 0), (n, n)).copy_from(&h);
+            kkt.view_mut((0, n), (n, c)).copy_from(&j.transpose());
+            kkt.view_mut((n, 0), (c, n)).copy_from(&j);
+            let mut rhs = DVector::zeros(n + c);
+            rhs.rows_mut(0, n).copy_from(&(-&g));
+            rhs.rows_mut(n, c).copy_from(&(-&f));
+            let step = match kkt.clone().lu().solve(&rhs) {
+                Some(s) if s.iter().all(|v| v.is_finite()) => s,
+                _ => match kkt.svd(true, true).solve(&rhs, 1e-14) {
+                    Ok(s) => s,
+                    Err(_) => return Newton::Failed("singular KKT matrix".into()),
+                },
+            };
+            let mut amax: f64 = 1.0;
+            let mut blocking = None;
+            for k in 0..n {
+                if step[k] < 0.0 {
+                    let lim = 0.9 * d[k] / -step[k];
+                    if lim < amax {
+                        amax = lim;
+                        blocking = Some(k);
+                    }
+                }
+            }
+            if let Some(k) = blocking.filter(|&k| amax < 1e-2 && d[k] < 1e-3 * t_n) {
+                return Newton::Shrunk(k, d);
+            }
+            let m0 = merit(&f, &g, &lam);
+            let mut alpha = amax;
+            let mut accepted = false;
+            for _ in 0..30 {
+                let trial: Vec<f64> = (0..n).map(|k| d[k] + alpha * step[k]).collect();
+                let saved = self.touches.clone();
+                let f2 = self.residual(&trial, true);
+                let j2 = self.jacobian(&trial);
+                let l2 = &lam + alpha * step.rows(n, c);
+                let g2 = &ones + j2.transpose() * &l2;
+                if merit(&f2, &g2, &l2) < (1.0 - 1e-4 * alpha) * m0 {
+                    (d, f, j, lam) = (trial, f2, j2, l2);
+                    accepted = true;
+                    break;
+                }
+                self.touches = saved;
+                alpha *= 0.5;
+            }
+            if !accepted {
+                if let Some(k) = (0..n)
+                    .filter(|&k| d[k] < 1e-3 * t_n)
+                    .min_by(|&x, &y| d[x].total_cmp(&d[y]))
+                {
+                    return Newton::Shrunk(k, d);
+                }
+                return Newton::Failed(format!(
+                    "KKT Newton stalled at a merit of {m0:.3e} ({n} durations, {c} conditions)"
+                ));
+            }
+        }
+        Newton::Failed(format!(
+            "KKT Newton did not converge in {MAX_ITER} iterations"
+        ))
+    }
+
     fn arc_conditions(&self) -> usize {
         self.kinds
             .iter()
@@ -663,12 +810,14 @@ impl System<'_> {
             .sum()
     }
 
-    /// `dt_n/dδ <= 0` for every active bound (module docs).
-    fn check_signs(&mut self, d: &[f64]) -> Result<(), String> {
+    /// `dt_n/dδ <= 0` for every active bound (module docs); else the first bound with the
+    /// wrong sign and the reason.
+    fn check_signs(&mut self, d: &[f64]) -> Result<(), (usize, String)> {
         let j = self.jacobian(d);
         let ones = DVector::from_element(d.len(), 1.0);
-        let Some(lambda) = j.transpose().lu().solve(&ones) else {
-            return Err("singular Jacobian at the answer".into());
+        // Jᵀλ = 1 (least squares: consistent at a stationary point with more durations)
+        let Ok(lambda) = j.transpose().svd(true, true).solve(&ones, 1e-14) else {
+            return Err((usize::MAX, "singular Jacobian at the answer".into()));
         };
         let base = self.residual(d, false);
         let t_n: f64 = d.iter().sum();
@@ -681,8 +830,11 @@ impl System<'_> {
             let dfd = (moved - &base) / delta;
             let sens = -lambda.dot(&dfd);
             if sens > 1e-6 * t_n / max {
-                return Err(format!(
-                    "active bound {c} has a multiplier of the wrong sign (dt_n/dmax = {sens:.3e} s per unit): loosening it would slow the move"
+                return Err((
+                    c,
+                    format!(
+                        "active bound {c} has a multiplier of the wrong sign (dt_n/dmax = {sens:.3e} s per unit): loosening it would slow the move"
+                    ),
                 ));
             }
         }
