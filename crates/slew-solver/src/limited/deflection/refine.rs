@@ -115,9 +115,9 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     times.push(times.last().unwrap() + x);
                 }
                 if let Some((output, at)) = violation(posed, &times, &sys.levels) {
-                    // a bound passed where no touch was placed: a short counter-pulse there
-                    // with a touch on either side (the structure of a bang arc that meets
-                    // its bound: two conditions for two more durations)
+                    // a bound passed where no condition holds it: a short boundary arc there
+                    // (relative degree 1), or a counter-pulse with a touch point on either
+                    // side (the structure of a bang arc that meets its bound)
                     if extra.len() >= 8 {
                         return Err(format!(
                             "output {} passes its bound at t = {:.6} s ({:.9}) after 4 inserted pulses",
@@ -137,28 +137,46 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     };
                     let (before, after) = (at.time - times[k], times[k + 1] - at.time);
                     let eps = (1e-3 * t_n).min(0.5 * before).min(0.5 * after);
-                    let other = if seg.level == posed.w_max {
-                        posed.w_min
-                    } else {
-                        posed.w_max
-                    };
-                    let part = |level, duration| Segment {
+                    let sign = at.value.signum();
+                    let o = &posed.outputs[output];
+                    let arc_level = o
+                        .arc
+                        .map(|a| sign * o.max * a)
+                        .filter(|l| *l > posed.w_min && *l < posed.w_max);
+                    let bang = |level, duration| Segment {
                         level,
                         duration,
                         kind: Kind::Bang,
                     };
+                    let middle = match arc_level {
+                        // relative degree 1: the bound is held on a short boundary arc there
+                        // (one more duration, its entry condition)
+                        Some(level) if o.degree == 1 => Segment {
+                            level,
+                            duration: eps,
+                            kind: Kind::Arc { output, sign },
+                        },
+                        // else a counter-pulse with a touch point on either side
+                        _ => {
+                            for time in [at.time - eps, at.time + eps] {
+                                extra.push(Touch { output, sign, time });
+                            }
+                            let other = if seg.level == posed.w_max {
+                                posed.w_min
+                            } else {
+                                posed.w_max
+                            };
+                            bang(other, eps)
+                        }
+                    };
                     segs.splice(
                         k..=k,
                         [
-                            part(seg.level, before - 0.5 * eps),
-                            part(other, eps),
-                            part(seg.level, after - 0.5 * eps),
+                            bang(seg.level, before - 0.5 * eps),
+                            middle,
+                            bang(seg.level, after - 0.5 * eps),
                         ],
                     );
-                    let sign = at.value.signum();
-                    for time in [at.time - eps, at.time + eps] {
-                        extra.push(Touch { output, sign, time });
-                    }
                     continue;
                 }
                 match sys.check_signs(&d) {
@@ -178,6 +196,42 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     active: sys.touches.len() + sys.arcs(),
                 });
             }
+            Newton::Merged(a, b, d) if dropped.len() < 8 => {
+                for (sg, x) in segs.iter_mut().zip(&d) {
+                    sg.duration = *x;
+                }
+                let (ta, tb) = (sys.touches[a], sys.touches[b]);
+                let o = &posed.outputs[ta.output];
+                let level = o
+                    .arc
+                    .map(|p| ta.sign * o.max * p)
+                    .filter(|l| *l > posed.w_min && *l < posed.w_max);
+                // the segment between the two: a boundary arc there, if the output has one
+                let mid = 0.5 * (ta.time + tb.time);
+                let mut start = 0.0;
+                let k = segs.iter().position(|sg| {
+                    start += sg.duration;
+                    start > mid
+                });
+                match (level, k) {
+                    (Some(level), Some(k)) if o.degree >= 2 && sys.kinds[k] == Kind::Bang => {
+                        segs[k] = Segment {
+                            level,
+                            duration: segs[k].duration,
+                            kind: Kind::Arc {
+                                output: ta.output,
+                                sign: ta.sign,
+                            },
+                        };
+                        dropped.extend([ta, tb]);
+                        extra.retain(|x| *x != ta && *x != tb);
+                    }
+                    _ => {
+                        dropped.push(ta);
+                        extra.retain(|x| *x != ta);
+                    }
+                }
+            }
             Newton::Shrunk(k, d) => {
                 for (s, x) in segs.iter_mut().zip(&d) {
                     s.duration = *x;
@@ -193,6 +247,7 @@ pub(crate) fn solve(posed: &Posed, cmd: &GridCommand) -> Result<Exact, String> {
                     .unwrap_or(0);
                 segs = without(segs, k).map_err(|e| format!("{why}; {e}"))?;
             }
+            Newton::Merged(..) => return Err("touch points keep merging".into()),
             Newton::Failed(why) => return Err(why),
         }
     }
@@ -476,6 +531,9 @@ fn without(mut segs: Vec<Segment>, k: usize) -> Result<Vec<Segment>, String> {
 
 enum Newton {
     Converged(Vec<f64>),
+    /// Touch points (a, b) of one output have run into each other (one maximum, or a boundary
+    /// arc between them), at durations d.
+    Merged(usize, usize, Vec<f64>),
     /// Segment k shrinks to nothing (durations at that point).
     Shrunk(usize, Vec<f64>),
     Failed(String),
@@ -493,6 +551,20 @@ struct System<'a> {
 }
 
 impl System<'_> {
+    /// Two touch points of the same output and sign closer than its sample spacing.
+    fn merged(&self) -> Option<(usize, usize)> {
+        let t = &self.touches;
+        (0..t.len()).find_map(|a| {
+            (0..a)
+                .find(|&b| {
+                    t[a].output == t[b].output
+                        && t[a].sign == t[b].sign
+                        && (t[a].time - t[b].time).abs() < self.posed.outputs[t[a].output].spacing
+                })
+                .map(|b| (b, a))
+        })
+    }
+
     fn arcs(&self) -> usize {
         self.kinds
             .iter()
@@ -638,6 +710,9 @@ impl System<'_> {
             if rows <= 1e-12 * row_scale && bounds <= 1e-11 {
                 return Newton::Converged(d);
             }
+            if let Some(c) = self.merged() {
+                return Newton::Merged(c.0, c.1, d);
+            }
             let j = self.jacobian(&d);
             let Some(step) = j
                 .clone()
@@ -724,6 +799,9 @@ impl System<'_> {
                 && g.amax() <= 1e-8 * (1.0 + lam.amax())
             {
                 return Newton::Converged(d);
+            }
+            if let Some(c) = self.merged() {
+                return Newton::Merged(c.0, c.1, d);
             }
             let t_n: f64 = d.iter().sum();
             let mut h = DMatrix::zeros(n, n);
