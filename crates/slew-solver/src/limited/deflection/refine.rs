@@ -471,9 +471,16 @@ fn touches(
         if need == 0 || gap > 1e-2 {
             break;
         }
+        // the nearest counter-pulse (by its middle) within two cells of the extremum
         let near = pulses
             .iter()
-            .position(|&(a, b)| t.time >= a - 2.0 * h && t.time <= b + 2.0 * h);
+            .enumerate()
+            .filter(|(_, &(a, b))| t.time >= a - 2.0 * h && t.time <= b + 2.0 * h)
+            .min_by(|(_, p), (_, q)| {
+                let off = |&(a, b): &(f64, f64)| (0.5 * (a + b) - t.time).abs();
+                off(p).total_cmp(&off(q))
+            })
+            .map(|(i, _)| i);
         match near {
             Some(i) if need >= 2 => {
                 let (a, b) = pulses.swap_remove(i);
