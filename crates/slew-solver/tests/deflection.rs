@@ -12,27 +12,13 @@
 
 mod independent;
 
-use independent::{Cmd, Plant};
+use independent::{roots_spec, Cmd, Plant};
 use num_complex::Complex64 as C;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use slew_model::SystemSpec;
 use slew_solver::limited::grid_optimum;
 use slew_solver::{solve, Deflection, Limits, PmpStatus, Problem, Solution};
-
-fn roots_spec(poles: &[(C, usize)], dc_gain: f64) -> SystemSpec {
-    SystemSpec {
-        poles: Some(
-            poles
-                .iter()
-                .flat_map(|(p, m)| std::iter::repeat_n([p.re, p.im], *m))
-                .collect(),
-        ),
-        zeros: Some(Vec::new()),
-        dc_gain: Some(dc_gain),
-        ..Default::default()
-    }
-}
 
 fn mode(hz: f64, zeta: f64) -> C {
     let w = 2.0 * std::f64::consts::PI * hz;
@@ -337,13 +323,7 @@ fn build(
     for &(hz, zeta) in &modes {
         poles.extend(pair(mode(hz, zeta)));
     }
-    let dy = if rigid == 0 {
-        size.min(0.9) * if neg { u_min } else { u_max }
-    } else if neg {
-        -size
-    } else {
-        size
-    };
+    let dy = independent::drawn_move(rigid, size, neg, (u_min, u_max));
     let out_poles = match which {
         0 => pair(mode(modes[0].0, modes[0].1)),
         1 if rigid > 0 => vec![(C::new(0.0, 0.0), 1)],

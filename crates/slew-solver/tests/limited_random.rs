@@ -78,24 +78,8 @@ fn build(
         return None;
     }
     let plant = Plant::new(poles.clone(), Vec::new(), 1.0);
-    let dy = if rigid == 0 {
-        size.min(0.9) * if neg { u_min } else { u_max }
-    } else if neg {
-        -size
-    } else {
-        size
-    };
-    let system = SystemSpec {
-        poles: Some(
-            poles
-                .iter()
-                .flat_map(|(p, m)| std::iter::repeat_n([p.re, p.im], *m))
-                .collect(),
-        ),
-        zeros: Some(Vec::new()),
-        dc_gain: Some(1.0),
-        ..Default::default()
-    };
+    let dy = independent::drawn_move(rigid, size, neg, (u_min, u_max));
+    let system = independent::roots_spec(&poles, 1.0);
     Some(Case {
         problem: Problem::new(system, Limits::amplitude(u_min, u_max), dy),
         plant,

@@ -37,6 +37,34 @@ pub fn seeded_runner(env: &str, default: u32) -> (u32, TestRunner) {
     (cases, TestRunner::new_with_rng(config, rng))
 }
 
+/// The `[system]` of a generated case, written from the exact roots the test drew (an input
+/// to the solver; no check here reads it back): `poles` with their multiplicities, no zeros,
+/// the non-rigid gain `dc_gain`.
+pub fn roots_spec(poles: &[(C, usize)], dc_gain: f64) -> slew_model::SystemSpec {
+    slew_model::SystemSpec {
+        poles: Some(
+            poles
+                .iter()
+                .flat_map(|(p, m)| std::iter::repeat_n([p.re, p.im], *m))
+                .collect(),
+        ),
+        zeros: Some(Vec::new()),
+        dc_gain: Some(dc_gain),
+        ..Default::default()
+    }
+}
+
+/// The move of a generated case: a fraction `size` (at most 0.9) of the limit on its side
+/// without rigid-body poles (so dy/G(0) stays inside the limits, G(0) = 1), else ±`size`.
+pub fn drawn_move(rigid: usize, size: f64, negative: bool, (u_min, u_max): (f64, f64)) -> f64 {
+    match (rigid, negative) {
+        (0, true) => size.min(0.9) * u_min,
+        (0, false) => size.min(0.9) * u_max,
+        (_, true) => -size,
+        (_, false) => size,
+    }
+}
+
 /// Prints a sweep's summary and its unsolved cases, and fails on any wrong answer.
 pub fn report_sweep(
     name: &str,

@@ -536,6 +536,20 @@ fn without(mut segs: Vec<Segment>, k: usize) -> Result<Vec<Segment>, String> {
     Ok(out)
 }
 
+/// The largest step fraction (at most 1) that keeps every duration above a tenth of its
+/// value (fraction to the boundary, 0.9), and the duration that limits it.
+fn to_boundary(d: &[f64], step: &[f64]) -> (f64, Option<usize>) {
+    let mut amax: f64 = 1.0;
+    let mut blocking = None;
+    for (k, (&dk, &sk)) in d.iter().zip(step).enumerate() {
+        if sk < 0.0 && 0.9 * dk / -sk < amax {
+            amax = 0.9 * dk / -sk;
+            blocking = Some(k);
+        }
+    }
+    (amax, blocking)
+}
+
 enum Newton {
     Converged(Vec<f64>),
     /// Touch points (a, b) of one output have run into each other (one maximum, or a boundary
@@ -730,17 +744,7 @@ impl System<'_> {
                 return Newton::Failed("singular Jacobian".into());
             };
             let t_n: f64 = d.iter().sum();
-            let mut amax: f64 = 1.0;
-            let mut blocking = None;
-            for k in 0..n {
-                if step[k] < 0.0 {
-                    let lim = 0.9 * d[k] / -step[k];
-                    if lim < amax {
-                        amax = lim;
-                        blocking = Some(k);
-                    }
-                }
-            }
+            let (amax, blocking) = to_boundary(&d, step.as_slice());
             if let Some(k) = blocking {
                 if amax < 1e-2 && d[k] < 1e-3 * t_n {
                     return Newton::Shrunk(k, d);
@@ -836,17 +840,7 @@ impl System<'_> {
                     Err(_) => return Newton::Failed("singular KKT matrix".into()),
                 },
             };
-            let mut amax: f64 = 1.0;
-            let mut blocking = None;
-            for k in 0..n {
-                if step[k] < 0.0 {
-                    let lim = 0.9 * d[k] / -step[k];
-                    if lim < amax {
-                        amax = lim;
-                        blocking = Some(k);
-                    }
-                }
-            }
+            let (amax, blocking) = to_boundary(&d, step.as_slice());
             if let Some(k) = blocking.filter(|&k| amax < 1e-2 && d[k] < 1e-3 * t_n) {
                 return Newton::Shrunk(k, d);
             }
