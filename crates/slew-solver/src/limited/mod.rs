@@ -248,7 +248,7 @@ pub(crate) fn solve(
                 continue;
             }
         };
-        let mut sol = candidate_solution(&posed, &cand, start)?;
+        let mut sol = pulse_train_solution(&posed, switch_times(&cand.tau), &cand.levels, start);
         let (pmp, note) = match verify(&posed, &cand, &sol, cmd.horizon) {
             Ok(v) => v,
             Err(why) => {
@@ -369,30 +369,39 @@ pub(crate) fn ramp_ends(levels: &[f64], durations: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// The Newton candidate as a [`Solution`] in w (pulse train of w), simulated on the plant
-/// of w's design model (G, or G/s).
-fn candidate_solution(
+/// A pulse train of w (switch times t_0..t_n, levels L_0..L_{n−1}, then the final level of w's
+/// design model: 0 with rigid-body poles, as for every rate or fuel problem) as a
+/// [`Solution`], simulated on the plant of w's design model (G, or G/s).
+pub(crate) fn pulse_train_solution(
     posed: &Posed,
-    cand: &kkt::Exact,
+    switch_times: Vec<f64>,
+    levels: &[f64],
     start: Instant,
-) -> Result<Solution, SolveError> {
-    let switch_times = switch_times(&cand.tau);
-    let amps = amplitudes(&cand.levels, 0.0);
-    let sim = check::simulate(&posed.dm.plant, &switch_times, &amps, &[], 0.0, posed.dy);
-    let peak = cand.levels.iter().fold(0.0f64, |m, l| m.max(l.abs()));
-    Ok(Solution {
-        arrival_time: cand.tau[0],
+) -> Solution {
+    let u_final = posed.dm.final_level(posed.dy);
+    let amps = amplitudes(levels, u_final);
+    let sim = check::simulate(
+        &posed.dm.plant,
+        &switch_times,
+        &amps,
+        &[],
+        u_final,
+        posed.dy,
+    );
+    let peak = levels.iter().fold(u_final.abs(), |m, l| m.max(l.abs()));
+    Solution {
+        arrival_time: *switch_times.last().unwrap_or(&0.0),
         switch_times,
         amplitudes: amps,
         tail: Vec::new(),
         slopes: Vec::new(),
         fuel: None,
         deflection: Vec::new(),
-        final_value: 0.0,
+        final_value: u_final,
         verification: simulated(sim.max_residual, peak),
         notes: posed.dm.notes.clone(),
         solve_time_us: elapsed_us(start),
-    })
+    }
 }
 
 /// The checks of step 4 on an exact candidate; the PMP status and a note on success.

@@ -176,7 +176,7 @@ pub(crate) fn solve(
                 continue;
             }
         };
-        let mut sol = exact.solution(posed, start);
+        let mut sol = super::pulse_train_solution(posed, exact.times, &exact.levels, start);
         if let Err(why) = verify(posed, &sol, cmd.horizon) {
             failures.push(format!("{cells}-cell start: {why}"));
             continue;

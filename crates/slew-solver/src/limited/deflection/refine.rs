@@ -25,9 +25,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::super::{GridCommand, Posed};
 use super::output::{Extremum, Train};
-use crate::candidate::simulated;
 use crate::constraints::{amplitudes, Equations};
-use crate::{check, elapsed_us, Solution};
 
 /// Newton iterations per structure.
 const MAX_ITER: usize = 60;
@@ -63,32 +61,6 @@ pub(crate) struct Exact {
     pub levels: Vec<f64>,
     /// Number of active bounds (touch points and arcs).
     pub active: usize,
-}
-
-impl Exact {
-    /// As a [`Solution`], simulated on the plant.
-    pub fn solution(&self, posed: &Posed, start: std::time::Instant) -> Solution {
-        let u_final = posed.dm.final_level(posed.dy);
-        let amps = amplitudes(&self.levels, u_final);
-        let sim = check::simulate(&posed.dm.plant, &self.times, &amps, &[], u_final, posed.dy);
-        let peak = self
-            .levels
-            .iter()
-            .fold(u_final.abs(), |m, l| m.max(l.abs()));
-        Solution {
-            arrival_time: *self.times.last().unwrap_or(&0.0),
-            switch_times: self.times.clone(),
-            amplitudes: amps,
-            tail: Vec::new(),
-            slopes: Vec::new(),
-            fuel: None,
-            deflection: Vec::new(),
-            final_value: u_final,
-            verification: simulated(sim.max_residual, peak),
-            notes: posed.dm.notes.clone(),
-            solve_time_us: elapsed_us(start),
-        }
-    }
 }
 
 /// The exact command from a grid optimum, or why not.
