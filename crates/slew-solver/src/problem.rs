@@ -106,7 +106,9 @@ pub struct Design {
     /// system with a rigid-body pole (see [`crate::limited::fuel_optimal`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub move_time: Option<f64>,
-    /// Return the best command found even if it fails the PMP test.
+    /// Return the best command found even if it fails the PMP test; with a rate limit, a fuel
+    /// budget or deflection limits whose exact solve fails, the shortest admissible command of
+    /// a 512-cell grid (not proven optimal, a note says so).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub accept_not_optimal: bool,
 }

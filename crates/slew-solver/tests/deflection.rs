@@ -18,7 +18,7 @@ use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use slew_model::SystemSpec;
 use slew_solver::limited::grid_optimum;
-use slew_solver::{solve, Deflection, Limits, PmpStatus, Problem, Solution};
+use slew_solver::{solve, Deflection, Limits, PmpStatus, Problem, Solution, SolveError};
 
 fn mode(hz: f64, zeta: f64) -> C {
     let w = 2.0 * std::f64::consts::PI * hz;
@@ -46,29 +46,49 @@ fn output_at(out: &Plant, cmd: &Cmd, t: f64) -> f64 {
 }
 
 /// The largest |y| over [0, t_n + window]: sampled at 1/400 of the output's fastest period (at
-/// least 4000 samples), the best sample refined by golden-section search on |y| between its
-/// neighbours (no derivative, no root finding: nothing of the solver's extremum search).
+/// least 4000 samples), at every switch time and at 7 more points inside every segment (so that
+/// y is smooth between neighbouring samples, a kink's peak is a sample, and a command of many
+/// short cells is resolved), the 32 highest local maxima of the samples refined by
+/// golden-section search on |y| between their neighbours (a command that rides a bound has
+/// many nearly equal peaks; no derivative, no root finding: nothing of the solver's extremum
+/// search).
 fn sampled_peak(out: &Plant, cmd: &Cmd, window: f64) -> f64 {
     let fast = out.poles.iter().map(|(p, _)| p.norm()).fold(1e-3, f64::max);
     let end = cmd.t_n() + window;
     let dt = (2.0 * std::f64::consts::PI / fast / 400.0).min(end / 4000.0);
     let steps = ((end / dt).ceil() as usize).min(400_000);
     let y = |t: f64| output_at(out, cmd, t).abs();
-    let at = |i: usize| end * i as f64 / steps as f64;
-    let best = (0..=steps)
-        .max_by(|&i, &j| y(at(i)).total_cmp(&y(at(j))))
-        .unwrap_or(0);
-    let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(steps)));
+    let inside = cmd
+        .switch_times
+        .windows(2)
+        .flat_map(|w| (1..8).map(move |k| w[0] + (w[1] - w[0]) * k as f64 / 8.0));
+    let mut ts: Vec<f64> = (0..=steps)
+        .map(|i| end * i as f64 / steps as f64)
+        .chain(cmd.switch_times.iter().copied())
+        .chain(inside)
+        .collect();
+    ts.sort_by(f64::total_cmp);
+    ts.dedup();
+    let ys: Vec<f64> = ts.iter().map(|&t| y(t)).collect();
+    let last = ts.len() - 1;
+    let mut peaks: Vec<usize> = (0..=last)
+        .filter(|&i| (i == 0 || ys[i] >= ys[i - 1]) && (i == last || ys[i] >= ys[i + 1]))
+        .collect();
+    peaks.sort_by(|&i, &j| ys[j].total_cmp(&ys[i]));
     let g = (5.0f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..100 {
-        let (c, d) = (b - g * (b - a), a + g * (b - a));
-        if y(c) >= y(d) {
-            b = d;
-        } else {
-            a = c;
+    let refine = |i: usize| {
+        let (mut a, mut b) = (ts[i.saturating_sub(1)], ts[(i + 1).min(last)]);
+        for _ in 0..100 {
+            let (c, d) = (b - g * (b - a), a + g * (b - a));
+            if y(c) >= y(d) {
+                b = d;
+            } else {
+                a = c;
+            }
         }
-    }
-    y(at(best)).max(y(0.5 * (a + b)))
+        ys[i].max(y(0.5 * (a + b)))
+    };
+    peaks.into_iter().take(32).map(refine).fold(0.0, f64::max)
 }
 
 /// The independent checks of one answer; the reason when one fails.
@@ -232,6 +252,51 @@ fn a_bound_the_time_optimal_command_keeps_is_not_binding() {
 /// A change to a problem.
 type Edit = Box<dyn Fn(&mut Problem)>;
 
+/// Random case #116 of the sweep: a first-order pole and two modes, the 2.5 rad/s mode's
+/// coordinate bounded. The exact refinement refuses it (the grid reading finds 6 segments for 7
+/// conditions): a typed error by default; with `design.accept_not_optimal` the 512-cell grid
+/// command, which the independent checks find rest to rest and inside the bound, arriving no
+/// sooner than the command without the limit. (Should the refinement learn to solve this case,
+/// the first assertion fails and another refused case must take its place.)
+#[test]
+fn a_refused_case_gets_an_admissible_grid_command_on_request() {
+    let p1 = C::new(-0.6415008419019892, 2.4192746679883106);
+    let p2 = C::new(-1.3267549776944865, 8.516991954058946);
+    let mut poles = vec![(C::new(-3.9880578807056306, 0.0), 1)];
+    poles.extend(pair(p1));
+    poles.extend(pair(p2));
+    let (gain, max) = (1.4977915354249025, 0.4528061376956253);
+    let problem = Problem::new(
+        roots_spec(&poles, 1.0),
+        Limits {
+            deflection: vec![Deflection {
+                system: roots_spec(&pair(p1), gain),
+                max,
+            }],
+            ..Limits::amplitude(-1.6730424292081338, 0.598706305978944)
+        },
+        0.2864241840802633,
+    );
+    let refused = solve(&problem).expect_err("the exact refinement refuses this case");
+    assert!(matches!(refused, SolveError::NoSolution(_)), "{refused}");
+    let mut accept = problem.clone();
+    accept.design.accept_not_optimal = true;
+    let s = solve(&accept).expect("an admissible grid command");
+    assert_eq!(s.verification.pmp, PmpStatus::NotApplicable);
+    let plant = Plant::new(poles.clone(), Vec::new(), 1.0);
+    let output = Plant::new(pair(p1), Vec::new(), gain);
+    verify(&accept, &plant, &[output], &s).unwrap();
+    let mut free = problem.clone();
+    free.limits.deflection.clear();
+    let free = solve(&free).unwrap();
+    assert!(s.arrival_time > free.arrival_time);
+    let note = s.notes.last().unwrap();
+    assert!(
+        note.contains("not proven optimal") && note.contains(&format!("{:.6} s", s.arrival_time)),
+        "{note}"
+    );
+}
+
 #[test]
 fn bad_deflection_limits_are_named_errors() {
     let (problem, _, _) = mace();
@@ -356,27 +421,50 @@ fn build(
 }
 
 /// Seeded random cases (`SLEW_DEFLECTION_CASES`, default 40): every case solved and verified,
-/// or refused with a typed error (counted and printed); a wrong answer fails.
+/// or refused by the exact solve (counted and printed), when the admissible grid command that
+/// `design.accept_not_optimal` gives instead must pass the same checks; a wrong answer fails.
 #[test]
 fn random_deflection_limited_commands_are_verified() {
     let (cases, mut runner) = independent::seeded_runner("SLEW_DEFLECTION_CASES", 40);
     let strategy = case();
     let start = std::time::Instant::now();
     let (mut done, mut wrong, mut unsolved) = (0, Vec::new(), Vec::new());
+    let mut fallbacks = 0;
     while done < cases {
         let raw = strategy.new_tree(&mut runner).expect("strategy").current();
         let Some(c) = build(raw) else { continue };
         done += 1;
         let text = toml::to_string(&c.problem).unwrap_or_default();
-        let s = match solve(&c.problem) {
+        // Solved with design.accept_not_optimal: the exact answer, or where the exact solve
+        // refuses the case (a typed error without the flag, as the refused-case test above
+        // shows) the admissible grid command, which must pass the same independent checks.
+        let mut accept = c.problem.clone();
+        accept.design.accept_not_optimal = true;
+        let s = match solve(&accept) {
             Ok(s) => s,
             Err(e) => {
-                unsolved.push(format!("#{done}: {e}\n{text}"));
+                unsolved.push(format!("#{done}: no command at all: {e}\n{text}"));
                 continue;
             }
         };
         if let Err(why) = verify(&c.problem, &c.plant, &c.outputs, &s) {
             wrong.push(format!("#{done}: {why}\n{text}"));
+            continue;
+        }
+        if let Some(note) = s
+            .notes
+            .iter()
+            .find(|n| n.starts_with("design.accept_not_optimal:"))
+        {
+            if s.verification.pmp == PmpStatus::NotApplicable {
+                fallbacks += 1;
+                unsolved.push(format!("#{done}: {note}\n{text}"));
+            } else {
+                wrong.push(format!(
+                    "#{done}: a grid command claims {:?}",
+                    s.verification.pmp
+                ));
+            }
             continue;
         }
         let g = match grid_optimum(&c.problem, 128) {
@@ -404,5 +492,6 @@ fn random_deflection_limited_commands_are_verified() {
             Err(e) => unsolved.push(format!("#{done}: loosened: {e}\n{text}")),
         }
     }
+    eprintln!("deflection: {fallbacks} refused cases got an admissible grid command with design.accept_not_optimal, verified");
     independent::report_sweep("deflection", cases, start, &wrong, &unsolved);
 }

@@ -37,6 +37,8 @@ pub struct GridCommand {
     /// limit, in the solver's unit-scaled units): the LP's optimum at `horizon`, which moves
     /// the output by |dy| or, within the bisection's tolerance, slightly more.
     pub w: Vec<f64>,
+    /// The move that `w` makes, k*(horizon) >= |dy| (w·|dy|/moved makes exactly the move).
+    pub moved: f64,
 }
 
 /// The largest fuel grid solved by the dense simplex (its matrix is dense: about 10 × 1026
@@ -383,6 +385,7 @@ impl<'a> Grid<'a> {
             horizon: hi,
             cells,
             w,
+            moved: k_hi,
         })
     }
 }
@@ -410,7 +413,7 @@ pub fn grid_optimum(problem: &Problem, cells: usize) -> Result<GridCommand, Solv
     let dm = crate::design::DesignModel::new(&unit)?;
     let posed = super::pose(&dm, &unit)?;
     if let Extra::Deflection { .. } = posed.extra {
-        return deflection::admissible_grid(posed, cells);
+        return deflection::admissible_grid(posed, cells, 0.0, Tolerance::Reference);
     }
     Grid::new(&posed).min_horizon(cells, (0.0, None), Tolerance::Reference)
 }

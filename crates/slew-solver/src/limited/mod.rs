@@ -32,6 +32,9 @@
 //!    active inequality), and for bang-off-bang commands by the PMP test with the fuel
 //!    budget's dead zone ([`deadzone`]); with amplitude holds (a state constraint on u) the
 //!    PMP test reports `not_applicable` with the reason.
+//! 5. When no exact command passes, a typed error names what failed at each rung; with
+//!    `design.accept_not_optimal` the shortest admissible command of a fine grid instead
+//!    ([`fallback`]), checked the same way and marked as not proven optimal.
 //!
 //! With zeros that shape a tail, a rate limit gives the pure-rate command (step 1: the tail
 //! of du/dt at the zeros within ±rate by eq. 3.38, u's tail its integral, u inside the
@@ -41,6 +44,7 @@
 
 mod deadzone;
 mod deflection;
+mod fallback;
 pub(crate) use deflection::check_settled;
 pub mod grid;
 mod kkt;
@@ -83,6 +87,7 @@ pub(crate) enum Extra {
 }
 
 /// The problem in the input w: its design model, the limits of w and the extra limit.
+#[derive(Clone)]
 pub(crate) struct Posed {
     pub dm: DesignModel,
     pub w_min: f64,
@@ -203,6 +208,8 @@ pub(crate) fn solve(
     let mut w_problem = problem.clone();
     w_problem.limits = Limits::amplitude(posed.w_min, posed.w_max);
     w_problem.motion.dy = posed.dy;
+    // the command without the extra limit must be the optimum (its arrival is the lower bound)
+    w_problem.design.accept_not_optimal = false;
     // 1. Without the extra limit.
     let free = solve_model(&posed.dm, &w_problem, start);
     let mut lower = 0.0;
@@ -215,9 +222,26 @@ pub(crate) fn solve(
         }
         lower = sol.arrival_time;
     }
-    if let Extra::Deflection { .. } = posed.extra {
-        return deflection::solve(&posed, free, start);
+    let exact = match posed.extra {
+        Extra::Deflection { .. } => deflection::solve(&posed, free, start),
+        Extra::Rate { .. } | Extra::Fuel { .. } => ladder(&posed, free, lower, start),
+    };
+    match exact {
+        Err(SolveError::NoSolution(why)) if problem.design.accept_not_optimal => {
+            fallback::grid_command(&posed, lower, &why, start)
+        }
+        other => other,
     }
+}
+
+/// Steps 2-4 of the module docs for a rate limit or a fuel budget: the grid ladder, each rung's
+/// structure refined exactly and checked; `lower` is the arrival without the extra limit.
+fn ladder(
+    posed: &Posed,
+    free: Result<Solution, SolveError>,
+    lower: f64,
+    start: Instant,
+) -> Result<Solution, SolveError> {
     if !posed.dm.zeros.is_empty() {
         return Err(SolveError::Design(
             "limits.rate: with zeros that shape a tail only the pure-rate command is supported yet (the time-optimal command of G(s)/s at ±rate, here outside the amplitude limits); give design.zeros = \"ignore\" for a pulse train with amplitude holds".into(),
@@ -232,24 +256,24 @@ pub(crate) fn solve(
     // and a finer grid's is at least the exact one.
     let mut bracket = (lower, None);
     for (rung, cells) in GRID_LADDER.into_iter().enumerate() {
-        let g = grid::Grid::new(&posed);
+        let g = grid::Grid::new(posed);
         let cmd = g.min_horizon(cells, bracket, grid::Tolerance::Start)?;
         bracket = (lower, Some(cmd.horizon));
-        let Some(segs) = structure::segments(&cmd, &posed) else {
+        let Some(segs) = structure::segments(&cmd, posed) else {
             failures.push(format!(
                 "{cells}-cell grid: no level sequence read from its optimum"
             ));
             continue;
         };
-        let cand = match kkt::refine(&posed, segs) {
+        let cand = match kkt::refine(posed, segs) {
             Ok(cand) => cand,
             Err(why) => {
                 failures.push(format!("{cells}-cell start: {why}"));
                 continue;
             }
         };
-        let mut sol = pulse_train_solution(&posed, switch_times(&cand.tau), &cand.levels, start);
-        let (pmp, note) = match verify(&posed, &cand, &sol, cmd.horizon) {
+        let mut sol = pulse_train_solution(posed, switch_times(&cand.tau), &cand.levels, start);
+        let (pmp, note) = match verify(posed, &cand, &sol, cmd.horizon) {
             Ok(v) => v,
             Err(why) => {
                 failures.push(format!("{cells}-cell start: {why}"));
@@ -275,7 +299,7 @@ pub(crate) fn solve(
         if !note.is_empty() {
             sol.notes.push(note);
         }
-        return Ok(finish(&posed, sol, start));
+        return Ok(finish(posed, sol, start));
     }
     Err(SolveError::NoSolution(failures.join("; ")))
 }

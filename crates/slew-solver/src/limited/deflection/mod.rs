@@ -193,16 +193,19 @@ pub(crate) fn solve(
 
 /// The shortest grid command on `cells` cells that keeps every output inside its bound at its
 /// true extrema: the edge bounds are tightened by 1.5× the largest relative bulge past a bound
-/// and the LP solved again (at most 8 times).
-pub(crate) fn admissible_grid(mut posed: Posed, cells: usize) -> Result<GridCommand, SolveError> {
+/// and the LP solved again (at most 8 times). `lower` is a horizon known to be too short (0 if
+/// none; each tightening's horizon is one for the next), `tol` the bisection's.
+pub(crate) fn admissible_grid(
+    mut posed: Posed,
+    cells: usize,
+    mut lower: f64,
+    tol: super::grid::Tolerance,
+) -> Result<GridCommand, SolveError> {
     let mut margin = 0.0;
     for _ in 0..8 {
         posed.extra = Extra::Deflection { margin };
-        let cmd = super::grid::Grid::new(&posed).min_horizon(
-            cells,
-            (0.0, None),
-            super::grid::Tolerance::Reference,
-        )?;
+        let cmd = super::grid::Grid::new(&posed).min_horizon(cells, (lower, None), tol)?;
+        lower = cmd.horizon * (1.0 - 1e-9);
         let edges = edges(&cmd);
         let train = Train {
             times: &edges,
