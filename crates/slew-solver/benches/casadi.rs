@@ -41,11 +41,16 @@ fn cases() -> Vec<(String, Problem)> {
         .map(|n| (n.to_string(), config(n)))
         .collect();
     all.push(("modes/4".to_string(), modes_problem(4)));
-    // issue 13: a rate limit (pure-rate, and with amplitude holds) and a fuel budget
+    // issue 13: a rate limit (pure-rate, and with amplitude holds), a fuel budget, a deflection
+    // limit
     let mut pure_rate = config("mace_3mode_rate");
     pure_rate.limits.rate = Some(30.0);
     all.push(("mace_3mode_rate30".to_string(), pure_rate));
-    for name in ["mace_3mode_rate", "spacecraft_fuel"] {
+    for name in [
+        "mace_3mode_rate",
+        "spacecraft_fuel",
+        "mace_3mode_deflection",
+    ] {
         all.push((name.to_string(), config(name)));
     }
     // SLEW_CASADI_ONLY=a,b: only those cases
@@ -70,19 +75,34 @@ fn env_usize(name: &str, default: usize) -> usize {
         .unwrap_or(default)
 }
 
-/// The reference problem for min_time.py: the user's plant realized (A, B, C, D).
+/// The rows of a realization's A.
+fn rows(ss: &slew_model::StateSpace) -> Vec<Vec<f64>> {
+    let n = ss.order();
+    (0..n)
+        .map(|i| (0..n).map(|j| ss.a[(i, j)]).collect())
+        .collect()
+}
+
+/// The reference problem for min_time.py: the user's plant realized (A, B, C, D), and each
+/// deflection output's realization with its bound.
 fn reference(name: &str, p: &Problem, intervals: usize, runs: usize) -> Value {
     let ss = p.system.to_model().expect("model").realize();
-    let n = ss.order();
-    let a: Vec<Vec<f64>> = (0..n)
-        .map(|i| (0..n).map(|j| ss.a[(i, j)]).collect())
+    let deflection: Vec<Value> = p
+        .limits
+        .deflection
+        .iter()
+        .map(|d| {
+            let o = d.system.to_model().expect("output model").realize();
+            json!({ "a": rows(&o), "b": o.b.iter().collect::<Vec<_>>(), "c": o.c.iter().collect::<Vec<_>>(), "max": d.max })
+        })
         .collect();
     json!({
         "name": name,
-        "a": a,
+        "a": rows(&ss),
         "b": ss.b.iter().collect::<Vec<_>>(),
         "c": ss.c.iter().collect::<Vec<_>>(),
         "d": ss.d,
+        "deflection": deflection,
         "u_min": p.limits.u_min,
         "u_max": p.limits.u_max,
         "dy": p.motion.dy,

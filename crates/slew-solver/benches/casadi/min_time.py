@@ -4,7 +4,8 @@ take without slew.
 
 Reads one problem per line on stdin (JSON, written by benches/casadi.rs):
   {"name", "a": [[..]], "b": [..], "c": [..], "d", "u_min", "u_max", "dy",
-   "intervals", "runs", "rate" (or null), "fuel" (or null)}
+   "intervals", "runs", "rate" (or null), "fuel" (or null),
+   "deflection": [{"a", "b", "c", "max"}, ...] (or absent)}
 and writes one line per problem on stdout (JSON):
   {"name", "t_n", "status", "iterations", "median_s", "p99_s", "runs"}.
 
@@ -20,7 +21,10 @@ answer).
 With a rate limit (issue 13) u becomes a state (u' = v, v in [-rate, rate] piecewise
 constant: u piecewise linear, as slew's command), u in [u_min, u_max] at every boundary
 (its extrema), and the end at rest with u_f = u_N. With a fuel budget: slacks s_k >= |u_k|
-and (T/N) sum s_k <= fuel. The NLP is built once; each timed run is one call of the solver from that
+and (T/N) sum s_k <= fuel. With deflection limits each output's realization joins the
+state, driven by the same u, and |C_j x_j| <= max_j at every interval boundary (not between
+them, nor after the move: a relaxation, which can only make IPOPT's arrival earlier than an
+exact one). The NLP is built once; each timed run is one call of the solver from that
 same start (the build is not timed, which favours CasADi).
 """
 
@@ -38,11 +42,8 @@ def solver_for(p):
     c = np.array(p["c"], dtype=float)
     d = float(p["d"])
     n = a.shape[0]
+    n0 = n
     big_n = int(p["intervals"])
-    lam = max(1e-9, float(np.max(np.abs(np.linalg.eigvals(a)))))
-    # T is at most a few slow periods; the substeps keep RK4 stable up to T = 20 s
-    substeps = max(1, int(np.ceil(20.0 / big_n * lam / 0.5)))
-    substeps = min(substeps, 50)
 
     rate = p.get("rate")
     fuel = p.get("fuel")
@@ -51,6 +52,19 @@ def solver_for(p):
         a = np.block([[a, b.reshape(n, 1)], [np.zeros((1, n + 1))]])
         b = np.concatenate([np.zeros(n), [1.0]])
         n += 1
+    # deflection outputs: [x; x_1; ...] driven by the same u (not with a rate limit)
+    outputs = []
+    for o in p.get("deflection") or []:
+        ao = np.array(o["a"], dtype=float)
+        k = ao.shape[0]
+        a = np.block([[a, np.zeros((n, k))], [np.zeros((k, n)), ao]])
+        b = np.concatenate([b, np.array(o["b"], dtype=float)])
+        outputs.append((n, k, np.array(o["c"], dtype=float), float(o["max"])))
+        n += k
+    lam = max(1e-9, float(np.max(np.abs(np.linalg.eigvals(a)))))
+    # T is at most a few slow periods; the substeps keep RK4 stable up to T = 20 s
+    substeps = max(1, int(np.ceil(20.0 / big_n * lam / 0.5)))
+    substeps = min(substeps, 50)
 
     x = ca.MX.sym("x", n)
     u = ca.MX.sym("u")
@@ -79,7 +93,9 @@ def solver_for(p):
     if rate is None:
         opti.subject_to(opti.bounded(p["u_min"], us, p["u_max"]))
         opti.subject_to(opti.bounded(p["u_min"], uf, p["u_max"]))
-        plant_a, plant_b, x_end = ca.DM(np.array(p["a"], dtype=float)), ca.DM(np.array(p["b"], dtype=float)), xs[:, big_n]
+        plant_a, plant_b, x_end = ca.DM(np.array(p["a"], dtype=float)), ca.DM(np.array(p["b"], dtype=float)), xs[:n0, big_n]
+        for off, k, co, bound in outputs:
+            opti.subject_to(opti.bounded(-bound, ca.mtimes(ca.DM(co).T, xs[off:off + k, :]), bound))
     else:
         opti.subject_to(opti.bounded(-rate, us, rate))
         opti.subject_to(opti.bounded(p["u_min"], xs[n - 1, :], p["u_max"]))
