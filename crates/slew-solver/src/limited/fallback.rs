@@ -13,7 +13,9 @@
 
 use std::time::Instant;
 
-use super::{deflection, finish, grid, pulse_train_solution, Extra, GridCommand, Posed};
+use super::{
+    deflection, finish, grid, pulse_train_solution, rest_and_levels, Extra, GridCommand, Posed,
+};
 use crate::{PmpStatus, Solution, SolveError};
 
 /// Cells of the fallback grid: the finest rung of the deflection ladder, and fine enough that
@@ -21,7 +23,8 @@ use crate::{PmpStatus, Solution, SolveError};
 const CELLS: usize = 512;
 
 /// The fallback command; `lower` is the arrival without the extra limit (0 if unknown), `why`
-/// what the exact solve reported.
+/// what the exact solve reported. Its residual is checked in w before the command is finished
+/// (a rate limit's residual is reported times the rate, in u's units, afterwards).
 pub(super) fn grid_command(
     posed: &Posed,
     lower: f64,
@@ -43,24 +46,9 @@ pub(super) fn grid_command(
     }
     .map_err(|e| refused(format!("was not found: {e}")))?;
     let (times, levels) = train(&cmd, posed.dy.abs() / cmd.moved, (posed.w_min, posed.w_max));
-    let sol = finish(
-        posed,
-        pulse_train_solution(posed, times, &levels, start),
-        start,
-    );
-    if sol.verification.max_residual > 1e-6 * posed.dy.abs() {
-        return Err(refused(format!(
-            "leaves a residual of {:.3e} in simulation (> 1e-6 of |dy|)",
-            sol.verification.max_residual
-        )));
-    }
-    let span = posed.w_max - posed.w_min;
-    if levels
-        .iter()
-        .any(|&l| l > posed.w_max + 1e-12 * span || l < posed.w_min - 1e-12 * span)
-    {
-        return Err(refused("has a level outside the limits".into()));
-    }
+    let in_w = pulse_train_solution(posed, times, &levels, start);
+    rest_and_levels(posed, &in_w).map_err(refused)?;
+    let sol = finish(posed, in_w, start);
     if !posed.within(&sol) {
         return Err(refused(match posed.extra {
             Extra::Fuel { budget } => format!(
@@ -73,9 +61,16 @@ pub(super) fn grid_command(
     }
     let mut sol = sol;
     sol.verification.pmp = PmpStatus::NotApplicable;
+    let bracket = if lower > 0.0 {
+        format!(
+            "between {lower:.6} s (the command without the extra limit) and {:.6} s",
+            sol.arrival_time
+        )
+    } else {
+        format!("no later than {:.6} s", sol.arrival_time)
+    };
     sol.notes.push(format!(
-        "design.accept_not_optimal: no exact command passed its checks ({why}); this is the shortest command of the {CELLS}-cell grid LP, rest to rest and inside every limit at its true extrema, not proven optimal: the optimum arrives between {lower:.6} s (the command without the extra limit) and {:.6} s",
-        sol.arrival_time
+        "design.accept_not_optimal: no exact command passed its checks ({why}); this is the shortest command of the {CELLS}-cell grid LP, rest to rest and inside every limit at its true extrema, not proven optimal: the optimum arrives {bracket}"
     ));
     Ok(sol)
 }

@@ -46,22 +46,23 @@ mod deadzone;
 mod deflection;
 mod fallback;
 pub(crate) use deflection::check_settled;
+pub(crate) use train::{pulse_train_solution, rest_and_levels};
 pub mod grid;
 mod kkt;
 mod pareto;
 mod structure;
 #[cfg(test)]
 mod tests;
+mod train;
 
 use std::time::Instant;
 
 use num_complex::Complex64;
 use slew_model::{Model, Root};
 
-use crate::candidate::simulated;
-use crate::constraints::{amplitudes, Equations};
+use crate::constraints::Equations;
 use crate::design::{DesignModel, Rep};
-use crate::{check, elapsed_us, solve_model, switch_times};
+use crate::{elapsed_us, solve_model, switch_times};
 use crate::{Limits, PmpStatus, Problem, Solution, SolveError, TailTerm};
 
 pub use grid::{grid_optimum, GridCommand};
@@ -393,41 +394,6 @@ pub(crate) fn ramp_ends(levels: &[f64], durations: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// A pulse train of w (switch times t_0..t_n, levels L_0..L_{n−1}, then the final level of w's
-/// design model: 0 with rigid-body poles, as for every rate or fuel problem) as a
-/// [`Solution`], simulated on the plant of w's design model (G, or G/s).
-pub(crate) fn pulse_train_solution(
-    posed: &Posed,
-    switch_times: Vec<f64>,
-    levels: &[f64],
-    start: Instant,
-) -> Solution {
-    let u_final = posed.dm.final_level(posed.dy);
-    let amps = amplitudes(levels, u_final);
-    let sim = check::simulate(
-        &posed.dm.plant,
-        &switch_times,
-        &amps,
-        &[],
-        u_final,
-        posed.dy,
-    );
-    let peak = levels.iter().fold(u_final.abs(), |m, l| m.max(l.abs()));
-    Solution {
-        arrival_time: *switch_times.last().unwrap_or(&0.0),
-        switch_times,
-        amplitudes: amps,
-        tail: Vec::new(),
-        slopes: Vec::new(),
-        fuel: None,
-        deflection: Vec::new(),
-        final_value: u_final,
-        verification: simulated(sim.max_residual, peak),
-        notes: posed.dm.notes.clone(),
-        solve_time_us: elapsed_us(start),
-    }
-}
-
 /// The checks of step 4 on an exact candidate; the PMP status and a note on success.
 fn verify(
     posed: &Posed,
@@ -435,12 +401,7 @@ fn verify(
     sol: &Solution,
     grid_horizon: f64,
 ) -> Result<(PmpStatus, String), String> {
-    if sol.verification.max_residual > 1e-6 * posed.dy.abs() {
-        return Err(format!(
-            "residual {:.3e} in simulation (> 1e-6 of |dy|)",
-            sol.verification.max_residual
-        ));
-    }
+    rest_and_levels(posed, sol)?;
     let finished = finish(posed, sol.clone(), Instant::now());
     if !posed.within(&finished) {
         return Err(match (posed.extra, finished.fuel) {

@@ -230,20 +230,7 @@ pub(crate) fn admissible_grid(
 /// The checks of step 4 that do not need the structure: rest to rest, inside the amplitude
 /// limits and every bound, no later than the grid start.
 fn verify(posed: &Posed, sol: &Solution, grid_horizon: f64) -> Result<(), String> {
-    if sol.verification.max_residual > 1e-6 * posed.dy.abs() {
-        return Err(format!(
-            "residual {:.3e} in simulation (> 1e-6 of |dy|)",
-            sol.verification.max_residual
-        ));
-    }
-    let span = posed.w_max - posed.w_min;
-    if let Some(l) = sol
-        .levels()
-        .into_iter()
-        .find(|&l| l > posed.w_max + 1e-12 * span || l < posed.w_min - 1e-12 * span)
-    {
-        return Err(format!("a level {l} outside the amplitude limits"));
-    }
+    super::rest_and_levels(posed, sol)?;
     for (o, p) in posed.outputs.iter().zip(peaks(&posed.outputs, sol)) {
         if p.value.abs() > o.max * (1.0 + BOUND_TOLERANCE) {
             return Err(format!(
