@@ -11,6 +11,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# A clean build gains nothing from incremental compilation, and its caches were 1.5 GB of a
+# 5.3 GB target dir (CI's disk is small: one run ran out of space linking). Set
+# CARGO_INCREMENTAL=1 to keep them when running this repeatedly while editing.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+
 echo "== python venv for the interop checks (.venv, pinned, from PyPI)"
 if [[ ! -x .venv/bin/python ]]; then
     python3 -m venv .venv

@@ -9,23 +9,23 @@
 # 2. creates .venv with `python3 -m venv` and installs tests/bus/requirements.txt (pinned);
 # 3. re-executes itself in a private network namespace (`unshare --net`; as non-root also
 #    `--user --map-root-user`), brings `lo` up with multicast on, and there runs:
-#    - the Rust multi-process tests (crates/slew-bus/tests/bus.rs, `#[ignore]`d, run here with
+#    - the Rust multi-process tests (crates/slew-bus/tests/nodes/multi_process.rs, `#[ignore]`d, run here with
 #      --ignored), which start
 #      `slew serve|play|plant|record` as separate processes;
-#    - the flood of the solver service during a move (crates/slew-bus/tests/flood.rs, --ignored);
-#    - live shaping (crates/slew-bus/tests/shape.rs, --ignored): a bursty, irregular target
+#    - the flood of the solver service during a move (crates/slew-bus/tests/nodes/flood.rs, --ignored);
+#    - live shaping (crates/slew-bus/tests/nodes/shape.rs, --ignored): a bursty, irregular target
 #      stream through `slew shape`; the recorded setpoints are the offline filter bit for bit;
-#    - `slew send` (crates/slew-bus/tests/send.rs, --ignored): answers equal the offline solve,
+#    - `slew send` (crates/slew-bus/tests/nodes/send.rs, --ignored): answers equal the offline solve,
 #      every kind played streams exactly its command's area samples, a bad kind is refused;
-#    - slew tune (crates/slew-bus/tests/tune.rs, --ignored): the perturbed plant identified from
+#    - slew tune (crates/slew-bus/tests/nodes/tune.rs, --ignored): the perturbed plant identified from
 #      the recording, the redesigned command played, its residual at least 5x smaller;
-#    - faults (crates/slew-bus/tests/faults.rs, --ignored): plant, playback, solver service and
+#    - faults (crates/slew-bus/tests/nodes/faults.rs, --ignored): plant, playback, solver service and
 #      recorder each killed with SIGKILL while the others run (and restarted), SIGTERM to every
 #      node: grid kept, gaps marked, no jump on resume, at most a chunk interval lost;
 #    - the demo's figures under load: `slew demo` once quiet and once while busy loops saturate
-#      every core, plant and command figures identical (crates/slew-bus/tests/load.rs, --ignored);
+#      every core, plant and command figures identical (crates/slew-bus/tests/nodes/load.rs, --ignored);
 #    - the replay round trip and the plant reproduction on the shipped recording
-#      (crates/slew-bus/tests/replay_roundtrip.rs, likewise --ignored);
+#      (crates/slew-bus/tests/nodes/replay_roundtrip.rs, likewise --ignored);
 #    - a short `slew bench-bus` stream with a Python Cyclone DDS subscriber listening, and
 #      short ones with every joint driven (--all-joints) and with live shaping (--shape);
 #    - the Python MCAP readers on every recording; `slew info|analyze|plot` on the demo's (the
@@ -95,28 +95,42 @@ cleanup() {
 }
 trap cleanup EXIT INT TERM
 
+# One module of the bus crate's `nodes` test binary, its ignored (DDS) tests one at a time. A
+# filter that matches no test would pass silently, so the module's tests are counted first.
+bus_module() {
+    local module="$1" capture=(--nocapture)
+    [[ "${2:-}" == --quiet-output ]] && capture=()
+    local n
+    n=$(cargo test --offline --workspace --test nodes -- --ignored --list "$module::" 2>/dev/null | grep -c ': test$' || true)
+    if [[ "$n" -eq 0 ]]; then
+        echo "no ignored tests in module $module of the nodes test binary" >&2
+        exit 1
+    fi
+    cargo test --offline --workspace --test nodes -- --ignored "${capture[@]}" --test-threads=1 "$module::"
+}
+
 echo "== multi-process tests"
-cargo test --offline --workspace --test bus -- --ignored --test-threads=1
+bus_module multi_process --quiet-output
 
 echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
-cargo test --offline --workspace --test flood -- --ignored --nocapture --test-threads=1
+bus_module flood
 
 echo "== slew shape: live shaping of a bursty target stream (issue 10)"
-cargo test --offline --workspace --test shape -- --ignored --nocapture --test-threads=1
+bus_module shape
 echo "== slew send: solve, play and wait from the command line (issue 10)"
-cargo test --offline --workspace --test send -- --ignored --nocapture --test-threads=1
+bus_module send
 
 echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
-cargo test --offline --workspace --test faults -- --ignored --nocapture --test-threads=1
+bus_module faults
 
 echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
-cargo test --offline --workspace --test load -- --ignored --nocapture --test-threads=1
+bus_module load
 
 echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
-cargo test --offline --workspace --test tune -- --ignored --nocapture --test-threads=1
+bus_module tune
 
 echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-cargo test --offline --workspace --test replay_roundtrip -- --ignored --nocapture --test-threads=1
+bus_module replay_roundtrip
 
 echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
 "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &

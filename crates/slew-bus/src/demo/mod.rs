@@ -8,7 +8,7 @@
 //! states they report, the analysis aligns them by those stamps, and the moves are played
 //! [`DEMO_GAP_TICKS`] apart on one grid (start times on the grid), so the plant sees the same
 //! setpoint sequence whatever the scheduling. Only the transport timing columns change
-//! (`crates/slew-bus/tests/load.rs` runs the demo both ways and compares).
+//! (`crates/slew-bus/tests/nodes/load.rs` runs the demo both ways and compares).
 
 mod analysis;
 mod axes;

@@ -23,7 +23,7 @@ use slew_bus::{dds, demo};
 use slew_msgs::Float64MultiArray;
 use slew_recording::read::Recording;
 
-mod common;
+use crate::common;
 use common::{config_path, out_dir, rt, Nodes};
 
 /// The targets, in publishing order, with the pause after each (ms; fractions: a burst).

@@ -15,7 +15,7 @@ use slew_bus::config::BusConfig;
 use slew_bus::{dds, demo};
 use slew_msgs::{Play, PlaybackStatus, Solution, SolveCommandRequest};
 
-mod common;
+use crate::common;
 use common::{config_path, no_zeros_command, out_dir, rt, start_bus, Nodes};
 
 /// Where this file's tests write, unless `SLEW_BUS_OUT` says.

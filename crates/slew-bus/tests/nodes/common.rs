@@ -1,9 +1,6 @@
-//! What the multi-process bus tests (`bus.rs`, `flood.rs`) share: where the repository, the
+//! What the multi-process bus tests (`multi_process`, `flood`, ...) share: where the repository, the
 //! scenario config and the `slew` binary are, where their output goes, a runtime, and
 //! [`Nodes`], the `slew` child processes of one test.
-
-// Each test binary uses a part of this module.
-#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -13,7 +13,7 @@ use slew_msgs::PlaybackStatus;
 use slew_recording::analysis::Decoded;
 use slew_recording::read::Recording;
 
-mod common;
+use crate::common;
 use common::{config_path, no_zeros_command, out_dir, repo, slew_bin, start_bus, Nodes};
 
 const OUT: &str = "slew-send-tests";

@@ -42,7 +42,7 @@ use slew_msgs::{cdr, JointState};
 use slew_recording::analysis::{Analysis, MoveReport};
 use slew_recording::read::Recording;
 
-mod common;
+use crate::common;
 use common::{config_path, out_dir, repo, slew_bin, QUIET_LOG};
 
 /// Where this file's tests write, unless `SLEW_BUS_OUT` says.

@@ -21,7 +21,7 @@ use slew_design::recommend::flexible;
 use slew_recording::analysis::decode;
 use slew_recording::read::Recording;
 
-mod common;
+use crate::common;
 use common::{out_dir, repo, slew_bin, QUIET_LOG};
 
 const OUT: &str = "slew-tune-tests";

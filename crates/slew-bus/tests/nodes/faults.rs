@@ -29,7 +29,7 @@ use slew_msgs::{
 };
 use slew_recording::read::Recording;
 
-mod common;
+use crate::common;
 use common::{
     assert_clean_exit, config_path, no_zeros_command, out_dir, recorded, rt, session, start_bus,
     wait_status, Nodes, Session,

@@ -6,7 +6,7 @@
 use slew_bus::config::BusConfig;
 use slew_bus::demo;
 
-mod common;
+use crate::common;
 use common::{config_path, repo};
 
 #[test]

@@ -16,10 +16,10 @@
 //! network namespace (tests/bus/run.sh does this):
 //!
 //! ```sh
-//! cargo test -p slew-bus --test replay_roundtrip --no-run
+//! cargo test -p slew-bus --test nodes --no-run
 //! unshare --net sh -c 'ip link set lo up; ip link set lo multicast on; \
-//!   cargo test --offline -p slew-bus --test replay_roundtrip \
-//!   -- --ignored --test-threads=1'
+//!   cargo test --offline -p slew-bus --test nodes \
+//!   -- --ignored --test-threads=1 replay_roundtrip::'
 //! ```
 
 use std::collections::BTreeMap;

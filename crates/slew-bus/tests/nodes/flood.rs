@@ -26,7 +26,7 @@ use slew_bus::demo;
 use slew_msgs::{Play, PlaybackStatus, SolveCommandRequest};
 use slew_recording::stats::Quantiles;
 
-mod common;
+use crate::common;
 use common::{config_path, no_zeros_command, out_dir, recorded, rt, wait_status, Nodes, QUIET_LOG};
 
 const CLIENTS: usize = 8;
