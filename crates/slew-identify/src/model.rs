@@ -43,7 +43,8 @@ pub fn mode_of(omega: f64, zeta: f64) -> Mode {
 
 /// The regressor matrix (one column per linear parameter, in the order of the module doc:
 /// `a_1, b_1, .., a_n, b_n, d, c` or `g, c`) for input `u` at period `dt`; `None` when a mode
-/// is not finite and positive.
+/// is not finite and positive, or so large that its `A` (entries `ω²`, `2ζω`) overflows (a
+/// Levenberg-Marquardt trial step can go there; `e^{A dt}` has no finite value).
 pub fn regressors(
     structure: Structure,
     modes: &[(f64, f64)],
@@ -51,10 +52,15 @@ pub fn regressors(
     dt: f64,
     f: usize,
 ) -> Option<DMatrix<f64>> {
-    if modes
-        .iter()
-        .any(|&(w, z)| !(w.is_finite() && w > 0.0 && z.is_finite() && z > 0.0))
-    {
+    let usable = |w: f64, z: f64| {
+        w.is_finite()
+            && w > 0.0
+            && z.is_finite()
+            && z > 0.0
+            && (w * w).is_finite()
+            && (2.0 * z * w).is_finite()
+    };
+    if !modes.iter().all(|&(w, z)| usable(w, z)) {
         return None;
     }
     let m = u.len();
@@ -180,6 +186,24 @@ mod tests {
     fn step(w: f64, z: f64, t: f64) -> f64 {
         let wd = w * (1.0 - z * z).sqrt();
         1.0 - (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin())
+    }
+
+    #[test]
+    fn a_mode_whose_discretisation_overflows_has_no_regressors() {
+        let u: Vec<f64> = (0..100).map(|k| if k < 10 { 0.0 } else { 1.0 }).collect();
+        let ok = regressors(Structure::ModalSum, &[(20.0, 0.05)], &u, 0.002, 0);
+        assert!(ok.is_some_and(|x| x.iter().all(|v| v.is_finite())));
+        for bad in [
+            (1e200, 0.05),
+            (20.0, 1e307),
+            (f64::INFINITY, 0.05),
+            (20.0, 0.0),
+        ] {
+            assert!(
+                regressors(Structure::ModalSum, &[bad], &u, 0.002, 0).is_none(),
+                "{bad:?}"
+            );
+        }
     }
 
     #[test]

@@ -37,12 +37,23 @@ impl StateSpace {
 
     /// Exact discretisation for a held input: the top blocks of
     /// `exp([[A, B], [0, 0]] h) = [[Φ, Γ], [0, 1]]` (Van Loan).
+    ///
+    /// A matrix with a non-finite entry (or a product `A h` that overflows) gives `Φ` and `Γ`
+    /// full of NaN: nalgebra's scaling and squaring would square `2^64` times on an infinite
+    /// norm, that is, never return.
     pub fn zoh(&self, h: f64) -> Zoh {
         let n = self.order();
         let mut m = DMatrix::<f64>::zeros(n + 1, n + 1);
         m.view_mut((0, 0), (n, n)).copy_from(&self.a);
         m.view_mut((0, n), (n, 1)).copy_from(&self.b);
-        let e = (m * h).exp();
+        m *= h;
+        if !m.iter().all(|v| v.is_finite()) {
+            return Zoh {
+                phi: DMatrix::from_element(n, n, f64::NAN),
+                gamma: DVector::from_element(n, f64::NAN),
+            };
+        }
+        let e = m.exp();
         Zoh {
             phi: e.view((0, 0), (n, n)).into_owned(),
             gamma: e.view((0, n), (n, 1)).column(0).into_owned(),
@@ -109,6 +120,18 @@ impl StateSpace {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zoh_of_an_overflowing_matrix_is_nan_not_a_hang() {
+        let ss = StateSpace {
+            a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1e200 * 1e200, -1.0]),
+            b: DVector::from_vec(vec![0.0, 1.0]),
+            c: RowDVector::from_vec(vec![1.0, 0.0]),
+            d: 0.0,
+        };
+        let z = ss.zoh(0.002);
+        assert!(z.phi.iter().chain(z.gamma.iter()).all(|v| v.is_nan()));
+    }
 
     #[test]
     fn zoh_of_an_integrator_is_exact() {
