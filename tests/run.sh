@@ -29,7 +29,7 @@ if cargo nextest --version >/dev/null 2>&1; then
     cargo nextest run --workspace --locked
     cargo test --workspace --locked --doc
     echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
-    cargo nextest run --workspace --locked --run-ignored only -E 'binary(foreign)'
+    cargo nextest run --workspace --locked --profile venv --run-ignored only -E 'binary(foreign)'
 else
     echo "== cargo test --workspace (no cargo-nextest here)"
     cargo test --workspace --locked
