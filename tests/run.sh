@@ -5,7 +5,7 @@
 #    rosbags), pinned in tests/bus/requirements.txt.
 # 1. Every unit, property, integration and doc test of the workspace (cargo-nextest where
 #    the machine has it, else `cargo test`), including the foreign-file tests that need the venv.
-# 2. The multi-process bus tests and the interop checks with independent
+# 2. The multi-process bus tests (beside step 1 where nextest runs it) and the interop checks with independent
 #    implementations (Cyclone DDS, the Python mcap reader, rosbags), inside a
 #    private network namespace that tests/bus/run.sh creates itself.
 set -euo pipefail
@@ -24,20 +24,56 @@ fi
 
 # cargo-nextest (on the machine; .config/nextest.toml) runs the tests of every binary side by
 # side; `cargo test` runs one binary after another. Doctests are not nextest's: cargo test --doc.
+#
+# With nextest the workspace's tests (CPU-bound: two cores busy for ~3.5 min) run in the
+# background beside the first part of the bus tests, which mostly wait on real time (500 Hz
+# streams, discovery, restarts) and whose assertions hold on a saturated machine (the load
+# test runs a demo beside busy loops on every core, and the whole of this script has run
+# beside two such loops). The bus tests' second part (the load test's quiet baseline, the
+# many-host timing comparison, the plant reproduction) starts when they are done. On 2 cores
+# this takes ~4 min off the whole run.
+bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART, if the bus tests are there
+    if [[ -f tests/bus/run.sh ]]; then
+        echo "== bus and interop tests, part '$1' (private network namespace)"
+        bash tests/bus/run.sh --part "$1"
+    fi
+}
+
 if cargo nextest --version >/dev/null 2>&1; then
-    echo "== cargo nextest run --workspace, and the doctests"
-    cargo nextest run --workspace --locked
-    cargo test --workspace --locked --doc
-    echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
-    cargo nextest run --workspace --locked --profile venv --run-ignored only -E 'binary(foreign)'
+    echo "== build every test binary"
+    cargo test --workspace --locked --no-run
+    mkdir -p target/nextest
+    LOG="$(pwd)/target/nextest/workspace-tests.log"
+    echo "== workspace tests in the background (cargo nextest run, doctests, the venv tests), output in $LOG"
+    # its own process group (job control on for this one job), so that a failing bus test
+    # stops all of it
+    set -m
+    (
+        set -e
+        cargo nextest run --workspace --locked
+        cargo test --workspace --locked --doc
+        echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
+        cargo nextest run --workspace --locked --profile venv --run-ignored only -E 'binary(foreign)'
+    ) > "$LOG" 2>&1 &
+    workspace=$!
+    set +m
+    trap 'kill -- -"$workspace" 2>/dev/null || true' EXIT
+    bus_tests streaming
+    echo "== waiting for the workspace tests"
+    rc=0
+    wait "$workspace" || rc=$?
+    trap - EXIT
+    cat "$LOG"
+    if [[ "$rc" -ne 0 ]]; then
+        echo "FAIL: the workspace tests (exit $rc; output above, $LOG)" >&2
+        exit "$rc"
+    fi
+    echo "== workspace tests passed"
+    bus_tests quiet
 else
     echo "== cargo test --workspace (no cargo-nextest here)"
     cargo test --workspace --locked
     echo "== tests that need the venv (#[ignore]d in a plain cargo test)"
     cargo test --locked --workspace --test foreign -- --ignored
-fi
-
-if [[ -f tests/bus/run.sh ]]; then
-    echo "== bus and interop tests (private network namespace)"
-    bash tests/bus/run.sh
+    bus_tests all
 fi

@@ -2,7 +2,14 @@
 # Bus tests of slew (issue 3): multi-process Rust tests over a real DDS bus and interop checks
 # with independent implementations (Python Cyclone DDS, mcap + mcap-ros2-support, rosbags).
 #
-#   bash tests/bus/run.sh
+#   bash tests/bus/run.sh [--part streaming|quiet|all]     (default all)
+#
+# The sections come in two parts. `streaming` (everything up to the interop readers) streams
+# in real time beside whatever else runs: tests/run.sh runs the CPU-bound workspace tests beside
+# it. `quiet` holds the sections whose printed figures read best on a machine doing nothing
+# else (the load test's quiet baseline demo, the many-host timing comparison, the plant
+# reproduction); tests/run.sh starts it after the workspace tests have finished. Every
+# assertion of both parts holds on a saturated machine too (the load test's own loaded run).
 #
 # 1. builds the binaries (`slew`, and the bus-only `slew-bus`) and the test, debug profile,
 #    in the usual target dir (CARGO_TARGET_DIR is honoured);
@@ -45,6 +52,22 @@
 # Nothing leaves the namespace; nothing outside it can disturb the tests.
 set -euo pipefail
 
+PART=all
+case "${1:-}" in
+    "") ;;
+    --part)
+        PART="${2:-}"
+        [[ "$PART" == streaming || "$PART" == quiet || "$PART" == all ]] || {
+            echo "tests/bus/run.sh: --part takes streaming, quiet or all, not '${PART}'" >&2
+            exit 2
+        }
+        ;;
+    *)
+        echo "usage: bash tests/bus/run.sh [--part streaming|quiet|all]" >&2
+        exit 2
+        ;;
+esac
+
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
 TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
@@ -55,6 +78,17 @@ if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
     # --workspace` this builds nothing (with -p slew-bus, tokio and everything above it would be
     # compiled a second time with slew-bus's own features)
     cargo test --workspace --no-run
+    # the bus crate's `nodes` test binary, run directly below: `cargo test` would hold the
+    # target dir's lock for as long as a module runs (minutes), and tests/run.sh's workspace
+    # tests, beside these, need it for their doctests
+    NODES_BIN=$(cargo test --workspace --no-run --message-format=json 2>/dev/null | python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "nodes" and m.get("executable"):
+        print(m["executable"])')
+    [[ -x "$NODES_BIN" ]] || { echo "the nodes test binary was not built" >&2; exit 1; }
+    export NODES_BIN
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
         python3 -m venv .venv
@@ -101,104 +135,118 @@ bus_module() {
     local module="$1" capture=(--nocapture)
     [[ "${2:-}" == --quiet-output ]] && capture=()
     local n
-    n=$(cargo test --offline --workspace --test nodes -- --ignored --list "$module::" 2>/dev/null | grep -c ': test$' || true)
+    n=$("$NODES_BIN" --ignored --list "$module::" 2>/dev/null | grep -c ': test$' || true)
     if [[ "$n" -eq 0 ]]; then
         echo "no ignored tests in module $module of the nodes test binary" >&2
         exit 1
     fi
-    cargo test --offline --workspace --test nodes -- --ignored "${capture[@]}" --test-threads=1 "$module::"
+    # as `cargo test` runs it: from the package's directory
+    (cd "$ROOT/crates/slew-bus" && "$NODES_BIN" --ignored "${capture[@]}" --test-threads=1 "$module::")
 }
 
-echo "== multi-process tests"
-bus_module multi_process --quiet-output
+part_streaming() {
+    echo "== multi-process tests"
+    bus_module multi_process --quiet-output
 
-echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
-bus_module flood
+    echo "== flood: 8 clients x 25 requests on /slew/solve while a move streams (issue 14, load held)"
+    bus_module flood
 
-echo "== slew shape: live shaping of a bursty target stream (issue 10)"
-bus_module shape
-echo "== slew send: solve, play and wait from the command line (issue 10)"
-bus_module send
+    echo "== slew shape: live shaping of a bursty target stream (issue 10)"
+    bus_module shape
+    echo "== slew send: solve, play and wait from the command line (issue 10)"
+    bus_module send
 
-echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
-bus_module faults
+    echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
+    bus_module faults
 
-echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
-bus_module load
+    echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
+    bus_module tune
 
-echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
-bus_module tune
+    echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
+    bus_module replay_roundtrip
 
-echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
-bus_module replay_roundtrip
+    echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
+    "$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &
+    pids+=($!)
+    bench_pid=$!
+    .venv/bin/python tests/bus/cyclone_sub.py --seconds 12 --min 500 --joints 2
+    wait "$bench_pid"
 
-echo "== interop: Cyclone DDS subscriber during a short bench-bus stream"
-"$SLEW_BIN" bench-bus --duration 6 --out "$OUT/bench.mcap" &
-pids+=($!)
-bench_pid=$!
-.venv/bin/python tests/bus/cyclone_sub.py --seconds 12 --min 500 --joints 2
-wait "$bench_pid"
+    echo "== bench-bus --all-joints and --shape (issue 10): every joint driven, and live shaping of a joystick stream"
+    "$SLEW_BIN" bench-bus --duration 3 --all-joints --out "$OUT/bench-joints.mcap" | tee "$OUT/bench-joints.txt"
+    grep -q "on every joint" "$OUT/bench-joints.txt"
+    grep -q "lost between playback and recorder: 0 " "$OUT/bench-joints.txt"
+    "$SLEW_BIN" bench-bus --duration 3 --shape --out "$OUT/bench-shape.mcap" | tee "$OUT/bench-shape.txt"
+    grep -q "(live shaping)" "$OUT/bench-shape.txt"
+    grep -q "sequence numbers missing 0," "$OUT/bench-shape.txt"
 
-echo "== bench-bus --all-joints and --shape (issue 10): every joint driven, and live shaping of a joystick stream"
-"$SLEW_BIN" bench-bus --duration 3 --all-joints --out "$OUT/bench-joints.mcap" | tee "$OUT/bench-joints.txt"
-grep -q "on every joint" "$OUT/bench-joints.txt"
-grep -q "lost between playback and recorder: 0 " "$OUT/bench-joints.txt"
-"$SLEW_BIN" bench-bus --duration 3 --shape --out "$OUT/bench-shape.mcap" | tee "$OUT/bench-shape.txt"
-grep -q "(live shaping)" "$OUT/bench-shape.txt"
-grep -q "sequence numbers missing 0," "$OUT/bench-shape.txt"
-
-echo "== interop: MCAP readers (multi-process test and bench recordings)"
-.venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap" "$OUT/bench-joints.mcap" "$OUT/bench-shape.mcap"
-
-echo "== the demo's recording (the load test's quiet \`slew demo\`): MCAP readers, info, analyze, plot"
-DEMO="$OUT/demo-quiet.mcap"
-.venv/bin/python tests/bus/check_mcap.py "$DEMO"
-"$SLEW_BIN" info "$DEMO"
-"$SLEW_BIN" analyze "$DEMO" --json > "$OUT/demo-analyze.json"
-.venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
-    "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
-"$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
-test -s "$OUT/demo-plot.svg"
-
-echo "== many hosts (issue 15): the emulated links, then the nodes on 1 and on 3 hosts, clean and with 1 % loss + 5 ms delay per link, a node killed and restarted on its host"
-python3 tests/net/links.py selftest
-NETOUT="$OUT/net"
-bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
-bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
-bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
-    --name three-hosts-lossy
-echo "== DDS Security on three hosts (issue 15): a test CA, every node authenticated; an unauthenticated peer sees nothing, moves nothing, calls nothing"
-bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
-python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
-    "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
-
-echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
-PERT=config/mace-perturbed.toml
-"$SLEW_BIN" demo --config "$PERT" --out "$OUT/demo-perturbed.mcap"
-reproduce() { # reproduce OUT.mcap RATE [plant options]: replay the setpoints into a fresh plant
-    local out="$1" rate="$2"
-    shift 2
-    "$SLEW_BIN" record --config "$PERT" --out "$out" &
-    local rec=$!
-    "$SLEW_BIN" plant --config "$PERT" "$@" &
-    local plant=$!
-    pids+=("$rec" "$plant")
-    "$SLEW_BIN" replay "$OUT/demo-perturbed.mcap" --config "$PERT" --topics /gimbal/commands \
-        --rate "$rate" --wait 3 --keep-stamps
-    sleep 1
-    kill -INT "$plant" "$rec"
-    wait "$plant" "$rec"
+    echo "== interop: MCAP readers (multi-process test and bench recordings)"
+    .venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap" "$OUT/bench-joints.mcap" "$OUT/bench-shape.mcap"
 }
-# at the recorded rate: keep-last 8 leaves a lagging plant the 16 ms it has on the live bus
-reproduce "$OUT/reproduced.mcap" 1
-.venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced.mcap"
-echo "-- control: with another noise seed the joint states must differ"
-reproduce "$OUT/reproduced-seed8.mcap" 4 --seed 8
-# (the comparison's own verdict goes to a log: here its "FAIL" is the expected outcome)
-if .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced-seed8.mcap" > "$OUT/control.log"; then
-    echo "FAIL: a plant with another seed reproduced the recording: the comparison cannot fail"
-    exit 1
-fi
-echo "ok: the control differs as it must ($(head -1 "$OUT/control.log" | sed 's/^FAIL: //'))"
 
-echo "== bus tests passed (recordings in $OUT)"
+part_quiet() {
+    echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
+    bus_module load
+
+    echo "== the demo's recording (the load test's quiet \`slew demo\`): MCAP readers, info, analyze, plot"
+    DEMO="$OUT/demo-quiet.mcap"
+    .venv/bin/python tests/bus/check_mcap.py "$DEMO"
+    "$SLEW_BIN" info "$DEMO"
+    "$SLEW_BIN" analyze "$DEMO" --json > "$OUT/demo-analyze.json"
+    .venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
+        "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
+    "$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
+    test -s "$OUT/demo-plot.svg"
+
+    echo "== many hosts (issue 15): the emulated links, then the nodes on 1 and on 3 hosts, clean and with 1 % loss + 5 ms delay per link, a node killed and restarted on its host"
+    python3 tests/net/links.py selftest
+    NETOUT="$OUT/net"
+    bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
+    bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
+    bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
+        --name three-hosts-lossy
+    echo "== DDS Security on three hosts (issue 15): a test CA, every node authenticated; an unauthenticated peer sees nothing, moves nothing, calls nothing"
+    bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
+    python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
+        "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
+
+    echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
+    PERT=config/mace-perturbed.toml
+    "$SLEW_BIN" demo --config "$PERT" --out "$OUT/demo-perturbed.mcap"
+    reproduce() { # reproduce OUT.mcap RATE [plant options]: replay the setpoints into a fresh plant
+        local out="$1" rate="$2"
+        shift 2
+        "$SLEW_BIN" record --config "$PERT" --out "$out" &
+        local rec=$!
+        "$SLEW_BIN" plant --config "$PERT" "$@" &
+        local plant=$!
+        pids+=("$rec" "$plant")
+        "$SLEW_BIN" replay "$OUT/demo-perturbed.mcap" --config "$PERT" --topics /gimbal/commands \
+            --rate "$rate" --wait 3 --keep-stamps
+        sleep 1
+        kill -INT "$plant" "$rec"
+        wait "$plant" "$rec"
+    }
+    # at the recorded rate: keep-last 8 leaves a lagging plant the 16 ms it has on the live bus
+    reproduce "$OUT/reproduced.mcap" 1
+    .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced.mcap"
+    echo "-- control: with another noise seed the joint states must differ"
+    reproduce "$OUT/reproduced-seed8.mcap" 4 --seed 8
+    # (the comparison's own verdict goes to a log: here its "FAIL" is the expected outcome)
+    if .venv/bin/python tests/bus/compare_joint_states.py "$OUT/demo-perturbed.mcap" "$OUT/reproduced-seed8.mcap" > "$OUT/control.log"; then
+        echo "FAIL: a plant with another seed reproduced the recording: the comparison cannot fail"
+        exit 1
+    fi
+    echo "ok: the control differs as it must ($(head -1 "$OUT/control.log" | sed 's/^FAIL: //'))"
+}
+
+case "$PART" in
+    streaming) part_streaming ;;
+    quiet) part_quiet ;;
+    all)
+        part_streaming
+        part_quiet
+        ;;
+esac
+
+echo "== bus tests ($PART) passed (recordings in $OUT)"
