@@ -25,13 +25,14 @@ fi
 # cargo-nextest (on the machine; .config/nextest.toml) runs the tests of every binary side by
 # side; `cargo test` runs one binary after another. Doctests are not nextest's: cargo test --doc.
 #
-# With nextest the workspace's tests (CPU-bound: two cores busy for ~3.5 min) run in the
-# background beside the first part of the bus tests, which mostly wait on real time (500 Hz
-# streams, discovery, restarts) and whose assertions hold on a saturated machine (the load
-# test runs a demo beside busy loops on every core, and the whole of this script has run
-# beside two such loops). The bus tests' second part (the load test's quiet baseline, the
-# many-host timing comparison, the plant reproduction) starts when they are done. On 2 cores
-# this takes ~4 min off the whole run.
+# With nextest, the build of the workspace's tests and the tests themselves (CPU-bound: both
+# cores busy for ~3 + ~4.5 min) run in the background beside the first part of the bus tests,
+# which mostly wait on real time (500 Hz streams, discovery, restarts, emulated links) and whose
+# assertions hold on a saturated machine (the load test runs a demo beside busy loops on every
+# core, and the whole of this script has run beside two such loops). What the bus tests need
+# (the `slew` binary and the bus crate's `nodes` test binary) is built first. The bus tests'
+# second part (the load test's quiet baseline, the plant reproduction) starts when the
+# workspace's tests are done.
 bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART, if the bus tests are there
     if [[ -f tests/bus/run.sh ]]; then
         echo "== bus and interop tests, part '$1' (private network namespace)"
@@ -40,11 +41,15 @@ bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART, if the bus tests a
 }
 
 if cargo nextest --version >/dev/null 2>&1; then
-    echo "== build every test binary"
-    cargo test --workspace --locked --no-run
+    echo "== build what the bus tests run: the slew binary and the nodes test binary"
+    # (--workspace: the feature set of the whole build below, so it reuses these artifacts
+    # and leaves the running binaries alone)
+    NODES_BIN=$(cargo test --workspace --locked --no-run --test nodes --test bus_cli \
+        --message-format=json-render-diagnostics | python3 tests/bus/cargo_executable.py nodes)
+    export NODES_BIN
     mkdir -p target/nextest
     LOG="$(pwd)/target/nextest/workspace-tests.log"
-    echo "== workspace tests in the background (cargo nextest run, doctests, the venv tests), output in $LOG"
+    echo "== in the background: the rest of the test build, cargo nextest run, the doctests, the venv tests (output in $LOG)"
     # its own process group (job control on for this one job), so that a failing bus test
     # stops all of it
     set -m

@@ -4,10 +4,10 @@
 #
 #   bash tests/bus/run.sh [--part streaming|quiet|all]     (default all)
 #
-# The sections come in two parts. `streaming` (everything up to the interop readers) streams
-# in real time beside whatever else runs: tests/run.sh runs the CPU-bound workspace tests beside
-# it. `quiet` holds the sections whose printed figures read best on a machine doing nothing
-# else (the load test's quiet baseline demo, the many-host timing comparison, the plant
+# The sections come in two parts. `streaming` (everything but the last three) streams in real
+# time beside whatever else runs: tests/run.sh builds and runs the CPU-bound workspace tests
+# beside it. `quiet` holds the sections whose printed figures read best on a machine doing
+# nothing else (the load test's quiet baseline demo and the readers of its recording, the plant
 # reproduction); tests/run.sh starts it after the workspace tests have finished. Every
 # assertion of both parts holds on a saturated machine too (the load test's own loaded run).
 #
@@ -73,21 +73,19 @@ cd "$ROOT"
 TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
 
 if [[ "${SLEW_IN_NETNS:-}" != 1 ]]; then
-    echo "== bus tests: build"
-    # --workspace, as tests/run.sh builds: the same feature set, so after `cargo test
-    # --workspace` this builds nothing (with -p slew-bus, tokio and everything above it would be
-    # compiled a second time with slew-bus's own features)
-    cargo test --workspace --no-run
-    # the bus crate's `nodes` test binary, run directly below: `cargo test` would hold the
-    # target dir's lock for as long as a module runs (minutes), and tests/run.sh's workspace
-    # tests, beside these, need it for their doctests
-    NODES_BIN=$(cargo test --workspace --no-run --message-format=json 2>/dev/null | python3 -c '
-import json, sys
-for line in sys.stdin:
-    m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "nodes" and m.get("executable"):
-        print(m["executable"])')
-    [[ -x "$NODES_BIN" ]] || { echo "the nodes test binary was not built" >&2; exit 1; }
+    # the bus crate's `nodes` test binary is run directly below: `cargo test` would hold the
+    # target dir's lock for as long as a module runs (minutes), while tests/run.sh builds and
+    # runs the workspace's tests beside these. tests/run.sh, which has built it, passes it in
+    # NODES_BIN (and the `slew` binary beside it).
+    if [[ -z "${NODES_BIN:-}" ]]; then
+        echo "== bus tests: build"
+        # --workspace, as tests/run.sh builds: the same feature set, so after `cargo test
+        # --workspace` this builds nothing (with -p slew-bus, tokio and everything above it
+        # would be compiled a second time with slew-bus's own features)
+        NODES_BIN=$(cargo test --workspace --no-run --message-format=json-render-diagnostics \
+            | python3 tests/bus/cargo_executable.py nodes)
+    fi
+    [[ -x "$NODES_BIN" ]] || { echo "no nodes test binary at '$NODES_BIN'" >&2; exit 1; }
     export NODES_BIN
     echo "== bus tests: python venv (.venv)"
     if [[ ! -x .venv/bin/python ]]; then
@@ -182,6 +180,18 @@ part_streaming() {
 
     echo "== interop: MCAP readers (multi-process test and bench recordings)"
     .venv/bin/python tests/bus/check_mcap.py "$OUT/play.mcap" "$OUT/bench.mcap" "$OUT/bench-joints.mcap" "$OUT/bench-shape.mcap"
+
+    echo "== many hosts (issue 15): the emulated links, then the nodes on 1 and on 3 hosts, clean and with 1 % loss + 5 ms delay per link, a node killed and restarted on its host"
+    python3 tests/net/links.py selftest
+    NETOUT="$OUT/net"
+    bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
+    bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
+    bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
+        --name three-hosts-lossy
+    echo "== DDS Security on three hosts (issue 15): a test CA, every node authenticated; an unauthenticated peer sees nothing, moves nothing, calls nothing"
+    bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
+    python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
+        "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
 }
 
 part_quiet() {
@@ -197,18 +207,6 @@ part_quiet() {
         "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
     "$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
     test -s "$OUT/demo-plot.svg"
-
-    echo "== many hosts (issue 15): the emulated links, then the nodes on 1 and on 3 hosts, clean and with 1 % loss + 5 ms delay per link, a node killed and restarted on its host"
-    python3 tests/net/links.py selftest
-    NETOUT="$OUT/net"
-    bash tests/net/multihost.sh --hosts 1 --out "$NETOUT" --name one-host
-    bash tests/net/multihost.sh --hosts 3 --out "$NETOUT" --name three-hosts
-    bash tests/net/multihost.sh --hosts 3 --loss 1 --delay-ms 5 --faults --out "$NETOUT" \
-        --name three-hosts-lossy
-    echo "== DDS Security on three hosts (issue 15): a test CA, every node authenticated; an unauthenticated peer sees nothing, moves nothing, calls nothing"
-    bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
-    python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
-        "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
 
     echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
     PERT=config/mace-perturbed.toml
