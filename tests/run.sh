@@ -31,8 +31,8 @@ fi
 # assertions hold on a saturated machine (the load test runs a demo beside busy loops on every
 # core, and the whole of this script has run beside two such loops). What the bus tests need
 # (the `slew` binary and the bus crate's `nodes` test binary) is built first. The bus tests'
-# second part (the load test's quiet baseline, the plant reproduction) starts when the
-# workspace's tests are done.
+# second part (slew tune, CPU-bound itself, and the load test with its quiet baseline) starts
+# when the workspace's tests are done.
 bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART, if the bus tests are there
     if [[ -f tests/bus/run.sh ]]; then
         echo "== bus and interop tests, part '$1' (private network namespace)"

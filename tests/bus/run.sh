@@ -4,12 +4,13 @@
 #
 #   bash tests/bus/run.sh [--part streaming|quiet|all]     (default all)
 #
-# The sections come in two parts. `streaming` (everything but the last three) streams in real
-# time beside whatever else runs: tests/run.sh builds and runs the CPU-bound workspace tests
-# beside it. `quiet` holds the sections whose printed figures read best on a machine doing
-# nothing else (the load test's quiet baseline demo and the readers of its recording, the plant
-# reproduction); tests/run.sh starts it after the workspace tests have finished. Every
-# assertion of both parts holds on a saturated machine too (the load test's own loaded run).
+# The sections come in two parts. `streaming` streams in real time beside whatever else runs:
+# tests/run.sh builds and runs the CPU-bound workspace tests beside it. `quiet` holds slew tune
+# (an identification: CPU-bound itself, 94 s alone, 351 s beside the workspace's build and
+# tests) and the load test (its quiet baseline demo reads best on a machine doing nothing
+# else) with the readers of its recording; tests/run.sh starts it after the workspace's tests.
+# Every assertion of both parts holds on a saturated machine too (the load test's own loaded
+# run; the whole of tests/run.sh has run beside two busy loops).
 #
 # 1. builds the binaries (`slew`, and the bus-only `slew-bus`) and the test, debug profile,
 #    in the usual target dir (CARGO_TARGET_DIR is honoured);
@@ -157,9 +158,6 @@ part_streaming() {
     echo "== faults: each node killed (SIGKILL) and restarted while the others run; SIGTERM to all (issue 14)"
     bus_module faults
 
-    echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
-    bus_module tune
-
     echo "== replay round trip: a recording replayed onto the bus and recorded again, byte for byte"
     bus_module replay_roundtrip
 
@@ -192,21 +190,6 @@ part_streaming() {
     bash tests/net/multihost.sh --hosts 3 --secure --moves 2 --out "$NETOUT" --name three-hosts-secure
     python3 tests/net/figures.py compare "$NETOUT/one-host.json" "$NETOUT/three-hosts.json" \
         "$NETOUT/three-hosts-lossy.json" "$NETOUT/three-hosts-secure.json"
-}
-
-part_quiet() {
-    echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
-    bus_module load
-
-    echo "== the demo's recording (the load test's quiet \`slew demo\`): MCAP readers, info, analyze, plot"
-    DEMO="$OUT/demo-quiet.mcap"
-    .venv/bin/python tests/bus/check_mcap.py "$DEMO"
-    "$SLEW_BIN" info "$DEMO"
-    "$SLEW_BIN" analyze "$DEMO" --json > "$OUT/demo-analyze.json"
-    .venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
-        "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
-    "$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
-    test -s "$OUT/demo-plot.svg"
 
     echo "== plant reproduction: a demo of the perturbed, noisy scenario, its /gimbal/commands replayed into a fresh slew plant"
     PERT=config/mace-perturbed.toml
@@ -236,6 +219,24 @@ part_quiet() {
         exit 1
     fi
     echo "ok: the control differs as it must ($(head -1 "$OUT/control.log" | sed 's/^FAIL: //'))"
+}
+
+part_quiet() {
+    echo "== slew tune on the perturbed plant: identify from the recording, redesign, play again (issue 11)"
+    bus_module tune
+
+    echo "== the demo's figures on a quiet and on a saturated machine (issue 14, time that belongs to the data)"
+    bus_module load
+
+    echo "== the demo's recording (the load test's quiet \`slew demo\`): MCAP readers, info, analyze, plot"
+    DEMO="$OUT/demo-quiet.mcap"
+    .venv/bin/python tests/bus/check_mcap.py "$DEMO"
+    "$SLEW_BIN" info "$DEMO"
+    "$SLEW_BIN" analyze "$DEMO" --json > "$OUT/demo-analyze.json"
+    .venv/bin/python tests/bus/check_analyze.py "$OUT/demo-analyze.json" \
+        "$(grep -c '^\[\[demo.commands\]\]' config/mace.toml)"
+    "$SLEW_BIN" plot "$DEMO" --out "$OUT/demo-plot.svg"
+    test -s "$OUT/demo-plot.svg"
 }
 
 case "$PART" in
