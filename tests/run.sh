@@ -5,9 +5,9 @@
 #    rosbags), pinned in tests/bus/requirements.txt.
 # 1. Every unit, property, integration and doc test of the workspace (cargo-nextest where
 #    the machine has it, else `cargo test`), including the foreign-file tests that need the venv.
-# 2. The multi-process bus tests (beside step 1 where nextest runs it) and the interop checks with independent
-#    implementations (Cyclone DDS, the Python mcap reader, rosbags), inside a
-#    private network namespace that tests/bus/run.sh creates itself.
+# 2. The multi-process bus tests and the interop checks with independent implementations
+#    (Cyclone DDS, the Python mcap reader, rosbags), inside a private network namespace that
+#    tests/bus/run.sh creates itself; where nextest runs step 1, beside it (below).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
