@@ -128,23 +128,13 @@ fn mode_responses(w: f64, z: f64, u: &[f64], dt: f64) -> (DVector<f64>, DVector<
 fn response(ss: &StateSpace, u: &[f64], dt: f64) -> DVector<f64> {
     let zoh = ss.zoh(dt);
     let n = ss.order();
-    // Φ's rows as contiguous slices (the products and their order as `Φ x`, without an
-    // index check per product: this loop is most of an all-pole fit's time)
-    let phi_rows = zoh.phi.transpose();
     let u0 = u.first().copied().unwrap_or(0.0);
     let mut x = vec![0.0; n];
     let mut next = vec![0.0; n];
     let mut y = DVector::zeros(u.len());
     for (yk, &uk) in y.iter_mut().zip(u) {
-        let v = uk - u0;
         *yk = ss.c.iter().zip(&x).map(|(c, x)| c * x).sum::<f64>();
-        for ((nx, row), g) in next
-            .iter_mut()
-            .zip(phi_rows.as_slice().chunks_exact(n.max(1)))
-            .zip(zoh.gamma.iter())
-        {
-            *nx = row.iter().zip(&x).map(|(p, x)| p * x).sum::<f64>() + g * v;
-        }
+        zoh.advance(&x, uk - u0, &mut next);
         std::mem::swap(&mut x, &mut next);
     }
     y

@@ -27,6 +27,31 @@ impl Zoh {
         let next = &self.phi * &*x + &self.gamma * u;
         *x = next;
     }
+
+    /// `next = Φ x + Γ u` without allocating, for loops over many periods (keep two buffers
+    /// and swap them). Row i is `(Σ_j Φ_ij x_j) + Γ_i u`, the products summed in the order of
+    /// j; Φ is read column by column, as it is stored. Panics unless `x` and `next` have one
+    /// entry per state.
+    pub fn advance(&self, x: &[f64], u: f64, next: &mut [f64]) {
+        let n = self.gamma.len();
+        assert!(
+            x.len() == n && next.len() == n,
+            "Zoh::advance: {n} states, x has {}, next {}",
+            x.len(),
+            next.len()
+        );
+        // -0.0 is the identity of addition (as in `Iterator::sum`): row i starts exactly at
+        // Φ_i0 x_0
+        next.fill(-0.0);
+        for (column, &xj) in self.phi.as_slice().chunks_exact(n.max(1)).zip(x) {
+            for (ni, &p) in next.iter_mut().zip(column) {
+                *ni += p * xj;
+            }
+        }
+        for (ni, &g) in next.iter_mut().zip(self.gamma.iter()) {
+            *ni += g * u;
+        }
+    }
 }
 
 impl StateSpace {
@@ -131,6 +156,42 @@ mod tests {
         };
         let z = ss.zoh(0.002);
         assert!(z.phi.iter().chain(z.gamma.iter()).all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn advance_is_step_without_allocating() {
+        let ss = StateSpace {
+            a: DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.0, -11.0, -6.0]),
+            b: DVector::from_vec(vec![0.0, 0.0, 1.0]),
+            c: RowDVector::from_vec(vec![1.0, 0.0, 0.0]),
+            d: 0.0,
+        };
+        let z = ss.zoh(0.01);
+        let mut x = DVector::zeros(3);
+        let (mut a, mut b) = (vec![0.0; 3], vec![0.0; 3]);
+        for k in 0..200 {
+            let u = (k as f64 * 0.1).sin();
+            z.step(&mut x, u);
+            z.advance(&a, u, &mut b);
+            std::mem::swap(&mut a, &mut b);
+            for i in 0..3 {
+                assert!(
+                    (x[i] - a[i]).abs() <= 1e-15 * x[i].abs().max(1e-3),
+                    "{k} {i}"
+                );
+            }
+        }
+        assert!(a.iter().any(|v| v.abs() > 1e-3), "the state moved: {a:?}");
+    }
+
+    #[test]
+    #[should_panic(expected = "3 states, x has 2")]
+    fn advance_refuses_a_state_of_another_size() {
+        let z = Zoh {
+            phi: DMatrix::identity(3, 3),
+            gamma: DVector::zeros(3),
+        };
+        z.advance(&[0.0; 2], 1.0, &mut [0.0; 3]);
     }
 
     #[test]
