@@ -33,11 +33,9 @@ fi
 # (the `slew` binary and the bus crate's `nodes` test binary) is built first. The bus tests'
 # second part (slew tune, CPU-bound itself, and the load test with its quiet baseline) starts
 # when the workspace's tests are done.
-bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART, if the bus tests are there
-    if [[ -f tests/bus/run.sh ]]; then
-        echo "== bus and interop tests, part '$1' (private network namespace)"
-        bash tests/bus/run.sh --part "$1"
-    fi
+bus_tests() { # bus_tests PART: tests/bus/run.sh --part PART
+    echo "== bus and interop tests, part '$1' (private network namespace)"
+    bash tests/bus/run.sh --part "$1"
 }
 
 if cargo nextest --version >/dev/null 2>&1; then
