@@ -189,7 +189,8 @@ send() { # send KIND [ARGS]: solve on host A's service, play, wait until done
     local kind="$1"
     shift
     on "$A" "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/host$A.toml" --kind "$kind" \
-        --play --wait --hold 1.5 --timeout 60 "$@" >> "$RUN/send.log" 2>&1
+        --play --wait --hold 1.5 --timeout 60 --wait-matching-subscriptions 2 "$@" \
+        >> "$RUN/send.log" 2>&1
 }
 for i in $(seq 0 $((MOVES - 1))); do
     kind="${KINDS[$((i % ${#KINDS[@]}))]}"
@@ -201,7 +202,7 @@ done
 if [[ "$FAULTS" == 1 ]]; then
     echo "-- faults: the plant on host $C killed (SIGKILL) during a move and restarted"
     on "$A" "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/host$A.toml" \
-        --play --wait --hold 4 --timeout 60 >> "$RUN/send.log" 2>&1 &
+        --play --wait --hold 4 --timeout 60 --wait-matching-subscriptions 2 >> "$RUN/send.log" 2>&1 &
     sender=$!
     # kill once the move streams (its first progress line), whatever the client's discovery took
     before=$(grep -c "playing" "$RUN/send.log" || true)
@@ -215,6 +216,11 @@ if [[ "$FAULTS" == 1 ]]; then
     node "$C" plant_restarted plant
     wait "$sender" || { echo "multihost.sh: the move during the plant's restart failed" >&2; exit 1; }
     echo "-- faults: the playback on host $B killed (SIGKILL) between moves and restarted"
+    # between moves, not at the end of one: a setpoint lost on the links is repaired by its
+    # writer on its next heartbeat (RustDDS: every 100 ms while a reader is behind), and a writer
+    # killed first takes its unrepaired last setpoints with it (a run killed at the done status
+    # lost 2 of the recorder's)
+    sleep 1.5
     kill -KILL "$pid_play"
     wait "$pid_play" 2>/dev/null || true
     node "$B" play_restarted play

@@ -87,19 +87,23 @@ pub const SETTLED: Duration = Duration::from_millis(500);
 /// client more than 0.5 s after the playback did, and missed its Play).
 pub const SETTLED_SECURE: Duration = Duration::from_secs(2);
 
-/// Wait at most `limit` until a playback is there to take a Play: `play` is matched with a
-/// subscription, `status` with a publisher (the playback's status writer), and the number of
-/// `play`'s subscriptions has not changed for [`SETTLED`] ([`SETTLED_SECURE`] when `cfg`
-/// configures DDS Security). A Play topic has more readers than
-/// the playback (the recorder), and on a volatile topic a sample published before the
-/// playback's reader matched is never delivered to it: publishing at the first match lost a
-/// Play once, when the recorder had matched first. `true` if settled in time.
+/// Wait at most `limit` until a playback is there to take a Play: `play` is matched with at
+/// least `min_subscriptions` subscriptions (1 is taken for 0), `status` with a publisher (the
+/// playback's status writer), and the number of `play`'s subscriptions has not changed for
+/// [`SETTLED`] ([`SETTLED_SECURE`] when `cfg` configures DDS Security). A Play topic has more
+/// readers than the playback (the recorder), and on a volatile topic a sample published before
+/// a reader matched is never delivered to it: publishing at the first match lost a Play once,
+/// when the recorder had matched first, and on lossy links a reader's discovery repaired after
+/// the settling time lost the recorder a Play (a multi-host run with 1 % loss): a caller that
+/// knows how many readers there are says so in `min_subscriptions` (`ros2 topic pub
+/// --wait-matching-subscriptions`). `true` if settled in time.
 pub async fn wait_for_playback<M: serde::Serialize, S: 'static>(
     play: &Publisher<M>,
     status: &ros2_client::Subscription<S>,
     node: &Node,
     limit: Duration,
     cfg: &BusConfig,
+    min_subscriptions: usize,
 ) -> bool {
     let settled = if cfg.dds.security.is_some() {
         SETTLED_SECURE
@@ -122,7 +126,7 @@ pub async fn wait_for_playback<M: serde::Serialize, S: 'static>(
         let now = play.get_subscription_count(node);
         if now != count {
             (count, since) = (now, Instant::now());
-        } else if since.elapsed() >= settled {
+        } else if count >= min_subscriptions && since.elapsed() >= settled {
             return true;
         }
     }

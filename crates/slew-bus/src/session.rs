@@ -60,6 +60,10 @@ struct Player {
     _own: Option<(Context, Node)>,
 }
 
+/// The readers of /slew/play in a session: the playback and the session's recorder (a
+/// restarted playback's Play waits for both: [`crate::client::wait_for_playback`]).
+const PLAY_READERS: usize = 2;
+
 /// The recorder, solver service, playback and plant nodes, and a client node.
 pub struct Session {
     cfg: Arc<BusConfig>,
@@ -207,7 +211,9 @@ impl Session {
         let (play, status) = dds::player_endpoints(&mut n, &self.cfg)?;
         dds::spawn_spinner(&mut n)?;
         let limit = Duration::from_secs(30);
-        if !crate::client::wait_for_playback(&play, &status, &n, limit, &self.cfg).await {
+        if !crate::client::wait_for_playback(&play, &status, &n, limit, &self.cfg, PLAY_READERS)
+            .await
+        {
             return Err(DemoError::NoPlayback(30));
         }
         self.player = Player {

@@ -67,6 +67,12 @@ pub struct SendArgs {
     /// playback's `hold_s`).
     #[arg(long, requires = "play", value_parser = crate::seconds::parse_seconds)]
     pub hold: Option<Duration>,
+    /// With --play: publish the Play once /slew/play has at least N subscriptions (the
+    /// playback, a recorder, ...), as `ros2 topic pub --wait-matching-subscriptions`; the Play
+    /// is volatile, a reader that matches after it is published never gets it. Default 1
+    /// (the playback), and the count must have settled for 0.5 s (2 s with DDS Security).
+    #[arg(long, requires = "play", value_name = "N", default_value_t = 1)]
+    pub wait_matching_subscriptions: usize,
     /// How long to wait for the service, for its reply, and (beyond the move's own length)
     /// for the move's final status.
     #[arg(long, default_value = "30", value_parser = crate::seconds::parse_seconds)]
@@ -316,10 +322,23 @@ async fn play_and_follow(
     arrival: f64,
 ) -> Result<(), SendError> {
     let (publisher, status) = &c.extra;
-    if !crate::client::wait_for_playback(publisher, status, &c.node, args.timeout, cfg).await {
+    if !crate::client::wait_for_playback(
+        publisher,
+        status,
+        &c.node,
+        args.timeout,
+        cfg,
+        args.wait_matching_subscriptions,
+    )
+    .await
+    {
         return Err(SendError::Publish(format!(
-            "no playback on {} and {} within {:?}",
-            cfg.topics.play, cfg.topics.status, args.timeout
+            "no playback on {} and {} within {:?} (waiting for {} subscription(s) to {})",
+            cfg.topics.play,
+            cfg.topics.status,
+            args.timeout,
+            args.wait_matching_subscriptions.max(1),
+            cfg.topics.play
         )));
     }
     let mut st = std::pin::pin!(status.async_stream());

@@ -81,6 +81,7 @@ fn an_unknown_kind_is_refused_before_the_bus() {
         play: false,
         wait: false,
         hold: None,
+        wait_matching_subscriptions: 1,
         timeout: Duration::from_secs(1),
     };
     let e = kind_of(&a, "").unwrap_err();

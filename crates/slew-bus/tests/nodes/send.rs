@@ -95,11 +95,35 @@ fn send_solves_plays_and_refuses_like_the_service_offline() {
     let rated = one_mode.replace("u_max = 0.05\n", "u_max = 0.05\nrate = 2.0\n");
     let pfile = dir.join("one-mode-rate.toml");
     std::fs::write(&pfile, &rated).unwrap();
-    let o = send(&[&pfile.display().to_string(), "--play", "--wait", "--json"]);
+    // ... played once both readers of /slew/play (the playback, the recorder) are matched
+    let rf = pfile.display().to_string();
+    let o = send(&[
+        &rf,
+        "--play",
+        "--wait",
+        "--json",
+        "--wait-matching-subscriptions",
+        "2",
+    ]);
     let err = text(&o.stderr);
     assert!(
         o.status.success() && err.contains("done:"),
         "rate-limited: {err}"
+    );
+    // a third reader never comes: no Play, exit 1, the count waited for named
+    let o3 = send(&[
+        &rf,
+        "--play",
+        "--wait-matching-subscriptions",
+        "3",
+        "--timeout",
+        "3",
+    ]);
+    let err3 = text(&o3.stderr);
+    assert_eq!(o3.status.code(), Some(1), "{err3}");
+    assert!(
+        err3.contains("3 subscription(s)") && !err3.contains("published"),
+        "{err3}"
     );
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
     let rated_ids = [(
