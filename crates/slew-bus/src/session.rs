@@ -81,7 +81,7 @@ pub struct Session {
 impl Session {
     /// Start the recorder (writing to `out`), the service, the playback and the plant, and
     /// connect a client named `client_name`; returns once the recorder subscribes and the
-    /// playback's Play reader is matched.
+    /// client's Play writer is matched with the playback's and the recorder's readers.
     pub async fn start(
         cfg: Arc<BusConfig>,
         out: PathBuf,
@@ -109,8 +109,11 @@ impl Session {
             extra: (play, status),
         } = SolveClient::connect(&cfg, client_name, |node| dds::player_endpoints(node, &cfg))
             .await?;
-        if !crate::client::wait_for_subscription(&play, &node, Duration::from_secs(5)).await {
-            return Err(DemoError::NoPlayback(5));
+        // the recorder records every Play: both readers matched before the first one
+        let limit = Duration::from_secs(30);
+        if !crate::client::wait_for_playback(&play, &status, &node, limit, &cfg, PLAY_READERS).await
+        {
+            return Err(DemoError::NoPlayback(30));
         }
         Ok(Session {
             cfg,
