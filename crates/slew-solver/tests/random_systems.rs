@@ -6,27 +6,25 @@
 //! **Every case must be solved**, and every answer is checked by code that shares
 //! nothing with the solver (tests/independent): the output after t_n by residues
 //! of G(s)·U(s) on the exact roots the case was generated from, the command inside
-//! the limits, and optimality by a grid LP — no piecewise-constant command (with a
-//! tail at the zeros, its limits kept by an exchange method) reaches rest 0.1 %
-//! sooner (defect > 1e-8 and > 30× the LP's floor), while one that takes 1 % longer
-//! does (defect < [`LP_FLOOR`]). `SLEW_PROPTEST_CASES` sets the case count (default
+//! the limits, and optimality by a grid LP (200 cells; 400, then 800 where a grid
+//! cannot decide) — no piecewise-constant command (with a tail at the zeros, its limits
+//! kept by an exchange method) reaches rest 0.1 % sooner (defect > 1e-8 and > 30× the
+//! LP's floor), while one that takes 1 % longer does (defect < [`LP_FLOOR`]). `SLEW_PROPTEST_CASES` sets the case count (default
 //! 60, for CI); `SLEW_SWEEP_DUMP=DIR` writes each failing problem there as TOML
 //! (with the reason and the exact roots as comments); `SLEW_SWEEP_ONLY=i,j,…` checks
 //! only those cases of the seeded sequence.
 //!
 //! Known limitation (docs/solver.md, "Property sweep"): **systems with zeros** (a tail
-//! at the zeros). In a 2000-case run, 25 cases (1.25 %, every one with zeros) fail:
-//! 16 Newton non-convergence from every LP start, 7 with no candidate passing the PMP
-//! test (5 of them correct commands that the tail-transversality test rejects with a
-//! wrong-sign switching function, cause open; a typed error, never a wrong command),
-//! 1 local optimum, 1 where the grid LP cannot decide (t_n ≈ 1e-6 s). Before the
-//! transversality condition (same seeds): 64, of which 37 local optima. Those are
-//! printed and counted but fail the test only with `SLEW_SWEEP_STRICT=1`; every
-//! failure of a system without zeros fails it.
+//! at the zeros). In the 10 000-case run (2026-12-25) 133 cases (1.3 %, every one with
+//! zeros) fail: 74 Newton non-convergence from every LP start, 53 with no candidate passing
+//! the PMP test (a typed error, never a wrong command), 4 where the grid LP cannot decide at
+//! 200, 400 or 800 cells, 1 tail outside the limits, 1 independent residual of 1.4e-6 of the
+//! move. Those are printed and counted but fail the test only with `SLEW_SWEEP_STRICT=1`;
+//! every failure of a system without zeros fails it.
 
 mod independent;
 
-use independent::{expand, Cmd, Plant};
+use independent::{expand, grid_lp::Bound, Cmd, Plant};
 use num_complex::Complex64 as C;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
@@ -194,8 +192,11 @@ fn case() -> impl Strategy<Value = Case> {
         )
 }
 
-/// Cells of the optimality LP, and its two horizons relative to t_n.
-const LP_CELLS: usize = 200;
+/// Cells of the optimality LP (the next when a grid cannot decide), and its two horizons
+/// relative to t_n. The defect is in units of one cell's authority, so it grows with the
+/// cell count at a fixed horizon (0.999 t_n of #2083: 3.4e-8, 9.3e-8 at 200, 800 cells),
+/// while the floor the late horizon reaches does not.
+const LP_CELLS_LADDER: [usize; 3] = [200, 400, 800];
 const LP_EARLY: f64 = 1e-3;
 const LP_LATE: f64 = 1e-2;
 /// The defect the LP must reach at the late horizon: its numerical floor, which is
@@ -236,20 +237,41 @@ fn check(case: &Case) -> Option<String> {
         ));
     }
     let tn = s.arrival_time;
-    let early = case
-        .plant
-        .grid_lp_defect(u_min, u_max, dy, tn * (1.0 - LP_EARLY), LP_CELLS);
-    let late = case
-        .plant
-        .grid_lp_defect(u_min, u_max, dy, tn * (1.0 + LP_LATE), LP_CELLS);
-    match (early, late) {
-        // Infeasible sooner: a defect well above the LP's own floor (the defect it
-        // leaves when feasible later).
-        (Some(e), Some(l)) if l < LP_FLOOR && e > 1e-8 && e > 30.0 * l => None,
-        (e, l) => Some(format!(
-            "grid LP: defect {e:?} at 0.999 t_n (must be > 1e-8 and 30x the late one), {l:?} at 1.01 t_n (must be < {LP_FLOOR:e}); t_n = {tn}"
-        )),
+    let verdict = |cells: usize| {
+        let early = case.plant.grid_lp_defect(
+            (u_min, u_max),
+            dy,
+            tn * (1.0 - LP_EARLY),
+            cells,
+            Bound::Lower,
+        );
+        let late = case.plant.grid_lp_defect(
+            (u_min, u_max),
+            dy,
+            tn * (1.0 + LP_LATE),
+            cells,
+            Bound::Upper,
+        );
+        match (early, late) {
+            // Infeasible sooner: a defect well above the LP's own floor (the defect it
+            // leaves when feasible later).
+            (Some(e), Some(l)) if l < LP_FLOOR && e > 1e-8 && e > 30.0 * l => Ok(()),
+            (e, l) => Err(format!(
+                "grid LP ({cells} cells): defect {e:?} at 0.999 t_n (must be > 1e-8 and 30x the late one), {l:?} at 1.01 t_n (must be < {LP_FLOOR:e}); t_n = {tn}"
+            )),
+        }
+    };
+    // A grid that cannot separate the two horizons (the early defect near the LP's floor, or
+    // the late one just above it) gets finer ones: each grid's verdict is a whole test of
+    // its own, with the same thresholds.
+    let mut why = Vec::new();
+    for cells in LP_CELLS_LADDER {
+        match verdict(cells) {
+            Ok(()) => return None,
+            Err(e) => why.push(e),
+        }
     }
+    Some(why.join("; "))
 }
 
 #[test]

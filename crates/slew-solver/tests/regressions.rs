@@ -5,7 +5,7 @@
 
 mod independent;
 
-use independent::{Cmd, Plant};
+use independent::{grid_lp::Bound, Cmd, Plant};
 use num_complex::Complex64 as C;
 use slew_solver::{solve, PmpStatus, Problem, SolveError};
 
@@ -76,8 +76,8 @@ fn never_over_the_limits(name: &str, plant: &Plant) -> bool {
     let residual = plant.residual(&cmd, dy);
     assert!(residual <= 1e-6 * dy.abs(), "{name}: residual {residual:e}");
     let tn = s.arrival_time;
-    let early = plant.grid_lp_defect(u_min, u_max, dy, tn * 0.999, 200);
-    let late = plant.grid_lp_defect(u_min, u_max, dy, tn * 1.01, 200);
+    let early = plant.grid_lp_defect((u_min, u_max), dy, tn * 0.999, 200, Bound::Lower);
+    let late = plant.grid_lp_defect((u_min, u_max), dy, tn * 1.01, 200, Bound::Upper);
     assert!(
         matches!((early, late), (Some(e), Some(l)) if l < 1e-6 && e > 1e-8 && e > 30.0 * l),
         "{name}: grid LP defects {early:?} at 0.999 t_n, {late:?} at 1.01 t_n"

@@ -7,7 +7,7 @@
 
 mod independent;
 
-use independent::{expand, Cmd, Plant, Roots};
+use independent::{expand, grid_lp::Bound, Cmd, Plant, Roots};
 use num_complex::Complex64 as C;
 use slew_model::{Mode, SystemSpec};
 use slew_solver::{solve, Limits, Problem, Solution};
@@ -198,8 +198,10 @@ fn undamped_modes_solve_alike_in_all_three_forms() {
             );
             assert!(plant.peak_ratio(&cmd, sys.limits.0, sys.limits.1) <= 1.0 + 1e-12);
             let (lo, hi) = sys.limits;
-            let early = plant.grid_lp_defect(lo, hi, sys.dy, 0.999 * s.arrival_time, 200);
-            let late = plant.grid_lp_defect(lo, hi, sys.dy, 1.01 * s.arrival_time, 200);
+            let early =
+                plant.grid_lp_defect((lo, hi), sys.dy, 0.999 * s.arrival_time, 200, Bound::Lower);
+            let late =
+                plant.grid_lp_defect((lo, hi), sys.dy, 1.01 * s.arrival_time, 200, Bound::Upper);
             assert!(
                 early.is_some_and(|e| e > 1e-6) && late.is_some_and(|l| l < 1e-7),
                 "{} as {form}: grid LP {early:?} / {late:?} around t_n = {}",

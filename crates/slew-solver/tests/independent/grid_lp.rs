@@ -8,22 +8,40 @@ use num_complex::Complex64 as C;
 
 use super::{factorial, Plant, TailFn};
 
+/// Which bound on the least defect ρ of [`Plant::grid_lp_defect`] the caller needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bound {
+    /// The LP's optimum, `None` unless Clarabel solves it: it bounds the defect of every
+    /// grid command from below (the test that no grid command arrives sooner).
+    Lower,
+    /// The defect of one grid command, which bounds ρ from above (the test that a grid
+    /// command does arrive by then): the LP's optimum when Clarabel solves it, else the
+    /// command of its last iterate, its levels clipped to the limits and its free levels
+    /// and tail corrected by least squares, with the defect of the rest-to-rest rows
+    /// evaluated here and its tail checked inside the limits on the exchange method's fine
+    /// grid. On short horizons with large gains the LP is badly conditioned (200 nearly
+    /// equal cell columns beside tail columns orders larger) and Clarabel stops with
+    /// `InsufficientProgress` or `NumericalError` next to the optimum.
+    Upper,
+}
+
 impl Plant {
     /// The least defect ρ of the rest-to-rest conditions at horizon `horizon` over
     /// commands piecewise constant on `cells` equal cells inside the limits, plus a
     /// tail at the minimum-phase zeros (within the limits at sampled times) after
-    /// the horizon. The conditions (for t >= T the output is dy: the coefficient of
-    /// every σ^l e^{qσ}, σ = t − T, vanishes for each pole q of G, and the constant
-    /// at q = 0 is dy) are each scaled by the largest effect one cell at the limit
-    /// can have on them, so ρ is a fraction of a cell's authority.
+    /// the horizon, or a bound on it ([`Bound`]). The conditions (for t >= T the output is
+    /// dy: the coefficient of every σ^l e^{qσ}, σ = t − T, vanishes for each pole q of G,
+    /// and the constant at q = 0 is dy) are each scaled by the largest effect one cell at
+    /// the limit can have on them, so ρ is a fraction of a cell's authority.
     pub fn grid_lp_defect(
         &self,
-        u_min: f64,
-        u_max: f64,
+        (u_min, u_max): (f64, f64),
         dy: f64,
         horizon: f64,
         cells: usize,
+        bound: Bound,
     ) -> Option<f64> {
+        let upper = bound == Bound::Upper;
         let step = self.inverse(C::new(0.0, 0.0), 1);
         let rigid = self.rigid();
         let u_final = if rigid == 0 { dy / self.dc_gain() } else { 0.0 };
@@ -115,7 +133,12 @@ impl Plant {
         };
         let nt = tail_basis.len();
         let nv = cells + nt + 1; // v, tail, ρ
-        let solve_lp = |samples: &[f64]| -> Option<Vec<f64>> {
+                                 // (whether Clarabel solved it, its last iterate). `scaled`: the tail coefficients'
+                                 // columns scaled to a largest entry of 1 (c = c'/s_k): with a short horizon and a
+                                 // large gain their entries in the rows (scaled by one cell's effect) are orders above
+                                 // the cells'. Only a `Solved` answer of the scaled LP counts (an `AlmostSolved` one
+                                 // was far off its optimum).
+        let solve_lp = |samples: &[f64], scaled: bool| -> Option<(bool, Vec<f64>)> {
             let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let mut row = 0;
             for (cv, tv, rhs) in &rows {
@@ -158,6 +181,21 @@ impl Plant {
                     row += 1;
                 }
             }
+            let mut scale = vec![1.0f64; nv];
+            if scaled {
+                let mut colmax = vec![0.0f64; nv];
+                for (&c, &v) in ci.iter().zip(&vv) {
+                    colmax[c] = colmax[c].max(v.abs());
+                }
+                for c in cells..cells + nt {
+                    if colmax[c] > 0.0 {
+                        scale[c] = colmax[c];
+                    }
+                }
+                for (&c, v) in ci.iter().zip(vv.iter_mut()) {
+                    *v /= scale[c];
+                }
+            }
             let a = CscMatrix::new_from_triplets(row, nv, ri, ci, vv);
             let mut q = vec![0.0; nv];
             q[cells + nt] = 1.0;
@@ -173,12 +211,13 @@ impl Plant {
             };
             let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
             solver.solve();
-            match solver.solution.status {
-                SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                    Some(solver.solution.x.clone())
-                }
-                _ => None,
-            }
+            let solved = match solver.solution.status {
+                SolverStatus::Solved => true,
+                SolverStatus::AlmostSolved => !scaled,
+                _ => false,
+            };
+            let x = solver.solution.x.iter().zip(&scale).map(|(x, s)| x / s);
+            Some((solved, x.collect()))
         };
         // Exchange method: the tail limits hold at the samples only, so between them the
         // LP's tail may overshoot (by ~1e-3 of its swing at 50 samples a period, enough to
@@ -194,7 +233,18 @@ impl Plant {
         let mut samples = samples;
         let tol = 1e-9 * (u_max - u_min);
         for _ in 0..12 {
-            let x = solve_lp(&samples)?;
+            let (mut solved, mut x) = solve_lp(&samples, false)?;
+            if !solved {
+                if let Some((true, xs)) = solve_lp(&samples, true) {
+                    (solved, x) = (true, xs);
+                }
+            }
+            if !solved && !upper {
+                return None;
+            }
+            if !solved {
+                x[cells + nt] = polished_defect(&rows, &mut x[..cells + nt], cells, u_min, u_max);
+            }
             let c = &x[cells..cells + nt];
             let value = |tau: f64| -> f64 {
                 tail_basis
@@ -218,13 +268,67 @@ impl Plant {
             }
             // More samples only raise ρ: once it is above every threshold of the test, it is
             // a valid lower bound already.
-            if added.is_empty() || x[cells + nt] > 1e-7 {
+            if added.is_empty() || (solved && x[cells + nt] > 1e-7) {
                 return Some(x[cells + nt].max(0.0));
+            }
+            if !solved {
+                // the iterate's tail leaves the limits: no command to vouch for
+                return None;
             }
             samples.extend(added);
         }
         None
     }
+}
+
+/// The defect ρ = max |row·(v, c) − rhs| over the scaled `rows` of a grid command made
+/// from an interior-point iterate `x` = (v, c) (changed in place): its levels clipped to the
+/// limits, then, twice, the least-norm correction of the levels strictly inside the limits
+/// and of the tail coefficients that zeroes the rows' residual (the LP's optimum is a vertex:
+/// at most one free level per row, the rest at a limit), clipped again. What it returns is
+/// the defect of the command left in `x`.
+fn polished_defect(
+    rows: &[(Vec<f64>, Vec<f64>, f64)],
+    x: &mut [f64],
+    cells: usize,
+    u_min: f64,
+    u_max: f64,
+) -> f64 {
+    let residual = |x: &[f64]| -> Vec<f64> {
+        rows.iter()
+            .map(|(cv, tv, rhs)| cv.iter().chain(tv).zip(x).map(|(a, v)| a * v).sum::<f64>() - rhs)
+            .collect()
+    };
+    let clip = |x: &mut [f64]| {
+        for v in &mut x[..cells] {
+            *v = v.clamp(u_min, u_max);
+        }
+    };
+    clip(x);
+    let span = u_max - u_min;
+    for _ in 0..2 {
+        let free: Vec<usize> = (0..x.len())
+            .filter(|&k| k >= cells || (x[k] - u_min > 1e-9 * span && u_max - x[k] > 1e-9 * span))
+            .collect();
+        let a = nalgebra::DMatrix::from_fn(rows.len(), free.len(), |i, j| {
+            let (cv, tv, _) = &rows[i];
+            let k = free[j];
+            if k < cells {
+                cv[k]
+            } else {
+                tv[k - cells]
+            }
+        });
+        let r = nalgebra::DVector::from_vec(residual(x));
+        let Ok(d) = a.svd(true, true).solve(&(-r), 1e-13) else {
+            break;
+        };
+        for (j, &k) in free.iter().enumerate() {
+            x[k] += d[j];
+        }
+        clip(x);
+    }
+    residual(x).iter().fold(0.0, |m, r| m.max(r.abs()))
 }
 
 /// The maximiser of `f` on [a, b] by golden-section search.

@@ -15,9 +15,14 @@
 //!   the grid's resolution. The tail's limits are kept by an exchange method: sampled
 //!   first, then wherever the LP's own tail leaves them between samples (a tail that
 //!   overshoots by 1e-3 of its swing there once "beat" optimal commands by 0.1 %).
+//!   Only a solved LP's optimum is a lower bound (no grid command arrives sooner:
+//!   [`grid_lp::Bound::Lower`]); an upper bound (a grid command does arrive by T: [`grid_lp::Bound::Upper`])
+//!   also takes, where Clarabel stops short on a badly conditioned LP, the command of its
+//!   last iterate, polished (clipped, the free levels and the tail corrected by least
+//!   squares) and its defect evaluated here.
 #![allow(dead_code)]
 
-mod grid_lp;
+pub mod grid_lp;
 
 use num_complex::Complex64 as C;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
