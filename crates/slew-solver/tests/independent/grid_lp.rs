@@ -133,11 +133,12 @@ impl Plant {
         };
         let nt = tail_basis.len();
         let nv = cells + nt + 1; // v, tail, ρ
-                                 // (whether Clarabel solved it, its last iterate). `scaled`: the tail coefficients'
-                                 // columns scaled to a largest entry of 1 (c = c'/s_k): with a short horizon and a
-                                 // large gain their entries in the rows (scaled by one cell's effect) are orders above
-                                 // the cells'. Only a `Solved` answer of the scaled LP counts (an `AlmostSolved` one
-                                 // was far off its optimum).
+
+        // (whether Clarabel solved it, its last iterate). `scaled`: the tail coefficients'
+        // columns scaled to a largest entry of 1 (c = c'/s_k): with a short horizon and a
+        // large gain their entries in the rows (scaled by one cell's effect) are orders
+        // above the cells'. Only a `Solved` answer of the scaled LP counts (an
+        // `AlmostSolved` one was far off its optimum).
         let solve_lp = |samples: &[f64], scaled: bool| -> Option<(bool, Vec<f64>)> {
             let (mut ri, mut ci, mut vv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let mut row = 0;
