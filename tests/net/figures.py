@@ -6,7 +6,9 @@
         prints the run's figures, checks them and writes them to RUN.json:
         every move done and its Play recorded; every move's setpoints recorded as the playback sent them
         (none lost), answered by the plant (no state missing) and in sequence; the plant took
-        no setpoint the playback did not send (its exit summary); with --secure, each
+        no setpoint the playback did not send (its exit summary); without --faults, the
+        playback's whole stream (moves and idle setpoints: its exit summary) recorded and taken
+        by the plant, to the last; with --secure, each
         outsider's recorder recorded nothing but its own replay; with loss, the
         links did drop frames (the loss was there and reliable QoS repaired it); with --faults,
         the move during the plant's restart shows the plant's gap and no setpoint lost, and the
@@ -81,11 +83,21 @@ def check(a):
     cpu = {ln.split()[0]: float(ln.split()[1]) for ln in open(a.cpu) if ln.strip()}
     cmd = topic(d, "/gimbal/commands")
     recorded = cmd["messages"] if cmd else 0
-    # the plant takes the setpoints the recorder records (it starts a little later, and a
-    # restarted plant misses its gap): more would be setpoints from someone else
+    # the plant takes the setpoints the recorder records (a restarted plant misses its gap):
+    # more would be setpoints from someone else
     if plant_took > recorded:
         bad.append(f"the plant took {plant_took} setpoints, the playback sent {recorded}: "
                    f"{plant_took - recorded} came from elsewhere")
+    # without faults every node ends cleanly, the playback first (it exits once its readers
+    # have acknowledged its last setpoint): the recorder and the plant hold every setpoint of
+    # the stream, idle ones included, to the last
+    streamed = sum(int(m.group(1)) + int(m.group(2)) for m in
+               (re.match(r"play: \d+ commands, (\d+) ticks sent, .* idle stream: (\d+) sent", ln)
+                for ln in open(a.playback_summary))
+               if m)
+    if not a.faults and not (plant_took == recorded == streamed):
+        bad.append(f"the playback sent {streamed} setpoints (its exit summary), the recorder "
+                   f"recorded {recorded}, the plant took {plant_took}: all three must agree")
     outsiders = {}
     if a.secure and not a.outsider_record:
         bad.append("--secure without the outsiders' recorder logs")
@@ -199,6 +211,8 @@ def main():
                    help="the playback's exit summary lines (`loop wake lateness ...`)")
     c.add_argument("--plant-summary", required=True,
                    help="the plant's exit summary lines (`plant: N setpoints ...`)")
+    c.add_argument("--playback-summary", required=True,
+                   help="the playback's exit summary lines (`play: N commands, ...`)")
     c.add_argument("--cpu", required=True, help="lines `NODE SECONDS` (user + system CPU)")
     c.add_argument("--secure", type=int, default=0)
     c.add_argument("--outsider-record", action="append", default=[],

@@ -239,6 +239,17 @@ for n in record plant serve play plant_restarted play_restarted serve_restarted;
     [[ -n "$p" && -r "/proc/$p/stat" ]] || continue
     awk -v n="$n" -v t="$tick" '{ printf "%s %.3f\n", n, ($14 + $15) / t }' "/proc/$p/stat"
 done > "$RUN/cpu.txt"
+# the playback first: on SIGINT it exits once every reader has acknowledged its last setpoints,
+# so the plant and the recorder then hold all it sent while they were matched. All stopped at
+# once, each lost the last few in its own number (the plant took 5288 of 5290, the recorder
+# recorded 5287), and the count check below saw one setpoint "from elsewhere".
+for p in "${pid_play:-}" "${pid_play_restarted:-}"; do
+    [[ -n "$p" ]] && kill -INT "$p" 2>/dev/null || true
+done
+for p in "${pid_play:-}" "${pid_play_restarted:-}"; do
+    [[ -n "$p" ]] && wait "$p" 2>/dev/null || true
+done
+sleep 0.3
 cleanup
 pids=()
 hub=""
@@ -247,12 +258,15 @@ hub=""
 grep -h "loop wake lateness" "$RUN"/play*.log > "$RUN/playback-timing.txt" || true
 # what the plant took (its exit summary) and, with --secure, what the unauthenticated peer recorded
 grep -h "^plant: .* setpoints" "$RUN"/plant*.log > "$RUN/plant-summary.txt" || true
+# what the playback sent (its exit summary; a killed one writes none)
+grep -h "^play: [0-9]* commands" "$RUN"/play*.log > "$RUN/playback-summary.txt" || true
 extra=()
 for o in "${OUTSIDERS[@]}"; do
     extra+=(--outsider-record "$RUN/$o-record.log" --outsider-sent "$outsider_sent")
 done
 "$PY" "$NET/figures.py" check "$RUN/analyze.json" --links "$RUN/links/stats.json" \
     --playback-timing "$RUN/playback-timing.txt" --plant-summary "$RUN/plant-summary.txt" \
+    --playback-summary "$RUN/playback-summary.txt" \
     --cpu "$RUN/cpu.txt" --secure "$SECURE" "${extra[@]}" \
     --moves "$MOVES" --faults "$FAULTS" --hosts "$HOSTS" --loss "$LOSS" --delay-ms "$DELAY" \
     --discovery-s "$discovery" --out "$OUT/$NAME.json"
