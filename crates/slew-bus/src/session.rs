@@ -64,6 +64,22 @@ struct Player {
 /// restarted playback's Play waits for both: [`crate::client::wait_for_playback`]).
 const PLAY_READERS: usize = 2;
 
+/// Wait (at most 30 s) until a session's Play writer `play` is matched with its
+/// [`PLAY_READERS`] ([`crate::client::wait_for_playback`]).
+async fn wait_for_readers<S: 'static>(
+    play: &Publisher<Play>,
+    status: &Subscription<S>,
+    node: &Node,
+    cfg: &BusConfig,
+) -> Result<(), DemoError> {
+    let limit = Duration::from_secs(30);
+    if crate::client::wait_for_playback(play, status, node, limit, cfg, PLAY_READERS).await {
+        Ok(())
+    } else {
+        Err(DemoError::NoPlayback(30))
+    }
+}
+
 /// The recorder, solver service, playback and plant nodes, and a client node.
 pub struct Session {
     cfg: Arc<BusConfig>,
@@ -110,11 +126,7 @@ impl Session {
         } = SolveClient::connect(&cfg, client_name, |node| dds::player_endpoints(node, &cfg))
             .await?;
         // the recorder records every Play: both readers matched before the first one
-        let limit = Duration::from_secs(30);
-        if !crate::client::wait_for_playback(&play, &status, &node, limit, &cfg, PLAY_READERS).await
-        {
-            return Err(DemoError::NoPlayback(30));
-        }
+        wait_for_readers(&play, &status, &node, &cfg).await?;
         Ok(Session {
             cfg,
             stop_tx,
@@ -213,12 +225,7 @@ impl Session {
         let mut n = dds::node(&ctx, "resumed_client")?;
         let (play, status) = dds::player_endpoints(&mut n, &self.cfg)?;
         dds::spawn_spinner(&mut n)?;
-        let limit = Duration::from_secs(30);
-        if !crate::client::wait_for_playback(&play, &status, &n, limit, &self.cfg, PLAY_READERS)
-            .await
-        {
-            return Err(DemoError::NoPlayback(30));
-        }
+        wait_for_readers(&play, &status, &n, &self.cfg).await?;
         self.player = Player {
             play,
             status,
