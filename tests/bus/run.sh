@@ -203,7 +203,7 @@ part_streaming() {
         local plant=$!
         pids+=("$rec" "$plant")
         "$SLEW_BIN" replay "$OUT/demo-perturbed.mcap" --config "$PERT" --topics /gimbal/commands \
-            --rate "$rate" --wait 3 --keep-stamps
+            --rate "$rate" --wait 30 --wait-matching-subscriptions 2 --keep-stamps
         sleep 1
         kill -INT "$plant" "$rec"
         wait "$plant" "$rec"

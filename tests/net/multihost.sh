@@ -171,14 +171,15 @@ if [[ "$SECURE" == 1 ]]; then
 fi
 for o in "${OUTSIDERS[@]}"; do
     echo "-- the $o on host 1 replays $outsider_sent setpoints onto /gimbal/commands"
-    # --wait: the outsider's own recorder must match its replay first; a participant joining
-    # a secure domain is turned away by every secure peer in turn, and once (CI, 91f12f6) its
-    # recorder matched it only after a 3 s wait had run out and missed its first 723 setpoints,
-    # and once (a fresh clone of fc11dc6, the workspace tests running beside) after 10 s,
-    # missing 178. `slew replay --wait` is a fixed sleep: waiting for the matched readers, as
-    # `slew send --wait-matching-subscriptions` does, is the fix still to make
+    # the outsider's own recorder must match its replay first; a participant joining a secure
+    # domain is turned away by every secure peer in turn, and its recorder matched it after a
+    # fixed wait had run out, 3 s once (CI, 91f12f6: 723 setpoints missing) and 10 s once (a
+    # fresh clone of fc11dc6, the workspace tests beside: 178 missing). So the replay starts
+    # once its one reader has matched and held (--wait-matching-subscriptions), within 60 s
     on 1 "$SLEW_BIN" replay "$ROOT/recordings/mace-demo.mcap" --config "$RUN/$o.toml" \
-        --topics /gimbal/commands --rate 4 --wait 20 > "$RUN/$o-replay.log" 2>&1
+        --topics /gimbal/commands --rate 4 --wait 60 --wait-matching-subscriptions 1 \
+        > "$RUN/$o-replay.log" 2>&1 \
+        || { echo "multihost.sh: the $o's replay failed" >&2; cat "$RUN/$o-replay.log" >&2; exit 1; }
     echo "-- the $o calls /slew/solve"
     if on 1 "$SLEW_BIN" send "$RUN/problem.toml" --config "$RUN/$o.toml" --timeout 5 \
         > "$RUN/$o-send.log" 2>&1; then

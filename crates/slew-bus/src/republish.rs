@@ -96,6 +96,7 @@ impl BusTarget for Bus {
             pacing: p,
             clock: a.clock,
             wait_s: a.wait,
+            wait_subscriptions: a.wait_matching_subscriptions,
             stamps,
         };
         republish(rec, &cfg, &r)
@@ -117,13 +118,17 @@ pub const MAX_WAIT_S: f64 = 60.0;
 
 /// What [`republish`] sends and how: the `topics` (empty: all), paced by `pacing`, after
 /// waiting `wait_s` for subscribers to match (at most [`MAX_WAIT_S`]; NaN or negative is
-/// `BadNumber`), with `/clock` if `clock`, stamped as `stamps` says.
+/// `BadNumber`), with `/clock` if `clock`, stamped as `stamps` says. With
+/// `wait_subscriptions` > 0 the wait ends as soon as every topic has that many matched
+/// readers, settled ([`matched_and_settled`]), and not reaching it in `wait_s` is
+/// [`ReplayError::NoSubscribers`]; with 0 it is a fixed sleep of `wait_s`.
 #[derive(Clone, Copy, Debug)]
 pub struct Republish<'a> {
     pub topics: &'a [String],
     pub pacing: &'a Pacing,
     pub clock: bool,
     pub wait_s: f64,
+    pub wait_subscriptions: usize,
     pub stamps: Stamps,
 }
 
@@ -135,6 +140,7 @@ impl<'a> Republish<'a> {
             pacing,
             clock: false,
             wait_s: 2.0,
+            wait_subscriptions: 0,
             stamps: Stamps::Sent,
         }
     }
@@ -151,6 +157,7 @@ pub fn republish(
         pacing,
         clock,
         wait_s,
+        wait_subscriptions,
         stamps,
     } = *r;
     let wait = crate::seconds::duration("--wait", wait_s, f64::MAX)
@@ -211,7 +218,44 @@ pub fn republish(
         None
     };
     dds::spawn_spinner(&mut node).map_err(bus_err)?;
-    std::thread::sleep(wait);
+    if wait_subscriptions == 0 {
+        std::thread::sleep(wait);
+    } else {
+        let settled = if cfg.dds.security.is_some() {
+            crate::client::SETTLED_SECURE
+        } else {
+            crate::client::SETTLED
+        };
+        let start = std::time::Instant::now();
+        let need = Matching {
+            want: wait_subscriptions,
+            limit: wait,
+            settled,
+            poll: POLL,
+        };
+        let counts = || pubs.values_mut().map(|p| p.subscription_count()).collect();
+        let waited = matched_and_settled(&need, counts, || start.elapsed(), std::thread::sleep);
+        if let Err(lowest) = waited {
+            let (id, matched) = pubs
+                .iter_mut()
+                .map(|(id, p)| (*id, p.subscription_count()))
+                .min_by_key(|(_, n)| *n)
+                .unwrap_or((0, lowest));
+            return Err(ReplayError::NoSubscribers {
+                topic: rec
+                    .channels
+                    .get(&id)
+                    .map_or_else(|| "the replayed topics".to_string(), |c| c.topic.clone()),
+                matched,
+                wanted: wait_subscriptions,
+                waited_s: wait.as_secs_f64(),
+            });
+        }
+        tracing::info!(
+            "every replayed topic has {wait_subscriptions} matched subscription(s) after {:.2} s",
+            start.elapsed().as_secs_f64()
+        );
+    }
     let mut failed = 0u64;
     // (send time - recorded time) of the first message, for Stamps::Recorded
     let mut shift: Option<i128> = None;
@@ -266,9 +310,115 @@ pub fn republish(
     })
 }
 
+/// How often [`matched_and_settled`] reads the matched counts.
+const POLL: Duration = Duration::from_millis(20);
+
+/// What [`matched_and_settled`] waits for: `want` readers on every writer, the counts unchanged
+/// for `settled`, within `limit`, read every `poll`.
+#[derive(Clone, Copy, Debug)]
+struct Matching {
+    want: usize,
+    limit: Duration,
+    settled: Duration,
+    poll: Duration,
+}
+
+/// Wait until every count of `counts()` (one per writer) is at least `need.want` and no count
+/// has changed for `need.settled`, reading them every `need.poll` (`sleep`) on the clock
+/// `elapsed` (time since the wait began). A count that reaches `want` while another writer's
+/// readers are still being discovered restarts the settling, so a reader matched just after
+/// the first ones is waited for. `Err(lowest count)` once `elapsed` passes `need.limit`.
+/// Pure: the clock and the sleep are injected (tested on a fake clock).
+fn matched_and_settled(
+    need: &Matching,
+    mut counts: impl FnMut() -> Vec<usize>,
+    mut elapsed: impl FnMut() -> Duration,
+    mut sleep: impl FnMut(Duration),
+) -> Result<(), usize> {
+    let mut last = counts();
+    let mut since = elapsed();
+    loop {
+        let now = elapsed();
+        let enough = last.iter().all(|&n| n >= need.want);
+        if enough && now.saturating_sub(since) >= need.settled {
+            return Ok(());
+        }
+        if now >= need.limit {
+            return Err(last.iter().copied().min().unwrap_or(0));
+        }
+        sleep(need.poll);
+        let next = counts();
+        if next != last {
+            (last, since) = (next, elapsed());
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cell::Cell;
+
+    const NEED: Matching = Matching {
+        want: 2,
+        limit: Duration::from_secs(10),
+        settled: Duration::from_millis(500),
+        poll: Duration::from_millis(20),
+    };
+
+    /// Run [`matched_and_settled`] on a fake clock where `counts_at(t)` gives the matched
+    /// counts at time t; returns the outcome and the time it came.
+    fn wait_on_fake_clock(
+        need: &Matching,
+        counts_at: impl Fn(Duration) -> Vec<usize>,
+    ) -> (Result<(), usize>, Duration) {
+        let t = Cell::new(Duration::ZERO);
+        let r = matched_and_settled(
+            need,
+            || counts_at(t.get()),
+            || t.get(),
+            |d| t.set(t.get() + d),
+        );
+        (r, t.get())
+    }
+
+    #[test]
+    fn starts_once_every_writer_has_its_readers_settled() {
+        let ms = Duration::from_millis;
+        // writer 0 matches two readers at 100 ms, writer 1 its second only at 1.5 s
+        let (r, t) = wait_on_fake_clock(&NEED, |t| {
+            vec![
+                if t >= ms(100) { 2 } else { 0 },
+                if t >= ms(1500) { 2 } else { 1 },
+            ]
+        });
+        assert_eq!(r, Ok(()));
+        assert!(t >= ms(2000) && t <= ms(2040), "{t:?}");
+    }
+
+    #[test]
+    fn a_count_that_keeps_changing_is_not_settled() {
+        let ms = Duration::from_millis;
+        // a third reader comes and goes every 300 ms: never still for 500 ms
+        let (r, t) = wait_on_fake_clock(&NEED, |t| vec![2 + (t.as_millis() / 300 % 2) as usize]);
+        // 10 s / 300 ms is odd: the count at the limit is 3
+        assert_eq!(r, Err(3));
+        assert!(t >= NEED.limit && t <= NEED.limit + ms(20), "{t:?}");
+    }
+
+    #[test]
+    fn too_few_readers_fail_at_the_limit_with_the_lowest_count() {
+        let (r, t) = wait_on_fake_clock(&NEED, |_| vec![3, 1]);
+        assert_eq!(r, Err(1));
+        assert!(t >= NEED.limit, "{t:?}");
+    }
+
+    #[test]
+    fn readers_present_from_the_start_wait_only_the_settling() {
+        let (r, t) = wait_on_fake_clock(&NEED, |_| vec![2, 5]);
+        assert_eq!(r, Ok(()));
+        assert_eq!(t, Duration::from_millis(500));
+    }
 
     #[test]
     fn raw_cdr_is_copied_verbatim() {

@@ -121,9 +121,16 @@ pub struct ReplayArgs {
     /// Bus configuration (DDS domain and interfaces) for republishing.
     #[arg(long, default_value = "config/mace.toml")]
     pub config: PathBuf,
-    /// Seconds to wait for subscribers to match before the first message.
+    /// Seconds to wait for subscribers to match before the first message (with
+    /// --wait-matching-subscriptions: at most this long).
     #[arg(long, default_value_t = 1.0)]
     pub wait: f64,
+    /// Start once every replayed topic has N matched subscriptions and the counts have held
+    /// still for 0.5 s (2 s with DDS Security), instead of after a fixed --wait; fail if that
+    /// does not happen within --wait seconds (the name of `ros2 topic pub`'s option). 0: the
+    /// fixed wait.
+    #[arg(long, default_value_t = 0)]
+    pub wait_matching_subscriptions: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -74,6 +74,17 @@ pub enum ReplayError {
     /// The bus (DDS participant, topics, publishers) failed.
     #[error("bus: {0}")]
     Bus(String),
+    /// `--wait-matching-subscriptions`: a topic did not reach the readers asked for in time.
+    #[error(
+        "{topic} has {matched} matched subscription(s) after {waited_s} s, waiting for {wanted} \
+         (--wait-matching-subscriptions); nothing was replayed"
+    )]
+    NoSubscribers {
+        topic: String,
+        matched: usize,
+        wanted: usize,
+        waited_s: f64,
+    },
     /// The plot could not be drawn.
     #[error("cannot draw the plot: {0}")]
     Plot(String),
@@ -99,6 +110,7 @@ impl ReplayError {
             | ReplayError::NotRosType { .. }
             | ReplayError::BusConfig(_) => "bad_option",
             ReplayError::Bus(_) => "bus",
+            ReplayError::NoSubscribers { .. } => "no_subscribers",
             ReplayError::Plot(_) => "plot",
         }
     }
@@ -111,6 +123,7 @@ impl ReplayError {
                 | ReplayError::Plot(_)
                 | ReplayError::Mcap(_)
                 | ReplayError::Bus(_)
+                | ReplayError::NoSubscribers { .. }
         )
     }
 }

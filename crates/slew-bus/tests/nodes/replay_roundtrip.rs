@@ -92,7 +92,12 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         rate,
         ..Default::default()
     };
-    let r = slew_bus::republish::Republish::new(&pacing);
+    // every topic waits for its one reader, the recorder
+    let r = slew_bus::republish::Republish {
+        wait_s: 30.0,
+        wait_subscriptions: 1,
+        ..slew_bus::republish::Republish::new(&pacing)
+    };
     let rep = slew_bus::republish::republish(&rec, &cfg, &r).unwrap();
     assert_eq!(rep.publish_failures, 0);
     std::thread::sleep(std::time::Duration::from_millis(500));
@@ -230,8 +235,8 @@ fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
         let ctx = slew_bus::dds::context(&cfg).unwrap();
         rt.spawn(async move { slew_bus::plant::run(cfg, &ctx, stop_rx).await })
     };
-    // the fresh plant and the recorder discover each other while the replayer waits 3 s; at
-    // the recorded rate, the setpoint QoS (reliable, the scenario's keep-last depth) leaves a
+    // the replayer starts once the fresh plant and the recorder have matched its setpoints
+    // (at most 30 s); at the recorded rate, the setpoint QoS (reliable, the scenario's keep-last depth) leaves a
     // lagging plant the slack it has on the live bus
     let pacing = Pacing {
         rate: 1.0,
@@ -239,7 +244,8 @@ fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
     };
     let r = slew_bus::republish::Republish {
         topics: std::slice::from_ref(&topics.commands),
-        wait_s: 3.0,
+        wait_s: 30.0,
+        wait_subscriptions: 2,
         ..slew_bus::republish::Republish::new(&pacing)
     };
     let rep = slew_bus::republish::republish(&rec, &cfg, &r).unwrap();
@@ -295,4 +301,30 @@ fn replayed_setpoints_into_a_fresh_plant_reproduce_the_joint_states() {
         rep.lateness_us.p99
     );
     let _ = std::fs::remove_file(&out);
+}
+
+/// `slew replay --wait-matching-subscriptions N` with no reader on the bus fails when `--wait`
+/// runs out, naming the topic and the counts, and replays nothing (exit 1, not a bad option).
+#[test]
+#[ignore = "needs DDS inside a private network namespace: tests/bus/run.sh runs it with --ignored"]
+fn replay_waiting_for_subscriptions_that_never_match_fails() {
+    let out = std::process::Command::new(crate::common::slew_bin())
+        .args([
+            "replay",
+            "recordings/mace-demo.mcap",
+            "--topics",
+            "/gimbal/commands",
+        ])
+        .args(["--wait", "2", "--wait-matching-subscriptions", "1"])
+        .current_dir(crate::common::repo())
+        .env("RUST_LOG", crate::common::QUIET_LOG)
+        .output()
+        .expect("run slew replay");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/gimbal/commands has 0 matched subscription(s) after 2 s, waiting for 1"),
+        "{err}"
+    );
+    assert!(err.contains("nothing was replayed"), "{err}");
 }
