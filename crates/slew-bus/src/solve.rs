@@ -124,15 +124,34 @@ pub fn solve(
     kind: &CommandKind,
     command_id: &str,
 ) -> Result<msgs::Solution, SolveFailure> {
-    let sol = match kind {
-        CommandKind::Step => step(problem, command_id)?,
-        CommandKind::TimeOptimal => to_msg(command_id, kind, &slew_solver::solve(problem)?),
+    solve_near(problem, kind, command_id, None).map(|(s, _)| s)
+}
+
+/// [`solve`], the time-optimal family continued from `near` (the solver's answer of a
+/// neighbouring problem of the same kind: [`slew_solver::solve_near`]); also returns the
+/// solver's own answer (`None` for kinds it does not solve), a `near` for the next one.
+pub fn solve_near(
+    problem: &Problem,
+    kind: &CommandKind,
+    command_id: &str,
+    near: Option<&slew_solver::Solution>,
+) -> Result<(msgs::Solution, Option<slew_solver::Solution>), SolveFailure> {
+    let by_solver = |p: &Problem| -> Result<_, SolveFailure> {
+        let s = match near {
+            Some(n) => slew_solver::solve_near(p, n)?,
+            None => slew_solver::solve(p)?,
+        };
+        Ok((to_msg(command_id, kind, &s), Some(s)))
+    };
+    let (sol, own) = match kind {
+        CommandKind::Step => (step(problem, command_id)?, None),
+        CommandKind::TimeOptimal => by_solver(problem)?,
         _ => match slew_design::solver_problem(problem, kind)? {
-            Some(p) => to_msg(command_id, kind, &slew_solver::solve(&p)?),
+            Some(p) => by_solver(&p)?,
             None => {
                 let start = Instant::now();
                 let d = slew_design::design(problem, kind)?;
-                designed_to_msg(command_id, &d, start)
+                (designed_to_msg(command_id, &d, start), None)
             }
         },
     };
@@ -141,7 +160,7 @@ pub fn solve(
         kind: kind.to_string(),
         reason,
     })?;
-    Ok(sol)
+    Ok((sol, own))
 }
 
 /// The commands of one move of several axes: `problems[i]` (problem-file text) designed as

@@ -3,6 +3,11 @@
 //! baseline measured in the same run (the thesis 4.1 rigid-body solve), so that
 //! numbers from a noisy shared machine can be compared.
 //!
+//! Rows `NAME near` time `solve_near`: the problem with a move 3 % larger, continued from
+//! the command of NAME's own move (a service answering a stream of nearby moves); each row
+//! checks that the continued path answered (else the bench stops: it would time the cold
+//! solve under another name).
+//!
 //! `cargo bench -p slew-solver --bench percentiles` (SLEW_BENCH_RUNS sets the
 //! number of timed solves per case, default 200).
 
@@ -11,8 +16,18 @@ mod common;
 mod timing;
 
 use common::{config, modes_problem, SHIPPED};
-use slew_solver::Problem;
-use timing::percentiles;
+use slew_solver::{solve, solve_near, Problem};
+use timing::{percentiles, percentiles_of};
+
+/// The cases with a `near` row (continuation from the same problem's command at dy).
+const NEAR: [&str; 6] = [
+    "ex4_3_complex_poles",
+    "spring_mass",
+    "mace_3mode",
+    "mace_4mode",
+    "mace_zeros",
+    "modes/10",
+];
 
 fn main() {
     // `cargo bench` passes --bench; nothing else to parse.
@@ -57,14 +72,32 @@ fn main() {
             runs
         };
         let (m, p99) = percentiles(p, r.max(20));
-        println!(
-            "{:<22} {:>12.0} {:>12.0} {:>10.1} {:>10.1}",
-            name,
-            m,
-            p99,
-            m / base,
-            p99 / base
-        );
+        row(name, m, p99, base);
+        if NEAR.contains(&name.as_str()) {
+            let near = solve(p).expect("solves");
+            let mut q = p.clone();
+            q.motion.dy *= 1.03;
+            let continued = solve_near(&q, &near).expect("solves");
+            assert!(
+                continued.notes.iter().any(|n| n.starts_with("continued")),
+                "{name}: the 3 % larger move was not continued"
+            );
+            let (m, p99) =
+                percentiles_of(|| solve_near(std::hint::black_box(&q), &near), r.max(20));
+            row(&format!("{name} near"), m, p99, base);
+        }
     }
+    println!("near: solve_near of the move x 1.03 from the command of the row above's move");
     println!("baseline b = median of ex4_1_rigid_body in this run: {base:.0} us; {runs} solves per case (modes >= 10, rate60, fuel, deflection: a quarter)");
+}
+
+fn row(name: &str, median: f64, p99: f64, base: f64) {
+    println!(
+        "{:<22} {:>12.0} {:>12.0} {:>10.1} {:>10.1}",
+        name,
+        median,
+        p99,
+        median / base,
+        p99 / base
+    );
 }

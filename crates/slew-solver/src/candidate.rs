@@ -41,6 +41,32 @@ pub(crate) fn check_candidate(
     (sol, report, over)
 }
 
+/// The exact solve from `guess` ([`newton::refine`], no tail-length bound) if its candidate
+/// is inside the limits (to [`LIMIT_TOLERANCE`]), PMP optimal and within 1e-6 of the move in
+/// simulation: an answer as the LP ladder's must be; `None` otherwise. `start_name` names
+/// the start in the debug log.
+pub(crate) fn accepted_from(
+    dm: &DesignModel,
+    eq: &Equations,
+    guess: &crate::initial::Guess,
+    problem: &Problem,
+    start: Instant,
+    start_name: &str,
+) -> Option<Solution> {
+    let cand = newton::refine(eq, &problem.limits, None, guess)?;
+    let (mut sol, report, over) = check_candidate(dm, eq, &cand, problem, start);
+    tracing::debug!(start = start_name, t_n = sol.arrival_time, over, status = ?report.status, reason = %report.reason, "candidate");
+    if over > LIMIT_TOLERANCE
+        || report.status != PmpStatus::Optimal
+        || sol.verification.max_residual > 1e-6 * problem.motion.dy.abs()
+    {
+        return None;
+    }
+    sol.verification.pmp = report.status;
+    sol.solve_time_us = elapsed_us(start);
+    Some(sol)
+}
+
 /// How far (in unit-scaled command units) a returned command may overshoot a limit: the
 /// accuracy of the tail's extremum search, far below anything a servo resolves.
 pub(crate) const LIMIT_TOLERANCE: f64 = 1e-6;

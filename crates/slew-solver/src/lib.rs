@@ -37,6 +37,7 @@
 mod candidate;
 pub mod check;
 pub mod constraints;
+mod continuation;
 mod costate;
 mod design;
 mod error;
@@ -75,6 +76,32 @@ const CELL_LADDER: [usize; 6] = [32, 64, 128, 256, 512, 1024];
 /// command and the output of a linear system scale together), so tolerances
 /// mean the same whether the command is in degrees or radians.
 pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
+    solve_from(problem, None)
+}
+
+/// [`solve`], started from `near`: the answer of a neighbouring problem (the same system and
+/// limits with another move, or limits or a model a little different), whose switch structure
+/// usually persists. Its command starts the exact solve in place of the costate or LP start
+/// ([`continuation`]); the answer is checked as [`solve`]'s is (PMP, simulation, the limits at
+/// the tail's true extrema) and noted as continued, and where the start does not lead to a
+/// checked answer (another structure, or a problem of the rate, fuel, deflection, staircase
+/// or tail-length paths, which this does not shorten) [`solve`] runs cold: the result is
+/// [`solve`]'s either way, to the Newton tolerance.
+///
+/// ```
+/// let toml = |dy: f64| format!("[system]\nnum = [1.0]\nden = [1.0, 0.0, 0.0]\n\
+///     [limits]\nu_min = -1.0\nu_max = 1.0\n[move]\ndy = {dy}\n");
+/// let p = |dy| slew_solver::Problem::from_toml_str(&toml(dy)).unwrap();
+/// let near = slew_solver::solve(&p(1.0)).unwrap();
+/// let s = slew_solver::solve_near(&p(1.21), &near).unwrap();
+/// assert!((s.arrival_time - 2.2).abs() < 1e-9); // bang-bang double integrator: 2·sqrt(dy)
+/// ```
+pub fn solve_near(problem: &Problem, near: &Solution) -> Result<Solution, SolveError> {
+    solve_from(problem, Some(near))
+}
+
+/// [`solve`] or [`solve_near`].
+fn solve_from(problem: &Problem, near: Option<&Solution>) -> Result<Solution, SolveError> {
     let start = Instant::now();
     problem.validate()?;
     if let Some(t) = problem.design.move_time {
@@ -91,11 +118,14 @@ pub fn solve(problem: &Problem) -> Result<Solution, SolveError> {
         limited::check_settled(problem)?;
     }
     let scale = problem.limits.u_max.max(-problem.limits.u_min);
+    let near = near
+        .filter(|n| continuation::applies(problem, n))
+        .map(|n| (n, scale));
     if scale == 1.0 {
-        return solve_unit(problem, start);
+        return solve_unit(problem, start, near);
     }
     let unit = unit_scaled(problem);
-    let mut sol = solve_unit(&unit, start).map_err(|e| match e {
+    let mut sol = solve_unit(&unit, start, near).map_err(|e| match e {
         // Messages that quote the move or the limits quote the caller's units.
         SolveError::Move(_) => DesignModel::new(problem)
             .and_then(|dm| check_reachable(&dm, problem))
@@ -173,8 +203,13 @@ fn check_reachable(dm: &DesignModel, problem: &Problem) -> Result<(), SolveError
     Ok(())
 }
 
-/// [`solve`] for limits already scaled.
-fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError> {
+/// [`solve`] for limits already scaled, from `near` (a neighbour's answer in the caller's
+/// units, and the scale of the limits) if given.
+fn solve_unit(
+    problem: &Problem,
+    start: Instant,
+    near: Option<(&Solution, f64)>,
+) -> Result<Solution, SolveError> {
     if problem.design.sample_period.is_some() {
         return Err(SolveError::Design(
             "design.sample_period asks for a sampled command: it is designed by slew_design::design (`slew solve` does this), not by the continuous-time solver".into(),
@@ -190,6 +225,13 @@ fn solve_unit(problem: &Problem, start: Instant) -> Result<Solution, SolveError>
     }
     if problem.design.staircase {
         return solve_staircase(&dm, problem, start);
+    }
+    if let Some((n, scale)) = near {
+        let eq = Equations::new(&dm, problem.motion.dy);
+        if let Some(mut sol) = continuation::solve(&dm, &eq, problem, n, scale, start) {
+            sol.solve_time_us = elapsed_us(start);
+            return Ok(sol);
+        }
     }
     solve_model(&dm, problem, start)
 }
@@ -329,18 +371,7 @@ fn costate_start(
         t_n = guess.tau[0],
         "costate start"
     );
-    let cand = newton::refine(eq, &limits, None, &guess)?;
-    let (mut sol, report, over) = check_candidate(dm, eq, &cand, problem, start);
-    tracing::debug!(t_n = sol.arrival_time, over, status = ?report.status, reason = %report.reason, "costate candidate");
-    if over > LIMIT_TOLERANCE
-        || report.status != PmpStatus::Optimal
-        || sol.verification.max_residual > 1e-6 * dy.abs()
-    {
-        return None;
-    }
-    sol.verification.pmp = report.status;
-    sol.solve_time_us = elapsed_us(start);
-    Some(sol)
+    candidate::accepted_from(dm, eq, &guess, problem, start, "costate")
 }
 
 /// The positive staircase of 5.3 (see [`staircase`]), checked by simulation.

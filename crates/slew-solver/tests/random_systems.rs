@@ -366,3 +366,60 @@ fn random_systems_are_all_solved_and_independently_verified() {
         failed.len()
     );
 }
+
+/// Continuation on the sweep's systems: the answer of each case's move continued to a move
+/// 3 % larger (`solve_near`) is the cold answer of that move (the same t_n to 1e-8 and both
+/// PMP optimal), never an error where the cold solve answers, and where the cold solve fails
+/// a continued answer (which passed the same checks) is counted. `SLEW_PROPTEST_CASES` sets
+/// the count as for the sweep (the same seeded cases); the share answered by the continued
+/// path is printed.
+#[test]
+fn random_moves_continued_from_a_neighbour_equal_the_cold_solve() {
+    let (cases, mut runner) = independent::seeded_runner("SLEW_PROPTEST_CASES", 60);
+    let strategy = case();
+    let (mut compared, mut continued, mut rescued) = (0, 0, 0);
+    let mut wrong = Vec::new();
+    for i in 0..cases {
+        let case = strategy.new_tree(&mut runner).expect("strategy").current();
+        let Ok(near) = solve(&case.problem) else {
+            continue;
+        };
+        let mut q = case.problem.clone();
+        q.motion.dy *= 1.03;
+        let cold = solve(&q);
+        let cont = slew_solver::solve_near(&q, &near);
+        let was_continued =
+            |s: &slew_solver::Solution| s.notes.iter().any(|n| n.starts_with("continued"));
+        match (&cold, &cont) {
+            (Ok(a), Ok(b)) => {
+                compared += 1;
+                continued += usize::from(was_continued(b));
+                let rel = (a.arrival_time - b.arrival_time).abs() / a.arrival_time;
+                if rel > 1e-8 || a.verification.pmp != b.verification.pmp {
+                    wrong.push(format!(
+                        "#{i} [{}]: t_n {} continued vs {} cold ({:?} vs {:?})",
+                        case.class,
+                        b.arrival_time,
+                        a.arrival_time,
+                        b.verification.pmp,
+                        a.verification.pmp
+                    ));
+                }
+            }
+            (Err(_), Ok(b)) => {
+                assert!(
+                    was_continued(b),
+                    "#{i}: the cold solve failed but solve_near's cold path answered"
+                );
+                assert_eq!(b.verification.pmp, PmpStatus::Optimal, "#{i}");
+                rescued += 1;
+            }
+            (Ok(_), Err(e)) => wrong.push(format!("#{i} [{}]: continued failed: {e}", case.class)),
+            (Err(_), Err(_)) => {}
+        }
+    }
+    eprintln!(
+        "continuation: {compared} moves compared with the cold solve, {continued} answered by the continued path, {rescued} answered only when continued"
+    );
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}

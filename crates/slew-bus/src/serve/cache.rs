@@ -9,6 +9,13 @@
 //! looks there on its receive path, without a worker). Only solutions are kept (a failing
 //! problem is cheap to refuse again, or is a timeout that is not a property of the problem).
 //!
+//! Neighbours: the solver's own answer of each time-optimal-family request is also kept under
+//! its [`neighbour_key`] (the key with the move set to 0: the same system, limits, design and
+//! kind), the latest of each, at most `capacity` of them, least recently used dropped first. A
+//! request that misses the cache but has a neighbour is solved by continuation from it
+//! ([`slew_solver::solve_near`]: the same answer as a cold solve, checked the same way, in a
+//! fraction of the time where the switch structure persists; its notes say it was continued).
+//!
 //! Bounds: `capacity` entries; each entry keeps at most [`MAX_ALIASES`] raw texts of at most
 //! [`MAX_ALIAS_BYTES`] bytes, so the cache holds at most `capacity` solutions plus
 //! `capacity x MAX_ALIASES x MAX_ALIAS_BYTES` bytes of text.
@@ -32,6 +39,14 @@ pub fn normalised_key(problem: &Problem, kind: &CommandKind) -> Option<String> {
         .map(|t| format!("{kind}\n{t}"))
 }
 
+/// The key of the requests whose answers continue into each other: [`normalised_key`] of the
+/// problem with `motion.dy` = 0.
+pub fn neighbour_key(problem: &Problem, kind: &CommandKind) -> Option<String> {
+    let mut p = problem.clone();
+    p.motion.dy = 0.0;
+    normalised_key(&p, kind)
+}
+
 #[derive(Debug)]
 struct Entry {
     solution: Solution,
@@ -46,6 +61,8 @@ pub struct SolutionCache {
     clock: u64,
     entries: HashMap<String, Entry>,
     by_text: HashMap<(String, String), String>,
+    /// The solver's latest answer per [`neighbour_key`], with when it was last used.
+    neighbours: HashMap<String, (u64, slew_solver::Solution)>,
 }
 
 impl SolutionCache {
@@ -124,6 +141,35 @@ impl SolutionCache {
                     self.by_text.remove(&a);
                 }
             }
+        }
+    }
+
+    /// The solver's latest answer of a request with neighbour key `key`, if kept.
+    pub fn neighbour(&mut self, key: &str) -> Option<slew_solver::Solution> {
+        self.clock += 1;
+        let clock = self.clock;
+        self.neighbours.get_mut(key).map(|(used, s)| {
+            *used = clock;
+            s.clone()
+        })
+    }
+
+    /// Keep `solution` as the neighbour of key `key` (replacing the one before), dropping the
+    /// least recently used beyond the capacity.
+    pub fn insert_neighbour(&mut self, key: String, solution: slew_solver::Solution) {
+        if self.capacity == 0 {
+            return;
+        }
+        self.clock += 1;
+        self.neighbours.insert(key, (self.clock, solution));
+        while self.neighbours.len() > self.capacity {
+            let oldest = self
+                .neighbours
+                .iter()
+                .min_by_key(|(_, (used, _))| *used)
+                .map(|(k, _)| k.clone());
+            let Some(k) = oldest else { break };
+            self.neighbours.remove(&k);
         }
     }
 

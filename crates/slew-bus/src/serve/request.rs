@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 use slew_msgs::Solution;
 
-use super::cache::{normalised_key, SolutionCache};
+use super::cache::{neighbour_key, normalised_key, SolutionCache};
 use crate::solve::{self, SolveFailure};
 
 /// The cache, shared by the receive path and the solver threads.
@@ -47,7 +47,7 @@ impl Solved {
 
 /// The request `(text, method)` as command `command_id`: checked and parsed as
 /// [`solve::solve_text`] does, answered from `cache` when its normalised key is there, else
-/// solved and kept in `cache`.
+/// solved (continued from a neighbour in `cache` if there is one) and kept in `cache`.
 pub fn solve_cached(
     cache: &SharedCache,
     text: &str,
@@ -61,9 +61,16 @@ pub fn solve_cached(
             return Ok(Solved::Cached(s));
         }
     }
-    let s = solve::solve(&problem, &kind, command_id)?;
+    // a neighbour (the same problem but the move) starts the solve: [`super::cache`]
+    let nkey = neighbour_key(&problem, &kind);
+    let near = nkey.as_ref().and_then(|k| lock(cache).neighbour(k));
+    let (s, own) = solve::solve_near(&problem, &kind, command_id, near.as_ref())?;
+    let mut c = lock(cache);
     if let Some(k) = key {
-        lock(cache).insert(k, method, text, s.clone());
+        c.insert(k, method, text, s.clone());
+    }
+    if let (Some(k), Some(own)) = (nkey, own) {
+        c.insert_neighbour(k, own);
     }
     Ok(Solved::Fresh(s))
 }

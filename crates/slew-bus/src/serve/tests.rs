@@ -341,6 +341,34 @@ fn a_repeated_request_is_answered_from_the_cache_with_its_own_id() {
 }
 
 #[test]
+fn a_request_with_another_move_is_continued_from_its_neighbour() {
+    let cache = Arc::new(Mutex::new(SolutionCache::new(8)));
+    let fresh = |text: &str, id: &str| match solve_cached(&cache, text, "", id).unwrap() {
+        Solved::Fresh(s) => s,
+        other => panic!("{other:?}"),
+    };
+    let continued = |s: &Solution| s.notes.iter().any(|n| n.starts_with("continued"));
+    let first = fresh(PROBLEM, "n-1");
+    assert!(!continued(&first), "{:?}", first.notes);
+    let other = PROBLEM.replace("dy = 0.25", "dy = 0.26");
+    let second = fresh(&other, "n-2");
+    assert!(continued(&second), "{:?}", second.notes);
+    // the cold answer of the same request, to the Newton tolerance
+    let cold = crate::solve::solve_text(&other, "", "cold").unwrap();
+    assert!((second.arrival_time - cold.arrival_time).abs() <= 1e-9 * cold.arrival_time);
+    assert_eq!(second.switch_times.len(), cold.switch_times.len());
+    // other limits are not a neighbour
+    let wider = PROBLEM.replace("u_max = 1.0", "u_max = 2.0");
+    assert!(!continued(&fresh(&wider, "n-5")));
+    // the neighbours are bounded by the capacity, least recently used dropped first
+    let mut c = SolutionCache::new(1);
+    let s = slew_solver::solve(&slew_solver::Problem::from_toml_str(PROBLEM).unwrap()).unwrap();
+    c.insert_neighbour("a".into(), s.clone());
+    c.insert_neighbour("b".into(), s);
+    assert!(c.neighbour("a").is_none() && c.neighbour("b").is_some());
+}
+
+#[test]
 fn store_is_bounded_and_replaces() {
     let mut s = SolutionStore::new(2);
     for id in ["a", "b", "c", "b"] {

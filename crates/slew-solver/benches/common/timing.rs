@@ -4,18 +4,26 @@
 use std::time::Instant;
 
 use slew_recording::stats;
-use slew_solver::{solve, Problem};
+use slew_solver::{solve, Problem, Solution, SolveError};
 
 /// Median and p99 (µs, nearest rank: the one percentile definition of slew,
 /// `slew_recording::stats`) of `runs` timed solves of `p`, after three untimed ones.
 pub fn percentiles(p: &Problem, runs: usize) -> (f64, f64) {
+    percentiles_of(|| solve(std::hint::black_box(p)), runs)
+}
+
+/// [`percentiles`] of any solve.
+pub fn percentiles_of(
+    mut solve: impl FnMut() -> Result<Solution, SolveError>,
+    runs: usize,
+) -> (f64, f64) {
     for _ in 0..3 {
-        solve(p).expect("solves");
+        solve().expect("solves");
     }
     let mut t: Vec<f64> = (0..runs)
         .map(|_| {
             let s = Instant::now();
-            std::hint::black_box(solve(std::hint::black_box(p)).expect("solves"));
+            std::hint::black_box(solve().expect("solves"));
             s.elapsed().as_secs_f64() * 1e6
         })
         .collect();
