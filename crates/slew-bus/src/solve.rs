@@ -197,11 +197,18 @@ pub fn solve_parsed_axes(
     id: impl Fn(usize) -> String,
     sync_arrival: bool,
 ) -> Result<Vec<(f64, msgs::Solution)>, (usize, SolveFailure)> {
-    let mut sols = parsed
+    // each axis's message, and the solver's own answer (a start for its re-solves)
+    let (mut sols, owns): (Vec<_>, Vec<_>) = parsed
         .iter()
         .enumerate()
-        .map(|(i, (p, kind))| solve(p, kind, &id(i)).map(|s| (1.0, s)).map_err(|e| (i, e)))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|(i, (p, kind))| {
+            solve_near(p, kind, &id(i), None)
+                .map(|(s, own)| ((1.0, s), own))
+                .map_err(|e| (i, e))
+        })
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .unzip();
     if !sync_arrival || sols.len() < 2 {
         return Ok(sols);
     }
@@ -213,8 +220,13 @@ pub fn solve_parsed_axes(
         if sols[i].1.arrival_time == target {
             continue;
         }
-        let at_scale =
-            |scale: f64| solve(&scaled(p, scale), kind, &id(i)).map(|s| (s.arrival_time, s));
+        // each scale's solve continues from the one before (the limits move a little)
+        let mut near = owns[i].clone();
+        let at_scale = |scale: f64| {
+            let (s, own) = solve_near(&scaled(p, scale), kind, &id(i), near.as_ref())?;
+            near = own.or(near.take());
+            Ok((s.arrival_time, s))
+        };
         let (scale, mut s) = sync::scale_for_arrival(at_scale, target).map_err(|e| match e {
             sync::SyncError::Design(e) => (i, e),
             other => (i, SolveFailure::Sync(other.to_string())),

@@ -215,6 +215,12 @@ fn sync_arrival_on_two_mace_axes_ends_them_on_one_instant_and_refuses_a_step() {
     assert!(s[1].peak_command < lim, "{} vs {lim}", s[1].peak_command);
     assert!(s[1].max_residual < 1e-6, "{}", s[1].max_residual);
     assert_eq!(s[1].pmp, "optimal");
+    // each re-solve at another limit scale continued from the one before
+    assert!(
+        s[1].notes.iter().any(|n| n.starts_with("continued")),
+        "{:?}",
+        s[1].notes
+    );
     // a kind whose arrival does not depend on the limits cannot be slowed: a ZV-shaped step
     // arrives half a damped period after its start (0.5 s at 1 Hz, 0.25 s at 2 Hz) whatever
     // the limits
