@@ -28,17 +28,30 @@ const TOUCHING: f64 = 1e-3;
 
 /// Whether `problem` is solved by the path continuation applies to: the amplitude limits
 /// alone (no rate, fuel or deflection limit, no staircase, no tail-length bound), and `near`
-/// is a pulse train (no ramps).
+/// is a pulse train (no ramps) of finite numbers, its switch times rising from 0 (any other
+/// `near`, such as a hand-edited one, is ignored: the cold solve answers).
 pub(crate) fn applies(problem: &Problem, near: &Solution) -> bool {
     let l = &problem.limits;
+    let t = &near.switch_times;
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     l.rate.is_none()
         && l.fuel.is_none()
         && l.deflection.is_empty()
         && !problem.design.staircase
         && problem.design.tail_settle.is_none()
         && near.slopes.is_empty()
-        && near.switch_times.len() >= 2
-        && near.amplitudes.len() == near.switch_times.len()
+        && t.len() >= 2
+        && near.amplitudes.len() == t.len()
+        && t[0] == 0.0
+        && t.windows(2).all(|w| w[1] >= w[0])
+        && t[t.len() - 1] > 0.0
+        && finite(t)
+        && finite(&near.amplitudes)
+        && near.final_value.is_finite()
+        && near
+            .tail
+            .iter()
+            .all(|term| finite(&term.zero) && finite(&term.coefficient))
 }
 
 /// The start of the exact solve from `near` (in the caller's units, `scale` = the largest

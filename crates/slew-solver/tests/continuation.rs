@@ -141,3 +141,29 @@ fn an_infeasible_move_is_refused_as_the_cold_solve_refuses_it() {
     let cont = solve_near(&q, &near).unwrap_err().to_string();
     assert_eq!(cont, cold);
 }
+
+#[test]
+fn a_malformed_neighbour_is_ignored() {
+    // a hand-edited answer (NaN, falling times, no switches): the cold solve answers
+    let p = config("mace_zeros");
+    let cold = solve(&p).unwrap();
+    let mut nan = cold.clone();
+    nan.switch_times[1] = f64::NAN;
+    let mut falling = cold.clone();
+    falling.switch_times.reverse();
+    let mut empty = cold.clone();
+    empty.switch_times.clear();
+    empty.amplitudes.clear();
+    let mut inf_tail = cold.clone();
+    inf_tail.tail[0].coefficient[0] = f64::INFINITY;
+    for (what, near) in [
+        ("NaN", nan),
+        ("falling", falling),
+        ("empty", empty),
+        ("tail", inf_tail),
+    ] {
+        let s = solve_near(&p, &near).unwrap();
+        assert!(!continued(&s), "{what}");
+        assert_eq!(s.switch_times, cold.switch_times, "{what}");
+    }
+}
