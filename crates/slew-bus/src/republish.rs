@@ -286,8 +286,16 @@ pub fn republish(
         }
         Ok(())
     })?;
-    // let reliable writers deliver the tail before the participant goes away
-    std::thread::sleep(Duration::from_millis(300));
+    // reliable writers deliver their last messages before the participant goes away: every
+    // matched reader acknowledges them (at most FLUSH_WAIT per topic; best-effort writers and
+    // readers that left are not waited for)
+    let unacknowledged = pubs.values().filter(|p| !p.flush(FLUSH_WAIT)).count();
+    if unacknowledged > 0 {
+        tracing::warn!(
+            "{unacknowledged} replayed topic(s) still had unacknowledged messages after {} s",
+            FLUSH_WAIT.as_secs_f64()
+        );
+    }
     drop(clock_pub);
     drop(pubs);
     drop(node);
@@ -309,6 +317,9 @@ pub fn republish(
         publish_failures: failed,
     })
 }
+
+/// The longest wait at the end for the readers to acknowledge a topic's last messages.
+const FLUSH_WAIT: Duration = Duration::from_secs(5);
 
 /// How often [`matched_and_settled`] reads the matched counts.
 const POLL: Duration = Duration::from_millis(20);
