@@ -171,13 +171,15 @@ if [[ "$SECURE" == 1 ]]; then
 fi
 for o in "${OUTSIDERS[@]}"; do
     echo "-- the $o on host 1 replays $outsider_sent setpoints onto /gimbal/commands"
-    # the outsider's own recorder must match its replay first; a participant joining a secure
-    # domain is turned away by every secure peer in turn, and its recorder matched it after a
-    # fixed wait had run out, 3 s once (CI, 91f12f6: 723 setpoints missing) and 10 s once (a
-    # fresh clone of fc11dc6, the workspace tests beside: 178 missing). So the replay starts
-    # once its one reader has matched and held (--wait-matching-subscriptions), within 60 s
+    # the outsider's own recorder must match its replay first (a participant joining a secure
+    # domain is turned away by every secure peer in turn), so the replay starts once its one
+    # reader has matched and held, within 60 s (--wait-matching-subscriptions). At 4x the
+    # recorded rate the recording's keep-last 8 is 4 ms of repair history: on a loaded machine
+    # (fresh clone of 57d7406, benches beside) the stranger's recorder lost 1319 of 8637 that
+    # a reliable writer could no longer resend; --qos-depth 5000 is the live config's 2.5 s
     on 1 "$SLEW_BIN" replay "$ROOT/recordings/mace-demo.mcap" --config "$RUN/$o.toml" \
         --topics /gimbal/commands --rate 4 --wait 60 --wait-matching-subscriptions 1 \
+        --qos-depth 5000 \
         > "$RUN/$o-replay.log" 2>&1 \
         || { echo "multihost.sh: the $o's replay failed" >&2; cat "$RUN/$o-replay.log" >&2; exit 1; }
     echo "-- the $o calls /slew/solve"

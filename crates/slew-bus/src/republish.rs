@@ -97,6 +97,7 @@ impl BusTarget for Bus {
             clock: a.clock,
             wait_s: a.wait,
             wait_subscriptions: a.wait_matching_subscriptions,
+            qos_depth: a.qos_depth,
             stamps,
         };
         republish(rec, &cfg, &r)
@@ -121,7 +122,9 @@ pub const MAX_WAIT_S: f64 = 60.0;
 /// `BadNumber`), with `/clock` if `clock`, stamped as `stamps` says. With
 /// `wait_subscriptions` > 0 the wait ends as soon as every topic has that many matched
 /// readers, settled ([`matched_and_settled`]), and not reaching it in `wait_s` is
-/// [`ReplayError::NoSubscribers`]; with 0 it is a fixed sleep of `wait_s`.
+/// [`ReplayError::NoSubscribers`]; with 0 it is a fixed sleep of `wait_s`. `qos_depth`
+/// replaces every writer's recorded keep-last depth (1 to [`MAX_QOS_DEPTH`], else
+/// `BadNumber`).
 #[derive(Clone, Copy, Debug)]
 pub struct Republish<'a> {
     pub topics: &'a [String],
@@ -129,8 +132,12 @@ pub struct Republish<'a> {
     pub clock: bool,
     pub wait_s: f64,
     pub wait_subscriptions: usize,
+    pub qos_depth: Option<usize>,
     pub stamps: Stamps,
 }
+
+/// The largest `--qos-depth`.
+pub const MAX_QOS_DEPTH: usize = 100_000;
 
 impl<'a> Republish<'a> {
     /// Every topic at `pacing`, after 2 s for subscribers, no `/clock`, stamped when sent.
@@ -141,6 +148,7 @@ impl<'a> Republish<'a> {
             clock: false,
             wait_s: 2.0,
             wait_subscriptions: 0,
+            qos_depth: None,
             stamps: Stamps::Sent,
         }
     }
@@ -158,8 +166,16 @@ pub fn republish(
         clock,
         wait_s,
         wait_subscriptions,
+        qos_depth,
         stamps,
     } = *r;
+    if let Some(d) = qos_depth.filter(|d| !(1..=MAX_QOS_DEPTH).contains(d)) {
+        return Err(ReplayError::BadNumber {
+            option: "--qos-depth",
+            value: d as f64,
+            expected: "from 1 to 100000",
+        });
+    }
     let wait = crate::seconds::duration("--wait", wait_s, f64::MAX)
         .map_err(|_| ReplayError::BadNumber {
             option: "--wait",
@@ -186,9 +202,10 @@ pub fn republish(
             topic: c.topic.clone(),
             ty: ty.to_string(),
         })?;
-        let q = dds::qos(&qos_from_offered(
-            c.metadata.get("offered_qos_profiles").map(String::as_str),
-        ));
+        let mut offered =
+            qos_from_offered(c.metadata.get("offered_qos_profiles").map(String::as_str));
+        offered.depth = qos_depth.unwrap_or(offered.depth);
+        let q = dds::qos(&offered);
         let name = dds::ros_name(&c.topic).map_err(bus_err)?;
         let t = node
             .create_topic(&name, tn, &q)

@@ -125,6 +125,12 @@ pub struct ReplayArgs {
     /// --wait-matching-subscriptions: at most this long).
     #[arg(long, default_value_t = 1.0)]
     pub wait: f64,
+    /// Keep-last depth of every republished topic's writer instead of the recorded one (its
+    /// `offered_qos_profiles`): a reliable writer repairs a lost message only while it is in
+    /// this history, so a faster-than-recorded replay (`--rate`) onto a busy machine wants more
+    /// than a recording's small depth. 1 to 100000.
+    #[arg(long, value_name = "N")]
+    pub qos_depth: Option<usize>,
     /// Start once every replayed topic has N matched subscriptions and the counts have held
     /// still for 0.5 s (2 s with DDS Security), instead of after a fixed --wait; fail if that
     /// does not happen within --wait seconds (the name of `ros2 topic pub`'s option). 0: the

@@ -468,6 +468,16 @@ fn seconds_are_checked_before_they_become_durations() {
         let e = slew_bus::republish::republish(&rec, &cfg, &r).unwrap_err();
         assert!(e.to_string().contains("--wait"), "{w}: {e}");
     }
+    // and --qos-depth
+    for d in [0, 100_001, usize::MAX] {
+        let r = slew_bus::republish::Republish {
+            qos_depth: Some(d),
+            ..slew_bus::republish::Republish::new(&pacing)
+        };
+        let e = slew_bus::republish::republish(&rec, &cfg, &r).unwrap_err();
+        assert!(e.to_string().contains("--qos-depth"), "{d}: {e}");
+        assert!(e.to_string().contains("from 1 to 100000"), "{d}: {e}");
+    }
     // a peer's arrival time (the demo waits for the command this long)
     for v in [f64::NAN, -0.5, 1e300, f64::INFINITY] {
         let e = slew_bus::seconds::duration("the response's arrival_time", v, 3600.0).unwrap_err();
