@@ -92,10 +92,13 @@ fn republished_demo_is_recorded_again_byte_for_byte() {
         rate,
         ..Default::default()
     };
-    // every topic waits for its one reader, the recorder
+    // every topic waits for its one reader, the recorder; at 2x the recorded rate the
+    // recording's keep-last 8 would leave a reliable writer 8 ms of history to repair from on
+    // a loaded machine: the live config's 5000
     let r = slew_bus::republish::Republish {
         wait_s: 30.0,
         wait_subscriptions: 1,
+        qos_depth: Some(5000),
         ..slew_bus::republish::Republish::new(&pacing)
     };
     let rep = slew_bus::republish::republish(&rec, &cfg, &r).unwrap();
