@@ -14,7 +14,8 @@
 //!    ([`costate`], as many unknowns as constraint rows, no LP) for problems without a
 //!    tail-length bound; when its command fails a check, the discretised problem as an
 //!    LP ([`initial`]: a dense simplex, then Clarabel on finer grids) finds the switch
-//!    count and approximate times: no user guess either way.
+//!    count and approximate times: no user guess either way. [`solve_near`] starts instead
+//!    from a neighbouring problem's answer ([`continuation`]) where it leads to a checked one.
 //! 4. **Solve** ([`newton`]): Newton on the optimality conditions, tail limits
 //!    (3.38) and tail length (5.7) as active constraints, merged switches.
 //! 5. **Verify**: PMP (6.2.2, [`pmp`]) and exact simulation ([`check`]).
