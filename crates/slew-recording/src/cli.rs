@@ -256,6 +256,18 @@ fn replay_cmd(a: &ReplayArgs, bus: Option<&dyn BusTarget>) -> Result<String, Rep
             conflict: "stamps what goes on the bus: not with --out or --dry-run",
         });
     }
+    if a.qos_depth.is_some() && !to_bus {
+        return Err(ReplayError::Conflicting {
+            option: "--qos-depth",
+            conflict: "sets the bus writers' history: not with --out or --dry-run",
+        });
+    }
+    if a.wait_matching_subscriptions > 0 && !to_bus {
+        return Err(ReplayError::Conflicting {
+            option: "--wait-matching-subscriptions",
+            conflict: "waits for readers on the bus: not with --out or --dry-run",
+        });
+    }
     if a.keep_stamps && a.looping {
         return Err(ReplayError::Conflicting {
             option: "--keep-stamps",

@@ -27,12 +27,27 @@ fn bad_input_is_a_named_error_and_exit_code_2() {
     std::fs::write(&empty, slew_recording::read::MAGIC).unwrap();
     let n = not_mcap.to_str().unwrap();
     let e = empty.to_str().unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 7] = [
         (&["info", "/nonexistent/x.mcap"], "read"),
         (&["info", n, "--json"], "not_mcap"),
         (&["analyze", e], "empty"),
         (&["analyze", n, "--period-ms", "0"], "bad_option"),
         (&["replay", e, "--clock", "--dry-run"], "bad_option"),
+        (
+            &["replay", e, "--qos-depth", "100", "--dry-run"],
+            "bad_option",
+        ),
+        (
+            &[
+                "replay",
+                e,
+                "--wait-matching-subscriptions",
+                "1",
+                "--out",
+                "x.mcap",
+            ],
+            "bad_option",
+        ),
     ];
     for (args, kind) in cases {
         let err = execute(&parse(args)).unwrap_err();
