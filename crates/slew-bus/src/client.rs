@@ -87,6 +87,15 @@ pub const SETTLED: Duration = Duration::from_millis(500);
 /// client more than 0.5 s after the playback did, and missed its Play).
 pub const SETTLED_SECURE: Duration = Duration::from_secs(2);
 
+/// [`SETTLED`], or [`SETTLED_SECURE`] when `cfg` configures DDS Security.
+pub fn settle_time(cfg: &BusConfig) -> Duration {
+    if cfg.dds.security.is_some() {
+        SETTLED_SECURE
+    } else {
+        SETTLED
+    }
+}
+
 /// Wait at most `limit` until a playback is there to take a Play: `play` is matched with at
 /// least `min_subscriptions` subscriptions (1 is taken for 0), `status` with a publisher (the
 /// playback's status writer), and the number of `play`'s subscriptions has not changed for
@@ -105,11 +114,7 @@ pub async fn wait_for_playback<M: serde::Serialize, S: 'static>(
     cfg: &BusConfig,
     min_subscriptions: usize,
 ) -> bool {
-    let settled = if cfg.dds.security.is_some() {
-        SETTLED_SECURE
-    } else {
-        SETTLED
-    };
+    let settled = settle_time(cfg);
     let until = Instant::now() + limit;
     if !wait_for_subscription(play, node, limit).await
         || !rearmed(until.saturating_duration_since(Instant::now()), || {

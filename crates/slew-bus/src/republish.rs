@@ -238,30 +238,21 @@ pub fn republish(
     if wait_subscriptions == 0 {
         std::thread::sleep(wait);
     } else {
-        let settled = if cfg.dds.security.is_some() {
-            crate::client::SETTLED_SECURE
-        } else {
-            crate::client::SETTLED
-        };
         let start = std::time::Instant::now();
         let need = Matching {
             want: wait_subscriptions,
             limit: wait,
-            settled,
+            settled: crate::client::settle_time(cfg),
             poll: POLL,
         };
         let counts = || pubs.values_mut().map(|p| p.subscription_count()).collect();
         let waited = matched_and_settled(&need, counts, || start.elapsed(), std::thread::sleep);
-        if let Err(lowest) = waited {
-            let (id, matched) = pubs
-                .iter_mut()
-                .map(|(id, p)| (*id, p.subscription_count()))
-                .min_by_key(|(_, n)| *n)
-                .unwrap_or((0, lowest));
+        if let Err((k, matched)) = waited {
             return Err(ReplayError::NoSubscribers {
-                topic: rec
-                    .channels
-                    .get(&id)
+                topic: pubs
+                    .keys()
+                    .nth(k)
+                    .and_then(|id| rec.channels.get(id))
                     .map_or_else(|| "the replayed topics".to_string(), |c| c.topic.clone()),
                 matched,
                 wanted: wait_subscriptions,
@@ -355,14 +346,15 @@ struct Matching {
 /// has changed for `need.settled`, reading them every `need.poll` (`sleep`) on the clock
 /// `elapsed` (time since the wait began). A count that reaches `want` while another writer's
 /// readers are still being discovered restarts the settling, so a reader matched just after
-/// the first ones is waited for. `Err(lowest count)` once `elapsed` passes `need.limit`.
-/// Pure: the clock and the sleep are injected (tested on a fake clock).
+/// the first ones is waited for. `Err((writer, count))`, the writer with the fewest readers
+/// and their number, once `elapsed` passes `need.limit`. Pure: the clock and the sleep are
+/// injected (tested on a fake clock).
 fn matched_and_settled(
     need: &Matching,
     mut counts: impl FnMut() -> Vec<usize>,
     mut elapsed: impl FnMut() -> Duration,
     mut sleep: impl FnMut(Duration),
-) -> Result<(), usize> {
+) -> Result<(), (usize, usize)> {
     let mut last = counts();
     let mut since = elapsed();
     loop {
@@ -372,7 +364,8 @@ fn matched_and_settled(
             return Ok(());
         }
         if now >= need.limit {
-            return Err(last.iter().copied().min().unwrap_or(0));
+            let fewest = last.iter().enumerate().min_by_key(|(_, n)| **n);
+            return Err(fewest.map_or((0, 0), |(k, n)| (k, *n)));
         }
         sleep(need.poll);
         let next = counts();
@@ -399,7 +392,7 @@ mod tests {
     fn wait_on_fake_clock(
         need: &Matching,
         counts_at: impl Fn(Duration) -> Vec<usize>,
-    ) -> (Result<(), usize>, Duration) {
+    ) -> (Result<(), (usize, usize)>, Duration) {
         let t = Cell::new(Duration::ZERO);
         let r = matched_and_settled(
             need,
@@ -430,14 +423,14 @@ mod tests {
         // a third reader comes and goes every 300 ms: never still for 500 ms
         let (r, t) = wait_on_fake_clock(&NEED, |t| vec![2 + (t.as_millis() / 300 % 2) as usize]);
         // 10 s / 300 ms is odd: the count at the limit is 3
-        assert_eq!(r, Err(3));
+        assert_eq!(r, Err((0, 3)));
         assert!(t >= NEED.limit && t <= NEED.limit + ms(20), "{t:?}");
     }
 
     #[test]
     fn too_few_readers_fail_at_the_limit_with_the_lowest_count() {
         let (r, t) = wait_on_fake_clock(&NEED, |_| vec![3, 1]);
-        assert_eq!(r, Err(1));
+        assert_eq!(r, Err((1, 1)));
         assert!(t >= NEED.limit, "{t:?}");
     }
 

@@ -227,22 +227,18 @@ fn solve_unit(
     if problem.design.staircase {
         return solve_staircase(&dm, problem, start);
     }
-    if let Some((n, scale)) = near {
-        let eq = Equations::new(&dm, problem.motion.dy);
-        if let Some(mut sol) = continuation::solve(&dm, &eq, problem, n, scale, start) {
-            sol.solve_time_us = elapsed_us(start);
-            return Ok(sol);
-        }
-    }
-    solve_model(&dm, problem, start)
+    solve_model(&dm, problem, start, near)
 }
 
 /// The time-optimal command of a design model under the amplitude limits of `problem` (unit
-/// scaled), from the costate start or the LP ladder, checked by PMP and simulation.
+/// scaled), from a neighbour's answer `near` ([`continuation`], in the caller's units with
+/// the limits' scale), else the costate start, else the LP ladder, checked by PMP and
+/// simulation.
 fn solve_model(
     dm: &DesignModel,
     problem: &Problem,
     start: Instant,
+    near: Option<(&Solution, f64)>,
 ) -> Result<Solution, SolveError> {
     let limits = &problem.limits;
     let dy = problem.motion.dy;
@@ -251,7 +247,9 @@ fn solve_model(
     let mut best: Option<(Solution, PmpReport)> = None;
     let mut hint = None;
     let mut failures = Vec::new();
-    if let Some(sol) = costate_start(dm, &eq, problem, start) {
+    let continued =
+        near.and_then(|(n, scale)| continuation::solve(dm, &eq, problem, n, scale, start));
+    if let Some(sol) = continued.or_else(|| costate_start(dm, &eq, problem, start)) {
         return Ok(sol);
     }
     let first = 4 * dm.poles_only.order();

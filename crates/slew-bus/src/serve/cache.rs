@@ -47,6 +47,12 @@ pub fn neighbour_key(problem: &Problem, kind: &CommandKind) -> Option<String> {
     normalised_key(&p, kind)
 }
 
+/// Remove and return the value of `map` whose `used` stamp is the oldest.
+fn pop_least_recent<V>(map: &mut HashMap<String, V>, used: impl Fn(&V) -> u64) -> Option<V> {
+    let oldest = map.iter().min_by_key(|(_, v)| used(v))?.0.clone();
+    map.remove(&oldest)
+}
+
 #[derive(Debug)]
 struct Entry {
     solution: Solution,
@@ -130,16 +136,11 @@ impl SolutionCache {
         }
         self.alias(&key, method, text);
         while self.entries.len() > self.capacity {
-            let oldest = self
-                .entries
-                .iter()
-                .min_by_key(|(_, e)| e.used)
-                .map(|(k, _)| k.clone());
-            let Some(k) = oldest else { break };
-            if let Some(e) = self.entries.remove(&k) {
-                for a in e.aliases {
-                    self.by_text.remove(&a);
-                }
+            let Some(e) = pop_least_recent(&mut self.entries, |e| e.used) else {
+                break;
+            };
+            for a in e.aliases {
+                self.by_text.remove(&a);
             }
         }
     }
@@ -163,13 +164,9 @@ impl SolutionCache {
         self.clock += 1;
         self.neighbours.insert(key, (self.clock, solution));
         while self.neighbours.len() > self.capacity {
-            let oldest = self
-                .neighbours
-                .iter()
-                .min_by_key(|(_, (used, _))| *used)
-                .map(|(k, _)| k.clone());
-            let Some(k) = oldest else { break };
-            self.neighbours.remove(&k);
+            if pop_least_recent(&mut self.neighbours, |(used, _)| *used).is_none() {
+                break;
+            }
         }
     }
 

@@ -212,7 +212,7 @@ pub(crate) fn solve(
     // the command without the extra limit must be the optimum (its arrival is the lower bound)
     w_problem.design.accept_not_optimal = false;
     // 1. Without the extra limit.
-    let free = solve_model(&posed.dm, &w_problem, start);
+    let free = solve_model(&posed.dm, &w_problem, start, None);
     let mut lower = 0.0;
     if let Ok(sol) = &free {
         let out = finish(&posed, sol.clone(), start);
